@@ -1,0 +1,51 @@
+"""mckibben: closed-loop single-integral control of McKibben artificial muscles.
+
+Implements and extends B. Tondu, "Robust and Accurate Closed-Loop Control of
+McKibben Artificial Muscle Contraction with a Linear Single Integral Action",
+Actuators 2014. SI units throughout.
+"""
+
+from .control import (
+    ArrayReference,
+    CallableReference,
+    IntegralController,
+    Sinusoid,
+    Step,
+    StepSequence,
+)
+from .errors import MckibbenError, ParameterError, SimulationError
+from .models import (
+    CoulombFriction,
+    Load,
+    MusclePlant,
+    NoDamping,
+    PhenomenologicalMuscle,
+    TextileFriction,
+    ViscousDamping,
+)
+from .sim import SimulationResult, SimulationWarning, simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "PhenomenologicalMuscle",
+    "Load",
+    "MusclePlant",
+    "NoDamping",
+    "ViscousDamping",
+    "TextileFriction",
+    "CoulombFriction",
+    "IntegralController",
+    "Step",
+    "StepSequence",
+    "Sinusoid",
+    "ArrayReference",
+    "CallableReference",
+    "simulate",
+    "SimulationResult",
+    "SimulationWarning",
+    "MckibbenError",
+    "ParameterError",
+    "SimulationError",
+    "__version__",
+]

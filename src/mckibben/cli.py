@@ -1,0 +1,150 @@
+"""The ``mckibben`` command line: thin over the library (parse, call, print)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+from .errors import MckibbenError
+
+__all__ = ["main", "build_parser"]
+
+
+def _model_flags(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("model (Section 2.2 defaults)")
+    g.add_argument("--friction", choices=("none", "viscous", "textile", "coulomb"), default="viscous",
+                   help="damping law (default: viscous)")
+    g.add_argument("--xmax", type=float, default=0.1, help="maximum contraction x_max, m (0.1)")
+    g.add_argument("--load-ratio", type=float, default=0.1, help="r_M = M g / F_max (0.1)")
+    g.add_argument("--mass-ratio", type=float, default=0.05, help="r_m = m g / F_max (0.05)")
+    g.add_argument("--viscous-ratio", type=float, default=0.5, help="f_v / F_max, s/m (0.5)")
+    g.add_argument("--fs-ratio", type=float, default=0.1, help="F_s / F_max, textile/coulomb (0.1)")
+    g.add_argument("--fk-ratio", type=float, default=0.7, help="F_k / F_max, textile (0.7)")
+    g.add_argument("--vk", type=float, default=0.15, help="speed constant v_k, m/s (0.15)")
+    c = p.add_argument_group("controller")
+    c.add_argument("--ki", type=float, default=10.0, help="integral gain k_I, 1/(m s) (10)")
+    c.add_argument("--lag", type=float, default=0.05, help="first-order lag T, s (0.05; 0 = none)")
+    c.add_argument("--lag-on", choices=("control", "reference"), default="control",
+                   help="where the lag acts (default: control)")
+    c.add_argument("--anti-windup", action="store_true", help="conditional integration")
+    c.add_argument("--period", type=float, default=None,
+                   help="sampled controller period, s (default: continuous)")
+    r = p.add_argument_group("reference and horizon")
+    r.add_argument("--xd", type=float, default=0.07, help="step target x_d, m (0.07)")
+    r.add_argument("--reference", default=None,
+                   help="instead of --xd: step:X | step:X0:X1[:T] | steps:T0=X0,T1=X1,... | "
+                        "sine:OFFSET:AMP:FREQ (m, s, Hz)")
+    r.add_argument("--t-end", type=float, default=10.0, help="horizon, s (10)")
+    r.add_argument("--dt", type=float, default=1e-3, help="output step, s (0.001)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``mckibben`` command."""
+    parser = argparse.ArgumentParser(
+        prog="mckibben",
+        description="Single-integral-action control of McKibben muscles (Tondu 2014).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sim = sub.add_parser("simulate", help="simulate one closed-loop run")
+    _model_flags(sim)
+    sim.add_argument("--method", choices=("hybrid", "moreau"), default="hybrid",
+                     help="engine: event-driven hybrid (default) or Moreau-Jean time-stepping")
+    sim.add_argument("--json", action="store_true", help="print one JSON object of metrics")
+    sim.add_argument("--csv", metavar="PATH", help="write the trajectory as CSV")
+    sim.add_argument("--plot", metavar="PATH", help="write a PNG of the run")
+
+    rep = sub.add_parser("reproduce", help="write every reproduced figure and report.md")
+    rep.add_argument("--out", default="reproduce-out", help="output folder (reproduce-out)")
+    rep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    return parser
+
+
+def _simulate(args) -> int:
+    from .analysis.metrics import step_metrics
+    from .control.integral import IntegralController
+    from .control.reference import Step, parse_reference
+    from .models.plant import MusclePlant
+    from .sim.engine import simulate
+
+    plant = MusclePlant.from_ratios(
+        x_max=args.xmax,
+        load_ratio=args.load_ratio,
+        mass_ratio=args.mass_ratio,
+        friction=args.friction,
+        viscous_ratio=args.viscous_ratio,
+        fs_ratio=args.fs_ratio,
+        fk_ratio=args.fk_ratio,
+        vk=args.vk,
+    )
+    ctl = IntegralController(
+        k_i=args.ki, lag=args.lag, lag_on=args.lag_on, anti_windup=args.anti_windup, period=args.period
+    )
+    ref = parse_reference(args.reference) if args.reference else Step(args.xd)
+    import warnings
+
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        res = simulate(plant, ctl, ref, t_end=args.t_end, dt=args.dt, method=args.method)
+    target = float(ref.value(args.t_end))
+    met = step_metrics(res, x_target=target) if target != res.x[0] else None
+    out = {
+        "final_x_m": float(res.x[-1]),
+        "max_x_m": float(res.x.max()),
+        "overshoot_pct": met.overshoot_pct if met else None,
+        "t95_s": met.t95_s if met else None,
+        "steady_state_error_m": met.steady_state_error_m if met else None,
+        "tracking_error_min_m": float((res.x_ref - res.x).min()),
+        "tracking_error_max_m": float((res.x_ref - res.x).max()),
+        "saturated": res.saturated,
+        "limit_contact": res.limit_contact,
+        "settled": met.settled if met else None,
+        "stick_slip_transitions": res.stick_slip_transitions,
+        "diverged": res.diverged,
+        "counters": res.counters,
+        "warnings": list(res.warnings),
+        "method": res.method,
+    }
+    if args.csv:
+        res.to_csv(args.csv)
+    if args.plot:
+        from .report.figures import plot_result
+
+        plot_result(res, args.plot, title=f"{args.friction}, k_I = {args.ki:g}")
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for k, v in out.items():
+            if k != "counters":
+                print(f"{k:24s} {v}")
+    for w in res.warnings:
+        print(f"mckibben: warning: {w}", file=sys.stderr)
+    return 0
+
+
+def _reproduce(args) -> int:
+    from .report.reproduce import reproduce
+
+    t0 = time.perf_counter()
+    report = reproduce(args.out, progress=not args.no_progress)
+    print(f"wrote {report} ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status (2 for invalid input)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "simulate":
+            return _simulate(args)
+        return _reproduce(args)
+    except MckibbenError as exc:
+        print(f"mckibben: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,214 @@
+"""Position references ``x_d(t)`` (m) for the controllers.
+
+Every reference is a frozen object with a vectorised, right-continuous
+``value(t)`` (t in s, result in m), a ``t_end_hint`` and a short ``spec``.
+``parse_reference`` reads the CLI form (``step:X``, ``step:X0:X1[:T]``,
+``steps:T0=X0,T1=X1,...``, ``sine:OFFSET:AMPLITUDE:FREQ``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .._validate import validate_finite, validate_nonnegative, validate_positive
+from ..errors import ParameterError
+
+__all__ = [
+    "Step",
+    "StepSequence",
+    "Sinusoid",
+    "ArrayReference",
+    "CallableReference",
+    "as_reference",
+    "parse_reference",
+]
+
+
+@dataclass(frozen=True)
+class Step:
+    """A step from ``x0`` to ``x_d`` (m) at time ``t0`` (s)."""
+
+    x_d: float
+    t0: float = 0.0
+    x0: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "x_d", validate_finite("x_d", self.x_d))
+        object.__setattr__(self, "t0", validate_nonnegative("t0", self.t0, "s"))
+        object.__setattr__(self, "x0", validate_finite("x0", self.x0))
+
+    def value(self, t):
+        """Reference at times ``t`` (s), m."""
+        t = np.asarray(t, dtype=float)
+        return np.where(t >= self.t0, self.x_d, self.x0)
+
+    @property
+    def spec(self) -> str:
+        return f"step {self.x0:g} -> {self.x_d:g} m at {self.t0:g} s"
+
+
+@dataclass(frozen=True)
+class StepSequence:
+    """Piecewise-constant reference: level ``levels[i]`` (m) from ``times[i]`` (s) on.
+
+    Before ``times[0]`` the reference is ``levels[0]``.
+    """
+
+    times: tuple[float, ...]
+    levels: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        times = tuple(validate_nonnegative(f"times[{i}]", t, "s") for i, t in enumerate(self.times))
+        levels = tuple(validate_finite(f"levels[{i}]", x) for i, x in enumerate(self.levels))
+        if len(times) == 0 or len(times) != len(levels):
+            raise ParameterError(
+                "`times` and `levels` must be non-empty and of equal length; "
+                f"got {len(times)} and {len(levels)}"
+            )
+        if any(b <= a for a, b in zip(times, times[1:])):
+            raise ParameterError(f"`times` must be strictly increasing; got {list(times)}")
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "levels", levels)
+
+    def value(self, t):
+        """Reference at times ``t`` (s), m."""
+        t = np.asarray(t, dtype=float)
+        idx = np.searchsorted(np.asarray(self.times), t, side="right") - 1
+        return np.asarray(self.levels)[np.clip(idx, 0, None)]
+
+    @property
+    def spec(self) -> str:
+        return "steps " + ", ".join(f"{x:g} m@{t:g} s" for t, x in zip(self.times, self.levels))
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """``offset + amplitude * sin(2 pi f t + phase)``, m; ``frequency`` in Hz, ``phase`` in rad."""
+
+    offset: float
+    amplitude: float
+    frequency: float
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "offset", validate_finite("offset", self.offset))
+        object.__setattr__(self, "amplitude", validate_nonnegative("amplitude", self.amplitude, "m"))
+        object.__setattr__(self, "frequency", validate_positive("frequency", self.frequency, "Hz"))
+        object.__setattr__(self, "phase", validate_finite("phase", self.phase))
+
+    def value(self, t):
+        """Reference at times ``t`` (s), m."""
+        t = np.asarray(t, dtype=float)
+        return self.offset + self.amplitude * np.sin(2.0 * np.pi * self.frequency * t + self.phase)
+
+    @property
+    def spec(self) -> str:
+        return f"sine {self.offset:g} + {self.amplitude:g} sin(2 pi {self.frequency:g} t) m"
+
+
+@dataclass(frozen=True, eq=False)
+class ArrayReference:
+    """Samples ``x`` (m) at increasing times ``t`` (s), linearly interpolated, held outside."""
+
+    t: np.ndarray
+    x: np.ndarray
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.t, dtype=float)
+        x = np.asarray(self.x, dtype=float)
+        if t.ndim != 1 or x.shape != t.shape or t.size < 1:
+            raise ParameterError(
+                f"`t` and `x` must be 1-D arrays of equal, non-zero length; got shapes {t.shape} and {x.shape}"
+            )
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(x))):
+            raise ParameterError("`t` and `x` must be finite; got NaN or infinite values")
+        if np.any(np.diff(t) <= 0):
+            raise ParameterError("`t` must be strictly increasing")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "x", x)
+
+    def value(self, t):
+        """Reference at times ``t`` (s), m."""
+        return np.interp(np.asarray(t, dtype=float), self.t, self.x)
+
+    @property
+    def spec(self) -> str:
+        return f"array of {self.t.size} samples"
+
+
+@dataclass(frozen=True, eq=False)
+class CallableReference:
+    """Wraps ``fn(t) -> x`` (s -> m); ``fn`` is called with a NumPy array of times."""
+
+    fn: Callable
+
+    def __post_init__(self) -> None:
+        if not callable(self.fn):
+            raise ParameterError(f"`fn` must be callable; got {type(self.fn).__name__}")
+
+    def value(self, t):
+        """Reference at times ``t`` (s), m."""
+        t = np.asarray(t, dtype=float)
+        out = np.asarray(self.fn(t), dtype=float)
+        if out.shape != t.shape:
+            out = np.broadcast_to(out, t.shape).astype(float)
+        return out
+
+    @property
+    def spec(self) -> str:
+        return f"callable {getattr(self.fn, '__name__', 'fn')}"
+
+
+Reference = Step | StepSequence | Sinusoid | ArrayReference | CallableReference
+_REFERENCES = (Step, StepSequence, Sinusoid, ArrayReference, CallableReference)
+
+
+def as_reference(ref) -> Reference:
+    """Accept a reference object, a constant (m, a step at t = 0) or a callable."""
+    if isinstance(ref, _REFERENCES):
+        return ref
+    if callable(ref):
+        return CallableReference(ref)
+    if isinstance(ref, (int, float)) and not isinstance(ref, bool):
+        return Step(float(ref))
+    raise ParameterError(
+        "`reference` must be a reference object, a number (m) or a callable t -> x; "
+        f"got {type(ref).__name__}"
+    )
+
+
+def parse_reference(text: str) -> Reference:
+    """Parse ``step:X``, ``step:X0:X1[:T0]``, ``steps:T0=X0,T1=X1,...`` or ``sine:OFF:AMP:FREQ``.
+
+    Positions in m, times in s, frequency in Hz.
+    """
+    kind, _, rest = text.partition(":")
+    try:
+        if kind == "step":
+            parts = [float(p) for p in rest.split(":")]
+            if len(parts) == 1:
+                return Step(parts[0])
+            if len(parts) == 2:
+                return StepSequence((0.0, 1.0), (parts[0], parts[1]))
+            if len(parts) == 3:
+                return StepSequence((0.0, parts[2]), (parts[0], parts[1]))
+        elif kind == "steps":
+            pairs = [p.split("=") for p in rest.split(",")]
+            return StepSequence(
+                tuple(float(t) for t, _ in pairs), tuple(float(x) for _, x in pairs)
+            )
+        elif kind == "sine":
+            parts = [float(p) for p in rest.split(":")]
+            if len(parts) in (3, 4):
+                return Sinusoid(*parts)
+    except ValueError as exc:
+        if isinstance(exc, ParameterError):
+            raise
+        raise ParameterError(f"`reference` {text!r} has a non-numeric field ({exc})") from None
+    raise ParameterError(
+        f"`reference` must look like step:X, step:X0:X1[:T], steps:T0=X0,T1=X1,... "
+        f"or sine:OFFSET:AMPLITUDE:FREQ; got {text!r}"
+    )

@@ -1,0 +1,159 @@
+"""The muscle + load plant of Eq. (3), and its normalised form Eq. (4)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validate import (
+    validate_choice,
+    validate_nonnegative,
+    validate_positive,
+)
+from ..errors import ParameterError
+from .friction import (
+    DAMPING_LAWS,
+    CoulombFriction,
+    DampingLaw,
+    NoDamping,
+    TextileFriction,
+    ViscousDamping,
+)
+from .mechanics import STANDARD_GRAVITY, Load
+from .muscle import PhenomenologicalMuscle
+
+__all__ = ["MusclePlant", "FRICTION_NAMES"]
+
+FRICTION_NAMES = ("none", "viscous", "textile", "coulomb")
+
+
+@dataclass(frozen=True)
+class MusclePlant:
+    """A phenomenological muscle lifting a load, with a damping law.
+
+    States: contraction ``x`` (m, 0 at rest length, positive when shortening)
+    and its rate ``v`` (m/s). Input: activation ``u`` in [0, 1].
+    Dynamics, Eq. (3): ``(M + m) a = u F_max (1 - x/x_max)^+ - F_damp(u, v) - M g``.
+    Unilateral limits: ``0 <= x <= x_max`` (a rest stop at 0 the muscle cannot
+    lengthen past, a hard stop at ``x_max``); impacts on them are inelastic.
+
+    Parameters
+    ----------
+    muscle : PhenomenologicalMuscle
+    load : Load
+    damping : NoDamping | ViscousDamping | TextileFriction | CoulombFriction
+
+    References
+    ----------
+    Tondu 2014, Eq. (1)-(6).
+    """
+
+    muscle: PhenomenologicalMuscle
+    load: Load
+    damping: DampingLaw
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.muscle, PhenomenologicalMuscle):
+            raise ParameterError(
+                f"`muscle` must be a PhenomenologicalMuscle; got {type(self.muscle).__name__}"
+            )
+        if not isinstance(self.load, Load):
+            raise ParameterError(f"`load` must be a Load; got {type(self.load).__name__}")
+        if not isinstance(self.damping, DAMPING_LAWS):
+            names = ", ".join(c.__name__ for c in DAMPING_LAWS)
+            raise ParameterError(
+                f"`damping` must be one of {names}; got {type(self.damping).__name__}"
+            )
+
+    # -- normalised view, Eq. (4) -------------------------------------------------
+    @property
+    def x_max(self) -> float:
+        """Maximum contraction, m."""
+        return self.muscle.x_max
+
+    @property
+    def load_ratio(self) -> float:
+        """``r_M = M g / F_max`` (dimensionless)."""
+        return self.load.weight / self.muscle.f_max
+
+    @property
+    def mass_ratio(self) -> float:
+        """``r_m = m g / F_max`` (dimensionless)."""
+        return self.load.mobile_mass * self.load.g / self.muscle.f_max
+
+    @property
+    def accel_gain(self) -> float:
+        """``F_max / (M + m) = g / (r_M + r_m)``, m/s^2 per unit normalised force."""
+        return self.muscle.f_max / self.load.total_mass
+
+    @classmethod
+    def from_ratios(
+        cls,
+        *,
+        x_max: float = 0.1,
+        load_ratio: float = 0.1,
+        mass_ratio: float = 0.05,
+        friction: str = "viscous",
+        viscous_ratio: float = 0.5,
+        fs_ratio: float = 0.1,
+        fk_ratio: float = 0.7,
+        vk: float = 0.15,
+        f_max: float = 1000.0,
+        g: float = STANDARD_GRAVITY,
+    ) -> "MusclePlant":
+        """Build the plant from the normalised parameters of Eq. (4).
+
+        The defaults are those of Section 2.2 (x_max = 10 cm, r_M = 0.1,
+        r_m = 0.05, f_v/F_max = 0.5 s/m, F_s/F_max = 0.1, F_k/F_max = 0.7,
+        v_k = 0.15 m/s). The trajectories depend on ratios only; ``f_max``
+        (N) just sets the force scale of reported forces.
+
+        Parameters
+        ----------
+        x_max : float
+            m. ``load_ratio`` ``r_M = M g/F_max`` and ``mass_ratio``
+            ``r_m = m g/F_max`` are dimensionless (>= 0, sum > 0).
+        friction : {"none", "viscous", "textile", "coulomb"}
+            Damping law. ``viscous_ratio`` (s/m) is used by "viscous";
+            ``fs_ratio``, ``fk_ratio``, ``vk`` (m/s) by "textile";
+            ``fs_ratio`` by "coulomb".
+        """
+        friction = validate_choice("friction", friction, FRICTION_NAMES)
+        f_max = validate_positive("f_max", f_max, "N")
+        g = validate_positive("g", g, "m/s^2")
+        r_M = validate_nonnegative("load_ratio", load_ratio)
+        r_m = validate_nonnegative("mass_ratio", mass_ratio)
+        if r_M + r_m <= 0.0:
+            raise ParameterError(
+                "`load_ratio + mass_ratio` must be > 0 (the moving part needs inertia); "
+                f"got {r_M:g} + {r_m:g}"
+            )
+        damping: DampingLaw
+        if friction == "none":
+            damping = NoDamping()
+        elif friction == "viscous":
+            damping = ViscousDamping.from_ratio(viscous_ratio, f_max)
+        elif friction == "textile":
+            damping = TextileFriction.from_ratios(fs_ratio, fk_ratio, vk, f_max)
+        else:
+            damping = CoulombFriction.from_ratio(fs_ratio, f_max)
+        muscle = PhenomenologicalMuscle(f_max=f_max, x_max=x_max)
+        load = Load(mass=r_M * f_max / g, mobile_mass=r_m * f_max / g, g=g)
+        return cls(muscle=muscle, load=load, damping=damping)
+
+    def kernel_parameters(self) -> np.ndarray:
+        """Flat float64 array read by the compiled engines (see ``sim._kernels``)."""
+        law, c_v, r_s, r_k, v_k = self.damping.kernel_coefficients(self.muscle.f_max)
+        return np.array(
+            [self.x_max, self.accel_gain, self.load_ratio, float(law), c_v, r_s, r_k, v_k],
+            dtype=np.float64,
+        )
+
+    def net_force(self, u, x, v):
+        """Net force on the moving mass for ``v != 0``, N (limits not applied)."""
+        return (
+            self.muscle.force(u, x)
+            - self.damping.force(u, v)
+            - self.load.weight
+        )

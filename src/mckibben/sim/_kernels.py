@@ -1,0 +1,761 @@
+"""Compiled simulation kernels: plain functions of floats and arrays.
+
+Units inside the kernels: positions in m, speeds in m/s, time in s, forces
+divided by ``F_max`` (dimensionless), so the acceleration is
+``G * (u * A(x) - f - r_M)`` with ``G = F_max / (M + m)`` (m/s^2).
+
+Plant parameter array ``p`` (see ``MusclePlant.kernel_parameters``)::
+
+    p[0] x_max   p[1] G   p[2] r_M   p[3] law   p[4] c_v   p[5] r_s   p[6] r_k   p[7] v_k
+
+Controller parameter array ``c``::
+
+    c[0] k_I  c[1] lag T  c[2] lag on reference (0/1)  c[3] anti-windup (0/1)
+    c[4] sampled (0/1)  c[5] controller period (s)  c[6] output steps per period
+
+In continuous mode a reference lag is applied by the caller (the reference
+arrays are pre-filtered), so ``c[2]`` is read only by the sampled law.
+
+Modes (recorded at every output sample): 0 slip, 1 stick (mid-stroke),
+2 resting on the rest stop x = 0, 3 held at the hard stop x = x_max.
+
+Counters array ``cnt`` (int64): 0 stick->slip + slip->stick transitions,
+1 contacts with the hard stop x_max, 2 landings on the rest stop after a
+lift-off, 3 lift-offs, 4 reversals through v = 0 without sticking, 5 events
+located, 6 RK4 substeps, 7 intervals where the event guard tripped (Zeno),
+8 index of the first non-finite state (-1 if none).
+
+References
+----------
+Tondu 2014, Eq. (3)-(7).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..control._law import integral_step
+
+SLIP = 0
+STICK = 1
+REST_LOW = 2
+REST_HIGH = 3
+
+_MAX_EVENTS_PER_INTERVAL = 200
+
+
+# --------------------------------------------------------------------- physics
+@njit(cache=True)
+def _friction(u, v, s, law, cv, rs, rk, vk):
+    """Normalised damping force; for the stiction laws the sliding sign ``s`` is fixed."""
+    if law == 1:
+        return cv * v
+    if law == 2:
+        a = s * v
+        if a < 0.0:
+            a = 0.0
+        return u * s * ((rs - rk) * math.exp(-a / vk) + rk)
+    if law == 3:
+        return u * s * rs
+    return 0.0
+
+
+@njit(cache=True)
+def _shape(x, xmax):
+    a = 1.0 - x / xmax
+    return a if a > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _clip01(a):
+    if a < 0.0:
+        return 0.0
+    if a > 1.0:
+        return 1.0
+    return a
+
+
+@njit(cache=True)
+def _applied(z, w, ki, lag, sampled, uhold):
+    if sampled:
+        return uhold
+    if lag > 0.0:
+        return w
+    return _clip01(ki * z)
+
+
+@njit(cache=True)
+def _deriv(x, v, z, w, r, s, p, ki, lag, aw, sampled, uhold):
+    u = _applied(z, w, ki, lag, sampled, uhold)
+    f = _friction(u, v, s, int(p[3]), p[4], p[5], p[6], p[7])
+    dv = p[1] * (u * _shape(x, p[0]) - f - p[2])
+    if sampled:
+        return v, dv, 0.0, 0.0
+    e = r - x
+    if aw:
+        kz = ki * z
+        if (kz >= 1.0 and e > 0.0) or (kz <= 0.0 and e < 0.0):
+            e = 0.0
+    dw = 0.0
+    if lag > 0.0:
+        dw = (_clip01(ki * z) - w) / lag
+    return v, dv, e, dw
+
+
+@njit(cache=True)
+def _rk4(x, v, z, w, tau, hs, ra, r1, s, p, ki, lag, aw, sampled, uhold):
+    """One classical RK4 step; returns the new state and the start acceleration."""
+    r0 = ra + r1 * tau
+    rm = r0 + r1 * 0.5 * hs
+    re = r0 + r1 * hs
+    k1x, k1v, k1z, k1w = _deriv(x, v, z, w, r0, s, p, ki, lag, aw, sampled, uhold)
+    h2 = 0.5 * hs
+    k2x, k2v, k2z, k2w = _deriv(
+        x + h2 * k1x, v + h2 * k1v, z + h2 * k1z, w + h2 * k1w, rm, s, p, ki, lag, aw, sampled, uhold
+    )
+    k3x, k3v, k3z, k3w = _deriv(
+        x + h2 * k2x, v + h2 * k2v, z + h2 * k2z, w + h2 * k2w, rm, s, p, ki, lag, aw, sampled, uhold
+    )
+    k4x, k4v, k4z, k4w = _deriv(
+        x + hs * k3x, v + hs * k3v, z + hs * k3z, w + hs * k3w, re, s, p, ki, lag, aw, sampled, uhold
+    )
+    c = hs / 6.0
+    xn = x + c * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+    vn = v + c * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+    zn = z + c * (k1z + 2.0 * k2z + 2.0 * k3z + k4z)
+    wn = w + c * (k1w + 2.0 * k2w + 2.0 * k3w + k4w)
+    if aw and not sampled:
+        zmax = 1.0 / ki
+        if zn > zmax:
+            zn = zmax
+        elif zn < 0.0:
+            zn = 0.0
+    return xn, vn, zn, wn, k1v
+
+
+@njit(cache=True)
+def _decide(x, u, p, rs_eff):
+    """Mode and sliding direction of a body at rest (v = 0) at ``x`` under ``u``."""
+    xmax = p[0]
+    shape = _shape(x, xmax)
+    rM = p[2]
+    at_low = x <= 0.0
+    at_high = x >= xmax
+    # Same arithmetic as _breakaway_margin, so the two tests never disagree.
+    if not at_high and u * (shape - rs_eff) - rM > 0.0:
+        return SLIP, 1.0
+    if not at_low and rM - u * (shape + rs_eff) > 0.0:
+        return SLIP, -1.0
+    if at_low:
+        return REST_LOW, 0.0
+    if at_high:
+        return REST_HIGH, 0.0
+    return STICK, 0.0
+
+
+@njit(cache=True)
+def _breakaway_margin(u, shape, rM, rs_eff, at_low, at_high):
+    """> 0 once the net force beats static friction in an allowed direction."""
+    g = -1.0e300
+    if not at_high:
+        g = u * (shape - rs_eff) - rM
+    if not at_low:
+        gd = rM - u * (shape + rs_eff)
+        if gd > g:
+            g = gd
+    return g
+
+
+# ----------------------------------------------------- stick phase, closed form
+@njit(cache=True)
+def _add_roots(a, b, c, lo, hi, out, n):
+    """Append the roots of a s^2 + b s + c = 0 lying strictly inside (lo, hi)."""
+    if a == 0.0:
+        if b != 0.0:
+            s = -c / b
+            if lo < s < hi:
+                out[n] = s
+                n += 1
+        return n
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0:
+        return n
+    sq = math.sqrt(disc)
+    q = -0.5 * (b + sq) if b >= 0.0 else -0.5 * (b - sq)
+    if q != 0.0:
+        s1 = q / a
+        s2 = c / q
+    else:
+        s1 = 0.0
+        s2 = 0.0
+    if lo < s1 < hi:
+        out[n] = s1
+        n += 1
+    if s2 != s1 and lo < s2 < hi:
+        out[n] = s2
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _sort_prefix(a, n):
+    for i in range(1, n):
+        key = a[i]
+        j = i - 1
+        while j >= 0 and a[j] > key:
+            a[j + 1] = a[j]
+            j -= 1
+        a[j + 1] = key
+
+
+@njit(cache=True)
+def _stuck_pieces(z, e0, r1, L, ki, aw, bp, pc, zc):
+    """Piecewise-polynomial integral and command over a stuck interval [0, L].
+
+    While stuck, x is constant and the error is ``e0 + r1 s``, so the integral
+    is quadratic in s and the clipped command is piecewise quadratic. On
+    piece j, local time s from ``bp[j]``: ``u_c = pc[j,0] + pc[j,1] s + pc[j,2] s^2``
+    and likewise ``z`` with ``zc``. Returns the number of pieces.
+    """
+    roots = np.empty(8)
+    if not aw:
+        n = 0
+        a = 0.5 * r1 * ki
+        n = _add_roots(a, ki * e0, ki * z, 0.0, L, roots, n)
+        n = _add_roots(a, ki * e0, ki * z - 1.0, 0.0, L, roots, n)
+        _sort_prefix(roots, n)
+        bp[0] = 0.0
+        for i in range(n):
+            bp[i + 1] = roots[i]
+        bp[n + 1] = L
+        m = n + 1
+        for j in range(m):
+            t0 = bp[j]
+            zs = z + e0 * t0 + 0.5 * r1 * t0 * t0
+            zc[j, 0] = zs
+            zc[j, 1] = e0 + r1 * t0
+            zc[j, 2] = 0.5 * r1
+            tm = 0.5 * (bp[j + 1] - t0)
+            qm = ki * (zs + zc[j, 1] * tm + zc[j, 2] * tm * tm)
+            if qm <= 0.0:
+                pc[j, 0] = 0.0
+                pc[j, 1] = 0.0
+                pc[j, 2] = 0.0
+            elif qm >= 1.0:
+                pc[j, 0] = 1.0
+                pc[j, 1] = 0.0
+                pc[j, 2] = 0.0
+            else:
+                pc[j, 0] = ki * zc[j, 0]
+                pc[j, 1] = ki * zc[j, 1]
+                pc[j, 2] = ki * zc[j, 2]
+        return m
+    # Conditional integration: the integral is projected onto [0, 1/k_I].
+    zmax = 1.0 / ki
+    cuts = np.empty(3)
+    nc = 0
+    cuts[nc] = 0.0
+    nc += 1
+    if r1 != 0.0:
+        se = -e0 / r1
+        if 0.0 < se < L:
+            cuts[nc] = se
+            nc += 1
+    cuts[nc] = L
+    nc += 1
+    m = 0
+    zs = z
+    for i in range(nc - 1):
+        t0 = cuts[i]
+        t1 = cuts[i + 1]
+        es = e0 + r1 * t0
+        tm = 0.5 * (t1 - t0)
+        em = es + r1 * tm
+        bound = zmax if em > 0.0 else 0.0
+        moving = (em > 0.0 and zs < zmax) or (em < 0.0 and zs > 0.0)
+        if moving:
+            tmp = np.empty(2)
+            nh = _add_roots(0.5 * r1, es, zs - bound, 0.0, t1 - t0, tmp, 0)
+            hit = t1 - t0
+            for k in range(nh):
+                if tmp[k] < hit:
+                    hit = tmp[k]
+            bp[m] = t0
+            zc[m, 0] = zs
+            zc[m, 1] = es
+            zc[m, 2] = 0.5 * r1
+            m += 1
+            if hit < t1 - t0:
+                bp[m] = t0 + hit
+                zc[m, 0] = bound
+                zc[m, 1] = 0.0
+                zc[m, 2] = 0.0
+                m += 1
+                zs = bound
+            else:
+                d = t1 - t0
+                zs = zs + es * d + 0.5 * r1 * d * d
+                if zs > zmax:
+                    zs = zmax
+                elif zs < 0.0:
+                    zs = 0.0
+        else:
+            bp[m] = t0
+            zc[m, 0] = zs
+            zc[m, 1] = 0.0
+            zc[m, 2] = 0.0
+            m += 1
+    bp[m] = L
+    for j in range(m):
+        pc[j, 0] = ki * zc[j, 0]
+        pc[j, 1] = ki * zc[j, 1]
+        pc[j, 2] = ki * zc[j, 2]
+    return m
+
+
+@njit(cache=True)
+def _lag_at(c0, c1, c2, wstart, s, lag):
+    """Exact response of ``T w' = q(s) - w`` to the quadratic ``q`` after time ``s``."""
+    p0 = c0 - lag * c1 + 2.0 * lag * lag * c2
+    p1 = c1 - 2.0 * lag * c2
+    return p0 + p1 * s + c2 * s * s + (wstart - p0) * math.exp(-s / lag)
+
+
+@njit(cache=True)
+def _stuck_eval(sig, m, bp, pc, zc, ws, lag):
+    """Integral z, lag state w and applied u at local time ``sig``."""
+    j = 0
+    while j < m - 1 and sig > bp[j + 1]:
+        j += 1
+    s = sig - bp[j]
+    zv = zc[j, 0] + zc[j, 1] * s + zc[j, 2] * s * s
+    uc = pc[j, 0] + pc[j, 1] * s + pc[j, 2] * s * s
+    uc = _clip01(uc)
+    if lag > 0.0:
+        wv = _lag_at(pc[j, 0], pc[j, 1], pc[j, 2], ws[j], s, lag)
+        return zv, wv, wv
+    return zv, 0.0, uc
+
+
+@njit(cache=True)
+def _stuck_advance(z, w, e0, r1, L, x, p, rs_eff, at_low, at_high, ki, lag, aw, bp, pc, zc, ws):
+    """Advance a stuck state over at most L seconds without integrating anything.
+
+    Returns ``(sigma, z, w, broke)``: the breakaway time (or L), the states
+    there, and whether static friction gave way.
+    """
+    m = _stuck_pieces(z, e0, r1, L, ki, aw, bp, pc, zc)
+    if lag > 0.0:
+        ws[0] = w
+        for j in range(1, m):
+            d = bp[j] - bp[j - 1]
+            ws[j] = _lag_at(pc[j - 1, 0], pc[j - 1, 1], pc[j - 1, 2], ws[j - 1], d, lag)
+    shape = _shape(x, p[0])
+    rM = p[2]
+    zv, wv, uv = _stuck_eval(0.0, m, bp, pc, zc, ws, lag)
+    if _breakaway_margin(uv, shape, rM, rs_eff, at_low, at_high) > 0.0:
+        return 0.0, z, w, True
+    nsamp = 8
+    prev = 0.0
+    for j in range(m):
+        a = bp[j]
+        b = bp[j + 1]
+        for i in range(1, nsamp + 1):
+            sig = a + (b - a) * i / nsamp
+            zv, wv, uv = _stuck_eval(sig, m, bp, pc, zc, ws, lag)
+            if _breakaway_margin(uv, shape, rM, rs_eff, at_low, at_high) > 0.0:
+                lo = prev
+                hi = sig
+                for _ in range(100):
+                    mid = 0.5 * (lo + hi)
+                    if mid <= lo or mid >= hi:
+                        break
+                    zv, wv, uv = _stuck_eval(mid, m, bp, pc, zc, ws, lag)
+                    if _breakaway_margin(uv, shape, rM, rs_eff, at_low, at_high) > 0.0:
+                        hi = mid
+                    else:
+                        lo = mid
+                zv, wv, uv = _stuck_eval(hi, m, bp, pc, zc, ws, lag)
+                return hi, zv, wv, True
+            prev = sig
+    zv, wv, uv = _stuck_eval(L, m, bp, pc, zc, ws, lag)
+    return L, zv, wv, False
+
+
+# ------------------------------------------------------------ event location
+@njit(cache=True)
+def _hermite(f0, f1, d0, d1, hs, th):
+    t2 = th * th
+    t3 = t2 * th
+    return (
+        (2.0 * t3 - 3.0 * t2 + 1.0) * f0
+        + (t3 - 2.0 * t2 + th) * hs * d0
+        + (-2.0 * t3 + 3.0 * t2) * f1
+        + (t3 - t2) * hs * d1
+    )
+
+
+@njit(cache=True)
+def _first_crossing(f0, f1, d0, d1, hs, level, sign):
+    """Fraction of the step at which ``sign*(f - level)`` first drops to <= 0."""
+    g0 = sign * (f0 - level)
+    if g0 <= 0.0:
+        return 0.0
+    # Scan the interpolant so an earlier double crossing is not skipped.
+    prev = 0.0
+    for i in range(1, 9):
+        th = i / 8.0
+        g = sign * (_hermite(f0, f1, d0, d1, hs, th) - level)
+        if i == 8:
+            g = sign * (f1 - level)
+        if g <= 0.0:
+            lo = prev
+            hi = th
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                gm = sign * (_hermite(f0, f1, d0, d1, hs, mid) - level)
+                if gm <= 0.0:
+                    hi = mid
+                else:
+                    lo = mid
+            return hi
+        prev = th
+    return 2.0
+
+
+# --------------------------------------------------------------- hybrid engine
+@njit(cache=True)
+def simulate_hybrid(p, c, ra, rb, dt, nsub, x0, z0, w0, xs, vs, zs, ws_out, us, modes, cnt):
+    """Event-driven hybrid simulation over ``len(ra)`` output intervals of ``dt``.
+
+    In slip the friction sign is fixed and the field is smooth: RK4 substeps
+    (``nsub`` per interval) with root-finding on a cubic Hermite interpolant
+    for v = 0 and the two stops, then an exact partial step to the event.
+    In stick (and at rest on a stop) nothing is integrated: x is constant,
+    the integral and the lag have closed forms, and the breakaway instant is
+    the first root of the algebraic stick test ``|u A(x) - r_M| <= u r_s``.
+    """
+    xmax = p[0]
+    law = int(p[3])
+    stiction = law == 2 or law == 3
+    rs_eff = p[5] if stiction else 0.0
+    ki = c[0]
+    lag = c[1]
+    lag_ref = c[2] != 0.0
+    aw = c[3] != 0.0
+    sampled = c[4] != 0.0
+    period = c[5]
+    per = int(c[6])
+    n = ra.shape[0]
+
+    bp = np.empty(9)
+    pc = np.empty((8, 3))
+    zcoef = np.empty((8, 3))
+    wst = np.empty(8)
+
+    x = x0
+    v = 0.0
+    z = z0
+    w = w0
+    uhold = 0.0
+    if sampled:
+        uhold = 0.0
+    u_now = _applied(z, w, ki, lag, sampled, uhold)
+    mode, s = _decide(x, u_now, p, rs_eff)
+    if mode != SLIP:
+        v = 0.0
+    hsub = dt / nsub
+    for i in range(cnt.shape[0]):
+        cnt[i] = 0
+    cnt[8] = -1
+
+    xs[0] = x
+    vs[0] = v
+    zs[0] = z
+    ws_out[0] = w
+    us[0] = u_now
+    modes[0] = mode
+
+    for k in range(n):
+        r_a = ra[k]
+        r1 = (rb[k] - r_a) / dt
+        if sampled and k % per == 0:
+            uhold, z, w = integral_step(z, w, r_a, x, period, ki, lag, lag_ref, aw)
+            if mode != SLIP:
+                m2, s2 = _decide(x, uhold, p, rs_eff)
+                if m2 == SLIP:
+                    if mode == STICK:
+                        cnt[0] += 1
+                    elif mode == REST_LOW:
+                        cnt[3] += 1
+                    mode = SLIP
+                    s = s2
+        tau = 0.0
+        events = 0
+        while tau < dt:
+            if mode == SLIP:
+                hs = hsub
+                if tau + hs > dt * (1.0 - 1e-12):
+                    hs = dt - tau
+                sdir = s if stiction else 1.0
+                x1, v1, z1, w1, a0 = _rk4(x, v, z, w, tau, hs, r_a, r1, sdir, p, ki, lag, aw, sampled, uhold)
+                cnt[6] += 1
+                th_v = 2.0
+                th_lo = 2.0
+                th_hi = 2.0
+                if stiction and sdir * v1 <= 0.0 and v == 0.0:
+                    # Fresh slip from rest: the acceleration starts at zero
+                    # (the breakaway root), so a wrong-signed v1 is rounding;
+                    # re-test the stick condition at the end of the substep.
+                    th_v = 1.0
+                elif stiction and sdir * v1 <= 0.0:
+                    d1 = _deriv(x1, v1, z1, w1, r_a + r1 * (tau + hs), sdir, p, ki, lag, aw, sampled, uhold)[1]
+                    th_v = _first_crossing(v, v1, a0, d1, hs, 0.0, sdir)
+                if x1 < 0.0:
+                    th_lo = _first_crossing(x, x1, v, v1, hs, 0.0, 1.0)
+                if x1 > xmax:
+                    th_hi = _first_crossing(x, x1, v, v1, hs, xmax, -1.0)
+                th = min(th_v, min(th_lo, th_hi))
+                if th > 1.0:
+                    x, v, z, w = x1, v1, z1, w1
+                    tau += hs
+                    if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(z)):
+                        break
+                    continue
+                events += 1
+                cnt[5] += 1
+                fresh = v == 0.0
+                if th > 0.0:
+                    x, v, z, w, _ = _rk4(x, v, z, w, tau, th * hs, r_a, r1, sdir, p, ki, lag, aw, sampled, uhold)
+                    cnt[6] += 1
+                    tau += th * hs
+                v = 0.0
+                if th == th_lo:
+                    x = 0.0
+                    cnt[2] += 1
+                elif th == th_hi:
+                    x = xmax
+                    cnt[1] += 1
+                else:
+                    if x < 0.0:
+                        x = 0.0
+                    elif x > xmax:
+                        x = xmax
+                u_now = _applied(z, w, ki, lag, sampled, uhold)
+                mode, s_new = _decide(x, u_now, p, rs_eff)
+                if th == th_v and th < th_lo and th < th_hi:
+                    if mode == STICK:
+                        cnt[0] += 1
+                    elif mode == SLIP and not fresh:
+                        cnt[4] += 1
+                if mode == SLIP:
+                    s = s_new
+                if events > _MAX_EVENTS_PER_INTERVAL:
+                    cnt[7] += 1
+                    break
+            else:
+                at_low = mode == REST_LOW
+                at_high = mode == REST_HIGH
+                L = dt - tau
+                if sampled:
+                    # The held command cannot change between samples: the
+                    # stick test was settled at the sample instant.
+                    tau = dt
+                    continue
+                e0 = (r_a + r1 * tau) - x
+                sig, z, w, broke = _stuck_advance(
+                    z, w, e0, r1, L, x, p, rs_eff, at_low, at_high, ki, lag, aw, bp, pc, zcoef, wst
+                )
+                if not broke:
+                    tau = dt
+                    continue
+                tau += sig
+                events += 1
+                cnt[5] += 1
+                u_now = _applied(z, w, ki, lag, sampled, uhold)
+                m2, s2 = _decide(x, u_now, p, rs_eff)
+                if m2 != SLIP:
+                    # At the breakaway root the margin is positive by rounding
+                    # only; push the direction from the margin itself.
+                    shape = _shape(x, xmax)
+                    up = (not at_high) and (u_now * (shape - rs_eff) - p[2] > 0.0)
+                    s2 = 1.0 if up else -1.0
+                if mode == STICK:
+                    cnt[0] += 1
+                elif mode == REST_LOW:
+                    cnt[3] += 1
+                mode = SLIP
+                s = s2
+                if events > _MAX_EVENTS_PER_INTERVAL:
+                    cnt[7] += 1
+                    break
+        if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(z) and math.isfinite(w)):
+            cnt[8] = k + 1
+            for j in range(k + 1, n + 1):
+                xs[j] = np.nan
+                vs[j] = np.nan
+                zs[j] = np.nan
+                ws_out[j] = np.nan
+                us[j] = np.nan
+                modes[j] = -1
+            return
+        xs[k + 1] = x
+        vs[k + 1] = v
+        zs[k + 1] = z
+        ws_out[k + 1] = w
+        us[k + 1] = _applied(z, w, ki, lag, sampled, uhold)
+        modes[k + 1] = mode
+
+
+# ----------------------------------------------------- Moreau-Jean time-stepping
+@njit(cache=True)
+def _mj_speed(b, cap, hgu, rs, rk, vk):
+    """Solve ``w + hgu * phi(w) = |b|`` (w > 0) for the textile law; monotone for F_k >= F_s."""
+    target = abs(b)
+    lo = 0.0
+    hi = target
+    wv = max(target - hgu * rk, 0.5 * target)
+    for _ in range(100):
+        ph = (rs - rk) * math.exp(-wv / vk) + rk
+        g = wv + hgu * ph - target
+        if g > 0.0:
+            hi = wv
+        else:
+            lo = wv
+        dg = 1.0 - hgu * (rs - rk) / vk * math.exp(-wv / vk)
+        step_ok = False
+        if dg > 0.0:
+            wn = wv - g / dg
+            if lo < wn < hi:
+                step_ok = True
+        if not step_ok:
+            wn = 0.5 * (lo + hi)
+        if abs(wn - wv) <= 1e-15 * (1.0 + target):
+            wv = wn
+            break
+        wv = wn
+    return wv
+
+
+@njit(cache=True)
+def simulate_moreau(p, c, ra, rb, dt, x0, z0, w0, xs, vs, zs, ws_out, us, modes, cnt):
+    """First-order implicit (Moreau-Jean) time-stepping with set-valued friction.
+
+    Per step: the impulse of every force but friction gives a free speed b;
+    if ``|b| <= h G u r_s`` the new speed is exactly 0 (stick), else a
+    monotone scalar solve gives the sliding speed; the stops are
+    inelastic projections. Control is explicit (integral at the step start).
+    Used as an independent oracle for the hybrid engine.
+    """
+    xmax = p[0]
+    G = p[1]
+    rM = p[2]
+    law = int(p[3])
+    cv = p[4]
+    rs = p[5]
+    rk = p[6]
+    vk = p[7]
+    ki = c[0]
+    lag = c[1]
+    lag_ref = c[2] != 0.0
+    aw = c[3] != 0.0
+    sampled = c[4] != 0.0
+    period = c[5]
+    per = int(c[6])
+    n = ra.shape[0]
+    for i in range(cnt.shape[0]):
+        cnt[i] = 0
+    cnt[8] = -1
+    a_lag = -math.expm1(-dt / lag) if lag > 0.0 else 1.0
+    x = x0
+    v = 0.0
+    z = z0
+    w = w0
+    uhold = 0.0
+    u = _applied(z, w, ki, lag, sampled, uhold)
+    mode = REST_LOW if x <= 0.0 else STICK
+    lifted = False
+    xs[0] = x
+    vs[0] = v
+    zs[0] = z
+    ws_out[0] = w
+    us[0] = u
+    modes[0] = mode
+    for k in range(n):
+        if sampled:
+            if k % per == 0:
+                uhold, z, w = integral_step(z, w, ra[k], x, period, ki, lag, lag_ref, aw)
+            u = uhold
+        else:
+            if lag > 0.0:
+                u = w
+            else:
+                u = _clip01(ki * z)
+            e = ra[k] - x
+            z = z + dt * e
+            if aw:
+                if z > 1.0 / ki:
+                    z = 1.0 / ki
+                elif z < 0.0:
+                    z = 0.0
+            if lag > 0.0:
+                w = w + a_lag * (_clip01(ki * z) - w)
+        b = v + dt * G * (u * _shape(x, xmax) - rM)
+        if law == 1:
+            vn = b / (1.0 + dt * G * cv)
+        elif law == 2 or law == 3:
+            cap = dt * G * u * rs
+            if abs(b) <= cap:
+                vn = 0.0
+            else:
+                sgn = 1.0 if b > 0.0 else -1.0
+                if law == 3:
+                    vn = sgn * (abs(b) - cap)
+                else:
+                    vn = sgn * _mj_speed(b, cap, dt * G * u, rs, rk, vk)
+        else:
+            vn = b
+        xn = x + dt * vn
+        new_mode = SLIP
+        if xn <= 0.0 and vn <= 0.0:
+            xn = 0.0
+            vn = 0.0
+            new_mode = REST_LOW
+            if mode != REST_LOW and lifted:
+                cnt[2] += 1
+        elif xn >= xmax and vn >= 0.0:
+            xn = xmax
+            vn = 0.0
+            new_mode = REST_HIGH
+            if mode != REST_HIGH:
+                cnt[1] += 1
+        elif vn == 0.0:
+            new_mode = STICK
+        if mode == REST_LOW and new_mode == SLIP:
+            cnt[3] += 1
+            lifted = True
+        if (mode == STICK and new_mode == SLIP) or (mode == SLIP and new_mode == STICK):
+            cnt[0] += 1
+        mode = new_mode
+        x = xn
+        v = vn
+        if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(z)):
+            cnt[8] = k + 1
+            for j in range(k + 1, n + 1):
+                xs[j] = np.nan
+                vs[j] = np.nan
+                zs[j] = np.nan
+                ws_out[j] = np.nan
+                us[j] = np.nan
+                modes[j] = -1
+            return
+        xs[k + 1] = x
+        vs[k + 1] = v
+        zs[k + 1] = z
+        ws_out[k + 1] = w
+        us[k + 1] = _applied(z, w, ki, lag, sampled, uhold) if not sampled else uhold
+        modes[k + 1] = mode
+    cnt[6] = n

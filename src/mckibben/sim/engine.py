@@ -1,0 +1,340 @@
+"""Closed-loop simulation of a muscle plant under the integral controller."""
+
+from __future__ import annotations
+
+import csv
+import math
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._validate import validate_choice, validate_interval, validate_positive
+from ..control.integral import IntegralController
+from ..control.reference import Step, StepSequence, as_reference
+from ..errors import MckibbenError, ParameterError
+from ..models.plant import MusclePlant
+from . import _kernels
+
+__all__ = [
+    "simulate",
+    "SimulationResult",
+    "SimulationWarning",
+    "METHODS",
+    "MODE_NAMES",
+    "DEFAULT_DT",
+]
+
+METHODS = ("hybrid", "moreau")
+MODE_NAMES = {0: "slip", 1: "stick", 2: "rest", 3: "hard-stop", -1: "diverged"}
+DEFAULT_DT = 1e-3
+"""Default output (and continuous-control) step, s."""
+
+_STIFF_TARGET = 0.25
+
+
+class SimulationWarning(MckibbenError, RuntimeWarning):
+    """A simulation finished but its result needs care (divergence, event storm)."""
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Trajectory of one closed-loop simulation, sampled every ``dt``.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n+1,)
+        Time, s.
+    x, v : ndarray, shape (n+1,)
+        Contraction (m) and its rate (m/s).
+    u : ndarray, shape (n+1,)
+        Activation applied to the muscle, in [0, 1].
+    z : ndarray, shape (n+1,)
+        Controller integral ``int (x_d - x) dt``, m s.
+    x_ref : ndarray, shape (n+1,)
+        Reference as seen by the integral (after the reference lag, if any), m.
+    mode : ndarray of int8, shape (n+1,)
+        0 slip, 1 stick, 2 resting on the rest stop, 3 at the hard stop x_max.
+    counters : dict
+        Event counts (``stick_slip_transitions``, ``hard_stop_contacts``,
+        ``rest_landings``, ``lift_offs``, ``reversals``, ``events``,
+        ``substeps``, ``event_storms``).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    u: np.ndarray
+    z: np.ndarray
+    x_ref: np.ndarray
+    mode: np.ndarray
+    counters: dict
+    plant: MusclePlant
+    controller: IntegralController
+    method: str
+    dt: float
+    diverged_at: float | None = None
+    warnings: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def stick_slip_transitions(self) -> int:
+        """Number of stick -> slip and slip -> stick switches mid-stroke."""
+        return int(self.counters["stick_slip_transitions"])
+
+    @property
+    def limit_contact(self) -> bool:
+        """True if the hard stop x_max was hit or the muscle fell back onto its rest stop."""
+        return bool(self.counters["hard_stop_contacts"] or self.counters["rest_landings"])
+
+    @property
+    def command(self) -> np.ndarray:
+        """Unclipped controller command ``k_I * z`` (dimensionless)."""
+        return self.controller.k_i * self.z
+
+    @property
+    def saturated(self) -> bool:
+        """True if the command reached the upper bound u = 1 at any sample."""
+        return bool(np.any(self.command >= 1.0))
+
+    @property
+    def diverged(self) -> bool:
+        """True if the state became non-finite."""
+        return self.diverged_at is not None
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The trajectory as named columns (SI units in the names)."""
+        return {
+            "t_s": self.t,
+            "x_ref_m": self.x_ref,
+            "x_m": self.x,
+            "v_mps": self.v,
+            "u": self.u,
+            "integral_ms": self.z,
+            "mode": self.mode.astype(int),
+        }
+
+    def to_csv(self, path) -> Path:
+        """Write the trajectory to a CSV file; returns its path."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cols = self.columns()
+        names = list(cols)
+        with path.open("w", newline="") as fh:
+            wr = csv.writer(fh)
+            wr.writerow(names)
+            for row in zip(*(cols[n] for n in names)):
+                wr.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in map(_py, row)])
+        return path
+
+
+def _py(v):
+    return v.item() if hasattr(v, "item") else v
+
+
+def _grid(t_end: float, dt: float) -> tuple[np.ndarray, int]:
+    t_end = validate_positive("t_end", t_end, "s")
+    dt = validate_positive("dt", dt, "s")
+    if dt > t_end:
+        raise ParameterError(f"`dt` must be <= t_end = {t_end:g} s; got {dt:g}")
+    n = int(math.ceil(t_end / dt - 1e-9))
+    if n > 50_000_000:
+        raise ParameterError(
+            f"`t_end / dt` must be <= 5e7 output samples; got {n} (t_end={t_end:g} s, dt={dt:g} s)"
+        )
+    return np.arange(n + 1) * dt, n
+
+
+def _check_reference_range(ref, values: np.ndarray, x_max: float) -> None:
+    if isinstance(ref, Step):
+        validate_interval("x_d", ref.x_d, 0.0, x_max, unit="m", open_lo=True, open_hi=True)
+    if isinstance(ref, StepSequence):
+        for i, lv in enumerate(ref.levels):
+            validate_interval(f"levels[{i}]", lv, 0.0, x_max, unit="m")
+    if not np.all(np.isfinite(values)):
+        raise ParameterError("`reference` must be finite; it returned NaN or infinite values")
+    lo, hi = float(values.min()), float(values.max())
+    if lo < 0.0 or hi > x_max:
+        raise ParameterError(
+            f"`reference` must lie within [0, x_max] = [0, {x_max:g}] m; "
+            f"got values in [{lo:g}, {hi:g}]"
+        )
+
+
+def _lag_prefilter(ra: np.ndarray, rb: np.ndarray, dt: float, lag: float, w0: float):
+    """Exact first-order response to the piecewise-linear reference, at the grid."""
+    n = ra.size
+    out = np.empty(n + 1)
+    out[0] = w0
+    e = math.exp(-dt / lag)
+    w = w0
+    for k in range(n):
+        slope = (rb[k] - ra[k]) / dt
+        p0 = ra[k] - lag * slope
+        w = p0 + slope * dt + (w - p0) * e
+        out[k + 1] = w
+    return out
+
+
+def _substeps(plant: MusclePlant, controller: IntegralController, dt: float) -> int:
+    """RK4 substeps per output step from a bound on the field's fastest rate."""
+    p = plant.kernel_parameters()
+    G, cv, rs, rk, vk = p[1], p[4], p[5], p[6], p[7]
+    rate = G * cv + math.sqrt(G / plant.x_max)
+    law = int(p[3])
+    if law == 2:
+        rate += G * abs(rk - rs) / vk
+    if controller.lag > 0.0 and not controller.sampled:
+        rate += 1.0 / controller.lag
+    return max(1, int(math.ceil(dt * rate / _STIFF_TARGET)))
+
+
+def simulate(
+    plant: MusclePlant,
+    controller: IntegralController,
+    reference,
+    *,
+    t_end: float,
+    dt: float = DEFAULT_DT,
+    method: str = "hybrid",
+    x0: float = 0.0,
+) -> SimulationResult:
+    """Simulate the closed loop of ``plant`` under ``controller`` tracking ``reference``.
+
+    Parameters
+    ----------
+    plant : MusclePlant
+    controller : IntegralController
+        Continuous (``period=None``) or sampled; ``period`` must be a whole
+        multiple of ``dt``.
+    reference : reference object, float (m) or callable t -> x (m)
+        Must stay within [0, x_max]; a :class:`Step` target within (0, x_max).
+    t_end : float
+        Horizon, s.
+    dt : float
+        Output step, s. The hybrid engine resolves events inside a step
+        exactly; the Moreau-Jean engine is first order in ``dt``.
+    method : {"hybrid", "moreau"}
+    x0 : float
+        Initial contraction, m, at rest (v = 0).
+
+    Returns
+    -------
+    SimulationResult
+
+    Notes
+    -----
+    The reference is taken as linear between output samples (a step inside
+    an interval is spread over that interval). With ``lag_on="reference"``
+    in continuous mode the reference is pre-filtered exactly at the samples.
+
+    References
+    ----------
+    Tondu 2014, Eq. (3)-(7).
+    """
+    if not isinstance(plant, MusclePlant):
+        raise ParameterError(f"`plant` must be a MusclePlant; got {type(plant).__name__}")
+    if not isinstance(controller, IntegralController):
+        raise ParameterError(
+            f"`controller` must be an IntegralController; got {type(controller).__name__}"
+        )
+    method = validate_choice("method", method, METHODS)
+    ref = as_reference(reference)
+    t, n = _grid(t_end, dt)
+    x_max = plant.x_max
+    x0 = validate_interval("x0", x0, 0.0, x_max, unit="m")
+
+    t_left = t[:-1]
+    t_right = np.nextafter(t[1:], -np.inf)
+    ra = np.asarray(ref.value(t_left), dtype=float)
+    rb = np.asarray(ref.value(t_right), dtype=float)
+    _check_reference_range(ref, np.concatenate([ra, rb]), x_max)
+
+    per = 1
+    if controller.sampled:
+        ratio = controller.period / dt
+        per = int(round(ratio))
+        if per < 1 or abs(ratio - per) > 1e-9 * max(1.0, ratio):
+            raise ParameterError(
+                f"`controller.period` must be a whole multiple of dt = {dt:g} s; "
+                f"got {controller.period:g} s"
+            )
+
+    state0 = controller.init(x0)
+    lag = controller.lag
+    x_ref_seen = np.append(ra, rb[-1])
+    if controller.lag_on == "reference" and lag > 0.0 and not controller.sampled:
+        wgrid = _lag_prefilter(ra, rb, dt, lag, state0.w)
+        ra = wgrid[:-1].copy()
+        rb = wgrid[1:].copy()
+        x_ref_seen = wgrid
+        lag_kernel = 0.0
+    else:
+        lag_kernel = lag
+
+    p = plant.kernel_parameters()
+    c = np.array(
+        [
+            controller.k_i,
+            lag_kernel,
+            1.0 if controller.lag_on == "reference" else 0.0,
+            1.0 if controller.anti_windup else 0.0,
+            1.0 if controller.sampled else 0.0,
+            controller.period if controller.sampled else 0.0,
+            float(per),
+        ]
+    )
+    xs = np.empty(n + 1)
+    vs = np.empty(n + 1)
+    zs = np.empty(n + 1)
+    ws = np.empty(n + 1)
+    us = np.empty(n + 1)
+    modes = np.empty(n + 1, dtype=np.int8)
+    cnt = np.zeros(9, dtype=np.int64)
+    w0 = state0.w
+    if method == "hybrid":
+        _kernels.simulate_hybrid(
+            p, c, ra, rb, dt, _substeps(plant, controller, dt), x0, state0.z, w0,
+            xs, vs, zs, ws, us, modes, cnt,
+        )
+    else:
+        _kernels.simulate_moreau(p, c, ra, rb, dt, x0, state0.z, w0, xs, vs, zs, ws, us, modes, cnt)
+
+    counters = {
+        "stick_slip_transitions": int(cnt[0]),
+        "hard_stop_contacts": int(cnt[1]),
+        "rest_landings": int(cnt[2]),
+        "lift_offs": int(cnt[3]),
+        "reversals": int(cnt[4]),
+        "events": int(cnt[5]),
+        "substeps": int(cnt[6]),
+        "event_storms": int(cnt[7]),
+    }
+    notes: list[str] = []
+    diverged_at = None
+    if cnt[8] >= 0:
+        diverged_at = float(t[int(cnt[8])])
+        notes.append(f"state became non-finite at t = {diverged_at:g} s; samples after it are NaN")
+    if cnt[7] > 0:
+        notes.append(
+            f"event guard tripped in {int(cnt[7])} output step(s): more than "
+            f"{_kernels._MAX_EVENTS_PER_INTERVAL} stick/slip events inside one step"
+        )
+    for msg in notes:
+        warnings.warn(msg, SimulationWarning, stacklevel=2)
+    return SimulationResult(
+        t=t,
+        x=xs,
+        v=vs,
+        u=us,
+        z=zs,
+        x_ref=x_ref_seen,
+        mode=modes,
+        counters=counters,
+        plant=plant,
+        controller=controller,
+        method=method,
+        dt=float(dt),
+        diverged_at=diverged_at,
+        warnings=tuple(notes),
+    )
