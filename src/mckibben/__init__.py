@@ -5,6 +5,7 @@ McKibben Artificial Muscle Contraction with a Linear Single Integral Action",
 Actuators 2014. SI units throughout.
 """
 
+from . import analysis, control, experiments, models, sim
 from .control import (
     ArrayReference,
     CallableReference,
@@ -48,4 +49,9 @@ __all__ = [
     "ParameterError",
     "SimulationError",
     "__version__",
+    "analysis",
+    "control",
+    "experiments",
+    "models",
+    "sim",
 ]
