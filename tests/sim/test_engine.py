@@ -46,7 +46,7 @@ def test_moreau_jean_is_first_order():
 def test_viscous_matches_solve_ivp_tight():
     plant = section22("viscous")
     res = mk.simulate(plant, CTL, STEP, t_end=10.0)
-    x_ivp, _ = solve_ivp_step_response(plant, CTL, 0.07, res.t, method="LSODA", rtol=1e-10, atol=1e-13)
+    x_ivp, _ = solve_ivp_step_response(plant, CTL, 0.07, res.t, method="Radau", rtol=1e-10, atol=1e-13)
     assert np.max(np.abs(res.x - x_ivp)) < 20e-6
 
 

@@ -8,7 +8,7 @@ import math
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def lag_factor(dt, lag):
     """Exact discretisation of ``T w' = in - w`` over ``dt`` with a held input."""
     if lag <= 0.0:
@@ -16,7 +16,7 @@ def lag_factor(dt, lag):
     return -math.expm1(-dt / lag)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def integral_step(z, w, x_ref, x, dt, k_i, lag, lag_on_ref, anti_windup):
     """One sample of ``u = k_I * integral(x_d - x) dt`` clipped to [0, 1].
 

@@ -48,7 +48,7 @@ _MAX_EVENTS_PER_INTERVAL = 200
 
 
 # --------------------------------------------------------------------- physics
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _friction(u, v, s, law, cv, rs, rk, vk):
     """Normalised damping force; for the stiction laws the sliding sign ``s`` is fixed."""
     if law == 1:
@@ -63,13 +63,13 @@ def _friction(u, v, s, law, cv, rs, rk, vk):
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _shape(x, xmax):
     a = 1.0 - x / xmax
     return a if a > 0.0 else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _clip01(a):
     if a < 0.0:
         return 0.0
@@ -78,7 +78,7 @@ def _clip01(a):
     return a
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _applied(z, w, ki, lag, sampled, uhold):
     if sampled:
         return uhold
@@ -87,7 +87,7 @@ def _applied(z, w, ki, lag, sampled, uhold):
     return _clip01(ki * z)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _deriv(x, v, z, w, r, s, p, ki, lag, aw, sampled, uhold):
     u = _applied(z, w, ki, lag, sampled, uhold)
     f = _friction(u, v, s, int(p[3]), p[4], p[5], p[6], p[7])
@@ -105,7 +105,7 @@ def _deriv(x, v, z, w, r, s, p, ki, lag, aw, sampled, uhold):
     return v, dv, e, dw
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rk4(x, v, z, w, tau, hs, ra, r1, s, p, ki, lag, aw, sampled, uhold):
     """One classical RK4 step; returns the new state and the start acceleration."""
     r0 = ra + r1 * tau
@@ -136,7 +136,7 @@ def _rk4(x, v, z, w, tau, hs, ra, r1, s, p, ki, lag, aw, sampled, uhold):
     return xn, vn, zn, wn, k1v
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _decide(x, u, p, rs_eff):
     """Mode and sliding direction of a body at rest (v = 0) at ``x`` under ``u``."""
     xmax = p[0]
@@ -156,7 +156,7 @@ def _decide(x, u, p, rs_eff):
     return STICK, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _breakaway_margin(u, shape, rM, rs_eff, at_low, at_high):
     """> 0 once the net force beats static friction in an allowed direction."""
     g = -1.0e300
@@ -170,7 +170,7 @@ def _breakaway_margin(u, shape, rM, rs_eff, at_low, at_high):
 
 
 # ----------------------------------------------------- stick phase, closed form
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _add_roots(a, b, c, lo, hi, out, n):
     """Append the roots of a s^2 + b s + c = 0 lying strictly inside (lo, hi)."""
     if a == 0.0:
@@ -200,7 +200,7 @@ def _add_roots(a, b, c, lo, hi, out, n):
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sort_prefix(a, n):
     for i in range(1, n):
         key = a[i]
@@ -211,8 +211,8 @@ def _sort_prefix(a, n):
         a[j + 1] = key
 
 
-@njit(cache=True)
-def _stuck_pieces(z, e0, r1, L, ki, aw, bp, pc, zc):
+@njit(cache=True, error_model="numpy")
+def _stuck_pieces(z, e0, r1, L, ki, aw, bp, pc, zc, scratch):
     """Piecewise-polynomial integral and command over a stuck interval [0, L].
 
     While stuck, x is constant and the error is ``e0 + r1 s``, so the integral
@@ -220,7 +220,7 @@ def _stuck_pieces(z, e0, r1, L, ki, aw, bp, pc, zc):
     piece j, local time s from ``bp[j]``: ``u_c = pc[j,0] + pc[j,1] s + pc[j,2] s^2``
     and likewise ``z`` with ``zc``. Returns the number of pieces.
     """
-    roots = np.empty(8)
+    roots = scratch[0:8]
     if not aw:
         n = 0
         a = 0.5 * r1 * ki
@@ -255,7 +255,7 @@ def _stuck_pieces(z, e0, r1, L, ki, aw, bp, pc, zc):
         return m
     # Conditional integration: the integral is projected onto [0, 1/k_I].
     zmax = 1.0 / ki
-    cuts = np.empty(3)
+    cuts = scratch[8:11]
     nc = 0
     cuts[nc] = 0.0
     nc += 1
@@ -277,7 +277,7 @@ def _stuck_pieces(z, e0, r1, L, ki, aw, bp, pc, zc):
         bound = zmax if em > 0.0 else 0.0
         moving = (em > 0.0 and zs < zmax) or (em < 0.0 and zs > 0.0)
         if moving:
-            tmp = np.empty(2)
+            tmp = scratch[11:13]
             nh = _add_roots(0.5 * r1, es, zs - bound, 0.0, t1 - t0, tmp, 0)
             hit = t1 - t0
             for k in range(nh):
@@ -316,7 +316,7 @@ def _stuck_pieces(z, e0, r1, L, ki, aw, bp, pc, zc):
     return m
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _lag_at(c0, c1, c2, wstart, s, lag):
     """Exact response of ``T w' = q(s) - w`` to the quadratic ``q`` after time ``s``."""
     p0 = c0 - lag * c1 + 2.0 * lag * lag * c2
@@ -324,7 +324,7 @@ def _lag_at(c0, c1, c2, wstart, s, lag):
     return p0 + p1 * s + c2 * s * s + (wstart - p0) * math.exp(-s / lag)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _stuck_eval(sig, m, bp, pc, zc, ws, lag):
     """Integral z, lag state w and applied u at local time ``sig``."""
     j = 0
@@ -340,14 +340,14 @@ def _stuck_eval(sig, m, bp, pc, zc, ws, lag):
     return zv, 0.0, uc
 
 
-@njit(cache=True)
-def _stuck_advance(z, w, e0, r1, L, x, p, rs_eff, at_low, at_high, ki, lag, aw, bp, pc, zc, ws):
+@njit(cache=True, error_model="numpy")
+def _stuck_advance(z, w, e0, r1, L, x, p, rs_eff, at_low, at_high, ki, lag, aw, bp, pc, zc, ws, scratch):
     """Advance a stuck state over at most L seconds without integrating anything.
 
     Returns ``(sigma, z, w, broke)``: the breakaway time (or L), the states
     there, and whether static friction gave way.
     """
-    m = _stuck_pieces(z, e0, r1, L, ki, aw, bp, pc, zc)
+    m = _stuck_pieces(z, e0, r1, L, ki, aw, bp, pc, zc, scratch)
     if lag > 0.0:
         ws[0] = w
         for j in range(1, m):
@@ -355,6 +355,41 @@ def _stuck_advance(z, w, e0, r1, L, x, p, rs_eff, at_low, at_high, ki, lag, aw, 
             ws[j] = _lag_at(pc[j - 1, 0], pc[j - 1, 1], pc[j - 1, 2], ws[j - 1], d, lag)
     shape = _shape(x, p[0])
     rM = p[2]
+    # Cheap exclusion first: bound u over the interval (a clipped quadratic per
+    # piece; the lag output stays inside the hull of its start and input), and
+    # since both margins are monotone in u, test them at the bounds.
+    u_lo = 1.0
+    u_hi = 0.0
+    for j in range(m):
+        d = bp[j + 1] - bp[j]
+        c0 = pc[j, 0]
+        c1 = pc[j, 1]
+        c2 = pc[j, 2]
+        for q in (c0, c0 + c1 * d + c2 * d * d):
+            if q < u_lo:
+                u_lo = q
+            if q > u_hi:
+                u_hi = q
+        if c2 != 0.0:
+            sv = -c1 / (2.0 * c2)
+            if 0.0 < sv < d:
+                q = c0 + c1 * sv + c2 * sv * sv
+                if q < u_lo:
+                    u_lo = q
+                if q > u_hi:
+                    u_hi = q
+    if lag > 0.0:
+        if w < u_lo:
+            u_lo = w
+        if w > u_hi:
+            u_hi = w
+    u_lo = _clip01(u_lo)
+    u_hi = _clip01(u_hi)
+    can_up = (not at_high) and (shape > rs_eff) and (u_hi * (shape - rs_eff) - rM > 0.0)
+    can_dn = (not at_low) and (rM - u_lo * (shape + rs_eff) > 0.0)
+    if not (can_up or can_dn):
+        zv, wv, uv = _stuck_eval(L, m, bp, pc, zc, ws, lag)
+        return L, zv, wv, False
     zv, wv, uv = _stuck_eval(0.0, m, bp, pc, zc, ws, lag)
     if _breakaway_margin(uv, shape, rM, rs_eff, at_low, at_high) > 0.0:
         return 0.0, z, w, True
@@ -386,7 +421,7 @@ def _stuck_advance(z, w, e0, r1, L, x, p, rs_eff, at_low, at_high, ki, lag, aw, 
 
 
 # ------------------------------------------------------------ event location
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _hermite(f0, f1, d0, d1, hs, th):
     t2 = th * th
     t3 = t2 * th
@@ -398,7 +433,7 @@ def _hermite(f0, f1, d0, d1, hs, th):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _first_crossing(f0, f1, d0, d1, hs, level, sign):
     """Fraction of the step at which ``sign*(f - level)`` first drops to <= 0."""
     g0 = sign * (f0 - level)
@@ -427,7 +462,7 @@ def _first_crossing(f0, f1, d0, d1, hs, level, sign):
 
 
 # --------------------------------------------------------------- hybrid engine
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def simulate_hybrid(p, c, ra, rb, dt, nsub, x0, z0, w0, xs, vs, zs, ws_out, us, modes, cnt):
     """Event-driven hybrid simulation over ``len(ra)`` output intervals of ``dt``.
 
@@ -455,6 +490,7 @@ def simulate_hybrid(p, c, ra, rb, dt, nsub, x0, z0, w0, xs, vs, zs, ws_out, us, 
     pc = np.empty((8, 3))
     zcoef = np.empty((8, 3))
     wst = np.empty(8)
+    scratch = np.empty(16)
 
     x = x0
     v = 0.0
@@ -567,7 +603,7 @@ def simulate_hybrid(p, c, ra, rb, dt, nsub, x0, z0, w0, xs, vs, zs, ws_out, us, 
                     continue
                 e0 = (r_a + r1 * tau) - x
                 sig, z, w, broke = _stuck_advance(
-                    z, w, e0, r1, L, x, p, rs_eff, at_low, at_high, ki, lag, aw, bp, pc, zcoef, wst
+                    z, w, e0, r1, L, x, p, rs_eff, at_low, at_high, ki, lag, aw, bp, pc, zcoef, wst, scratch
                 )
                 if not broke:
                     tau = dt
@@ -611,7 +647,7 @@ def simulate_hybrid(p, c, ra, rb, dt, nsub, x0, z0, w0, xs, vs, zs, ws_out, us, 
 
 
 # ----------------------------------------------------- Moreau-Jean time-stepping
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _mj_speed(b, cap, hgu, rs, rk, vk):
     """Solve ``w + hgu * phi(w) = |b|`` (w > 0) for the textile law; monotone for F_k >= F_s."""
     target = abs(b)
@@ -640,7 +676,7 @@ def _mj_speed(b, cap, hgu, rs, rk, vk):
     return wv
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def simulate_moreau(p, c, ra, rb, dt, x0, z0, w0, xs, vs, zs, ws_out, us, modes, cnt):
     """First-order implicit (Moreau-Jean) time-stepping with set-valued friction.
 

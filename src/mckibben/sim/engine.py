@@ -31,7 +31,7 @@ MODE_NAMES = {0: "slip", 1: "stick", 2: "rest", 3: "hard-stop", -1: "diverged"}
 DEFAULT_DT = 1e-3
 """Default output (and continuous-control) step, s."""
 
-_STIFF_TARGET = 0.25
+_STIFF_TARGET = 0.5
 
 
 class SimulationWarning(MckibbenError, RuntimeWarning):

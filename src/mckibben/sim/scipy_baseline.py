@@ -40,7 +40,7 @@ def solve_ivp_step_response(
 
     Returns
     -------
-    (x, sol) : the contraction at ``t_eval`` (m) and scipy's solution object.
+    (x, nfev) : the contraction at ``t_eval`` (m) and the number of right-hand-side evaluations.
     """
     if controller.sampled or controller.lag_on != "control" or controller.anti_windup:
         raise ParameterError("`controller` must be continuous, lag on the control, no anti-windup")
@@ -50,10 +50,28 @@ def solve_ivp_step_response(
     ki = controller.k_i
     lag = controller.lag
 
+    rs_eff = rs if law in (2, 3) else 0.0
+
+    def command(z, w):
+        uc = min(max(ki * z, 0.0), 1.0)
+        return uc, (w if lag > 0 else uc)
+
+    def rest_rhs(t, y):
+        # Phase 1, resting on the rest stop: only the controller evolves.
+        z, w = y
+        uc, _ = command(z, w)
+        return (x_d, (uc - w) / lag if lag > 0 else 0.0)
+
+    def lift_off(t, y):
+        _, u = command(*y)
+        return u * (1.0 - rs_eff) - rM
+
+    lift_off.terminal = True
+    lift_off.direction = 1.0
+
     def rhs(t, y):
         x, v, z, w = y
-        uc = min(max(ki * z, 0.0), 1.0)
-        u = w if lag > 0 else uc
+        uc, u = command(z, w)
         shape = max(0.0, 1.0 - x / xmax)
         if law == 1:
             f = cv * v
@@ -64,19 +82,26 @@ def solve_ivp_step_response(
         else:
             f = 0.0
         a = G * (u * shape - f - rM)
-        dx = v
-        if x <= 0.0 and v <= 0.0:
-            # Resting on the rest stop: the support takes any downward force.
-            dx = max(v, 0.0)
-            a = max(a, 0.0)
         dw = (uc - w) / lag if lag > 0 else 0.0
-        return (dx, a, x_d - x, dw)
+        return (v, a, x_d - x, dw)
 
     t_eval = np.asarray(t_eval, dtype=float)
-    sol = solve_ivp(
-        rhs, (float(t_eval[0]), float(t_eval[-1])), [0.0, 0.0, 0.0, 0.0],
-        method=method, t_eval=t_eval, rtol=rtol, atol=atol,
-    )
-    if not sol.success:
-        raise RuntimeError(f"solve_ivp ({method}) failed: {sol.message}")
-    return sol.y[0], sol
+    t0, t1 = float(t_eval[0]), float(t_eval[-1])
+    common = dict(method=method, rtol=rtol, atol=atol)
+    # The rest stop is a constraint, not an ODE: integrate the rest phase on
+    # its own and start the free motion at the lift-off event.
+    s1 = solve_ivp(rest_rhs, (t0, t1), [0.0, 0.0], events=lift_off, dense_output=True, **common)
+    if not s1.success:
+        raise RuntimeError(f"solve_ivp ({method}) failed: {s1.message}")
+    x = np.zeros_like(t_eval)
+    nfev = s1.nfev
+    if s1.t_events[0].size:
+        t_lift = float(s1.t_events[0][0])
+        z_l, w_l = s1.y_events[0][0]
+        mask = t_eval > t_lift
+        sol = solve_ivp(rhs, (t_lift, t1), [0.0, 0.0, z_l, w_l], t_eval=t_eval[mask], **common)
+        if not sol.success:
+            raise RuntimeError(f"solve_ivp ({method}) failed: {sol.message}")
+        x[mask] = sol.y[0]
+        nfev += sol.nfev
+    return x, nfev
