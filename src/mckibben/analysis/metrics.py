@@ -26,7 +26,8 @@ class StepMetrics:
         Largest excursion beyond the target, % of the step size (0 if none).
     t95_s : float or None
         95 % response time: after it, ``|x - x_target|`` stays within 5 % of
-        the step size, s from the step instant; None if never.
+        the step size, s from the step instant; None if the run is not inside
+        the band over at least its final 5 %.
     steady_state_error_m : float
         ``x_target - final_x_m``, m (positive when short of the target).
     tracking_error_min_m, tracking_error_max_m : float
@@ -99,10 +100,11 @@ def step_metrics(result, *, x_target: float | None = None, x_start: float | None
         t95 = None
     elif outside.size == 0:
         t95 = 0.0
-    elif outside[-1] == t.size - 1:
-        t95 = None
     else:
-        t95 = float(t[outside[-1] + 1] - t_step)
+        t_in = float(t[min(outside[-1] + 1, t.size - 1)])
+        # Entering the band just before the end proves nothing: demand that
+        # the run stays inside over at least its final 5 %.
+        t95 = None if outside[-1] == t.size - 1 or t_in > t[-1] - 0.05 * (t[-1] - t_step) else t_in - t_step
     beyond = (x[after] - x_target) * np.sign(step)
     overshoot = float(max(0.0, np.nanmax(beyond)) / abs(step) * 100.0) if beyond.size else 0.0
     err = np.asarray(result.x_ref) - x
