@@ -186,3 +186,15 @@ def test_no_warning_on_a_clean_run():
         warnings.simplefilter("error")
         res = mk.simulate(section22("textile"), CTL, STEP, t_end=10.0)
     assert res.warnings == ()
+
+
+def test_divergence_is_reported_not_hidden(monkeypatch):
+    plant = section22("viscous")
+    bad = plant.kernel_parameters()
+    bad[1] = np.inf  # an infinite acceleration gain makes the state non-finite
+    monkeypatch.setattr(mk.MusclePlant, "kernel_parameters", lambda self: bad.copy())
+    with pytest.warns(mk.SimulationWarning, match="non-finite"):
+        res = mk.simulate(plant, CTL, STEP, t_end=1.0)
+    assert res.diverged and res.diverged_at is not None
+    assert np.isnan(res.x[-1])
+    assert mk.analysis.step_metrics(res, x_target=0.07).diverged

@@ -12,6 +12,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 __all__ = ["plot_panel", "plot_result"]
 
 
+def _save(fig, path) -> Path:
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_result(result, path, *, title: str | None = None) -> Path:
     """Position, reference and activation of one run, as a PNG."""
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True, height_ratios=(3, 1.4))
@@ -26,12 +35,7 @@ def plot_result(result, path, *, title: str | None = None) -> Path:
     ax2.grid(alpha=0.3)
     if title:
         ax1.set_title(title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_panel(panel, path) -> Path:
@@ -58,9 +62,4 @@ def plot_panel(panel, path) -> Path:
         ax.legend(loc="lower right", fontsize=8)
     ax.set_title(panel.title, fontsize=10)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)

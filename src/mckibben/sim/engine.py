@@ -186,6 +186,8 @@ def _substeps(plant: MusclePlant, controller: IntegralController, dt: float) -> 
         rate += G * abs(rk - rs) / vk
     if controller.lag > 0.0 and not controller.sampled:
         rate += 1.0 / controller.lag
+    if not math.isfinite(rate):
+        return 1  # the kernel will flag the non-finite state itself
     return max(1, int(math.ceil(dt * rate / _STIFF_TARGET)))
 
 
