@@ -497,8 +497,6 @@ def simulate_hybrid(p, c, ra, rb, dt, nsub, x0, z0, w0, xs, vs, zs, ws_out, us, 
     z = z0
     w = w0
     uhold = 0.0
-    if sampled:
-        uhold = 0.0
     u_now = _applied(z, w, ki, lag, sampled, uhold)
     mode, s = _decide(x, u_now, p, rs_eff)
     if mode != SLIP:
