@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy.signal import lfilter
 
 from .._validate import validate_choice, validate_interval, validate_positive
 from ..control.integral import IntegralController
@@ -162,18 +163,17 @@ def _check_reference_range(ref, values: np.ndarray, x_max: float) -> None:
 
 
 def _lag_prefilter(ra: np.ndarray, rb: np.ndarray, dt: float, lag: float, w0: float):
-    """Exact first-order response to the piecewise-linear reference, at the grid."""
-    n = ra.size
-    out = np.empty(n + 1)
-    out[0] = w0
+    """Exact first-order response to the piecewise-linear reference, at the grid.
+
+    Over each interval ``w_{k+1} = e w_k + b_k`` with ``e = exp(-dt/T)``, a
+    linear recurrence that ``lfilter`` runs in compiled code.
+    """
     e = math.exp(-dt / lag)
-    w = w0
-    for k in range(n):
-        slope = (rb[k] - ra[k]) / dt
-        p0 = ra[k] - lag * slope
-        w = p0 + slope * dt + (w - p0) * e
-        out[k + 1] = w
-    return out
+    slope = (rb - ra) / dt
+    p0 = ra - lag * slope
+    b = p0 + slope * dt - e * p0
+    w, _ = lfilter([1.0], [1.0, -e], b, zi=[e * w0])
+    return np.concatenate(([w0], w))
 
 
 def _substeps(plant: MusclePlant, controller: IntegralController, dt: float) -> int:
