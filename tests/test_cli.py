@@ -61,3 +61,61 @@ def test_reproduce_writes_figures_and_report(tmp_path, capsys):
     report = (tmp_path / "report.md").read_text()
     assert report.count("| curve |") == 3
     assert "k_I = 10" in report
+    assert "stability_map.png" in report and "Section 2.3" in report
+    for name in ("stability_map", "stability_near_363"):
+        assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
+    rows = (tmp_path / "stability_map.csv").read_text().splitlines()
+    assert rows[0].startswith("friction,sweep,load_ratio,x_d_m")
+    assert len(rows) > 40
+
+
+STABILITY_KEYS = {"ki_max_eq17", "ki_lim_eq18", "ki_max_eq21", "ki_lim_eq22", "ki_max_linear",
+                  "ki_max_simulated", "poles"}
+
+
+def test_stability_json(capsys):
+    assert main(["stability", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert STABILITY_KEYS <= set(out)
+    assert round(out["ki_max_eq17"]) == 363 and round(out["ki_lim_eq18"], 1) == 24.5
+    assert round(out["ki_lim_eq22"], 1) == 9.8
+    assert out["ki_max_simulated"] is None
+    assert out["ki_max_linear_no_lag"] == pytest.approx(out["ki_max_eq17"], rel=1e-9)
+    assert out["ki_max_linear"] < 0.7 * out["ki_max_eq17"]  # the lag T = 0.05 s
+    assert len(out["poles"]) == 4 and all(len(p) == 2 and p[0] < 0 for p in out["poles"])
+
+
+def test_stability_simulate_textile_sampled(capsys):
+    argv = ["stability", "--friction", "textile", "--lag", "0", "--period", "0.01", "--dt", "0.01",
+            "--ki", "20", "--t-end", "30", "--simulate", "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["poles_domain"] == "z" and len(out["poles"]) == 3
+    assert all(abs(complex(*p)) < 1 for p in out["poles"])
+    assert 0 < out["ki_max_simulated"] < out["ki_max_linear"]
+    assert out["simulated"]["first_failure"]["settled"] is False
+
+
+def test_stability_text_output(capsys):
+    assert main(["stability", "--ki", "400", "--lag", "0"]) == 0
+    text = capsys.readouterr().out
+    assert "stable_linear                False" in text
+
+
+@pytest.mark.parametrize(
+    "argv, msg",
+    [
+        (["--xd", "0.12"], "`x_d` must lie in (0, 0.1) m; got 0.12"),
+        (["--xd", "0.095"], "cannot be held with 0 < u < 1"),
+        (["--ki", "-1"], "`k_i` must be > 0"),
+        (["--lag", "-0.1"], "`lag` must be >= 0 s; got -0.1"),
+        (["--mass-ratio", "nan"], "`mass_ratio` must be a finite real number; got nan"),
+        (["--reference", "step:0.05"], "`--reference` is not used by `stability`"),
+        (["--simulate", "--band", "0"], "`band` must be > 0; got 0"),
+    ],
+)
+def test_stability_bad_input_is_one_line_exit_2(argv, msg, capsys):
+    assert main(["stability", *argv]) == 2
+    err = capsys.readouterr().err
+    assert msg in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -14,6 +14,7 @@ from .control import (
     Step,
     StepSequence,
 )
+from .analysis import Linearisation, ki_max_linear, ki_max_simulated, linearise
 from .errors import MckibbenError, ParameterError, SimulationError
 from .models import (
     CoulombFriction,
@@ -43,6 +44,10 @@ __all__ = [
     "ArrayReference",
     "CallableReference",
     "simulate",
+    "linearise",
+    "Linearisation",
+    "ki_max_linear",
+    "ki_max_simulated",
     "SimulationResult",
     "SimulationWarning",
     "MckibbenError",

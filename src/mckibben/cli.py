@@ -12,7 +12,7 @@ from .errors import MckibbenError
 __all__ = ["main", "build_parser"]
 
 
-def _model_flags(p: argparse.ArgumentParser) -> None:
+def _model_flags(p: argparse.ArgumentParser, *, t_end: float = 10.0) -> None:
     g = p.add_argument_group("model (Section 2.2 defaults)")
     g.add_argument("--friction", choices=("none", "viscous", "textile", "coulomb"), default="viscous",
                    help="damping law (default: viscous)")
@@ -36,7 +36,7 @@ def _model_flags(p: argparse.ArgumentParser) -> None:
     r.add_argument("--reference", default=None,
                    help="instead of --xd: step:X | step:X0:X1[:T] | steps:T0=X0,T1=X1,... | "
                         "sine:OFFSET:AMP:FREQ (m, s, Hz)")
-    r.add_argument("--t-end", type=float, default=10.0, help="horizon, s (10)")
+    r.add_argument("--t-end", type=float, default=t_end, help=f"horizon, s ({t_end:g})")
     r.add_argument("--dt", type=float, default=1e-3, help="output step, s (0.001)")
 
 
@@ -56,32 +56,54 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--csv", metavar="PATH", help="write the trajectory as CSV")
     sim.add_argument("--plot", metavar="PATH", help="write a PNG of the run")
 
+    stab = sub.add_parser(
+        "stability",
+        help="gain bounds: the paper's Eq. (17), (18), (21), (22), the exact linearisation, "
+             "and (--simulate) the simulated bound",
+    )
+    _model_flags(stab, t_end=60.0)
+    stab.add_argument("--simulate", action="store_true",
+                      help="also find the largest k_I whose simulated step settles (bisection)")
+    stab.add_argument("--band", type=float, default=0.02,
+                      help="settling band, fraction of the step (0.02), over the last 25 %% of --t-end")
+    stab.add_argument("--json", action="store_true", help="print one JSON object")
+
     rep = sub.add_parser("reproduce", help="write every reproduced figure and report.md")
     rep.add_argument("--out", default="reproduce-out", help="output folder (reproduce-out)")
     rep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return parser
 
 
-def _simulate(args) -> int:
-    from .analysis.metrics import step_metrics
-    from .control.integral import IntegralController
-    from .control.reference import Step, parse_reference
+def _plant(args, friction: str | None = None):
     from .models.plant import MusclePlant
-    from .sim.engine import simulate
 
-    plant = MusclePlant.from_ratios(
+    return MusclePlant.from_ratios(
         x_max=args.xmax,
         load_ratio=args.load_ratio,
         mass_ratio=args.mass_ratio,
-        friction=args.friction,
+        friction=friction or args.friction,
         viscous_ratio=args.viscous_ratio,
         fs_ratio=args.fs_ratio,
         fk_ratio=args.fk_ratio,
         vk=args.vk,
     )
-    ctl = IntegralController(
+
+
+def _controller(args):
+    from .control.integral import IntegralController
+
+    return IntegralController(
         k_i=args.ki, lag=args.lag, lag_on=args.lag_on, anti_windup=args.anti_windup, period=args.period
     )
+
+
+def _simulate(args) -> int:
+    from .analysis.metrics import step_metrics
+    from .control.reference import Step, parse_reference
+    from .sim.engine import simulate
+
+    plant = _plant(args)
+    ctl = _controller(args)
     ref = parse_reference(args.reference) if args.reference else Step(args.xd)
     import warnings
 
@@ -124,6 +146,68 @@ def _simulate(args) -> int:
     return 0
 
 
+def _stability(args) -> int:
+    import dataclasses
+
+    from .analysis import simbound, stability as st
+
+    if args.reference:
+        from .errors import ParameterError
+
+        raise ParameterError("`--reference` is not used by `stability`: the bounds are about a step to --xd")
+    plant = _plant(args)
+    ctl = _controller(args)
+    x_d = args.xd
+    lin = st.linearise(plant, ctl, x_d)
+    out = {
+        "friction": plant.damping.name,
+        "x_d_m": x_d,
+        "k_i": ctl.k_i,
+        "lag_s": ctl.lag,
+        "lag_on": ctl.lag_on,
+        "period_s": ctl.period,
+        "u_d": lin.u_d,
+        "ki_max_eq17": st.ki_max_eq17(_plant(args, "viscous"), x_d),
+        "ki_lim_eq18": st.ki_lim_eq18(_plant(args, "viscous")),
+        "ki_max_eq21": st.ki_max_eq21(_plant(args, "textile"), x_d),
+        "ki_lim_eq22": st.ki_lim_eq22(_plant(args, "textile")),
+        "ki_max_linear": st.ki_max_linear(plant, ctl, x_d),
+        "ki_max_linear_no_lag": st.ki_max_linear(plant, dataclasses.replace(ctl, lag=0.0), x_d),
+        "ki_max_simulated": None,
+        "stable_linear": lin.stable,
+        "states": list(lin.states),
+        "poles_domain": "z" if lin.sampled else "s",
+        "poles": [[float(p.real), float(p.imag)] for p in lin.poles],
+        "damping_ratios": [float(z) for z in lin.damping_ratios],
+        "paper_polynomial": st.paper_polynomial(plant, ctl.k_i, x_d).tolist(),
+        "paper_routh_hurwitz_stable": st.routh_hurwitz(st.paper_polynomial(plant, ctl.k_i, x_d)),
+    }
+    if args.simulate:
+        crit = simbound.SettlingCriterion(t_end=args.t_end, band=args.band, dt=args.dt)
+        b = simbound.ki_max_simulated(plant, ctl, x_d, criterion=crit)
+        ff = b.first_failure
+        out["ki_max_simulated"] = b.ki_max
+        out["simulated"] = {
+            "ki_fail": b.ki_fail,
+            "runs": len(b.runs),
+            "non_monotone": b.non_monotone,
+            "criterion": dataclasses.asdict(crit),
+            "first_failure": None if ff is None else dataclasses.asdict(ff),
+        }
+    if args.json:
+        print(json.dumps(out, allow_nan=False, default=_json_default))
+    else:
+        for k, v in out.items():
+            if k not in ("simulated", "poles", "damping_ratios"):
+                print(f"{k:28s} {v}")
+        print(f"{'poles':28s} " + ", ".join(f"{p:.6g}" for p in lin.poles))
+    return 0
+
+
+def _json_default(o):
+    raise TypeError(f"not JSON serialisable: {o!r}")
+
+
 def _reproduce(args) -> int:
     from .report.reproduce import reproduce
 
@@ -140,6 +224,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "simulate":
             return _simulate(args)
+        if args.command == "stability":
+            return _stability(args)
         return _reproduce(args)
     except MckibbenError as exc:
         print(f"mckibben: error: {exc}", file=sys.stderr)

@@ -1,5 +1,32 @@
 """The paper's scenarios; each returns data (results and metrics), never plots."""
 
+from . import stability
 from .fig1 import SECTION22, Curve, Figure1Panel, fig1a, fig1b, fig1c, fig1d, figure1
+from .stability import (
+    BoundRow,
+    Section23Numbers,
+    StabilityMap,
+    bound_table,
+    near_paper_bound,
+    section23_numbers,
+    stability_map,
+)
 
-__all__ = ["SECTION22", "Curve", "Figure1Panel", "fig1a", "fig1b", "fig1c", "fig1d", "figure1"]
+__all__ = [
+    "SECTION22",
+    "Curve",
+    "Figure1Panel",
+    "fig1a",
+    "fig1b",
+    "fig1c",
+    "fig1d",
+    "figure1",
+    "stability",
+    "BoundRow",
+    "Section23Numbers",
+    "StabilityMap",
+    "bound_table",
+    "near_paper_bound",
+    "section23_numbers",
+    "stability_map",
+]

@@ -9,7 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-__all__ = ["plot_panel", "plot_result"]
+__all__ = ["plot_panel", "plot_result", "plot_stability_map", "plot_near_bound"]
 
 
 def _save(fig, path) -> Path:
@@ -62,4 +62,60 @@ def plot_panel(panel, path) -> Path:
         ax.legend(loc="lower right", fontsize=8)
     ax.set_title(panel.title, fontsize=10)
     ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+_CURVE_STYLE = {
+    "ki_paper": ("paper: Eq. (17) / (21)", dict(color="k", ls="-", lw=1.2)),
+    "ki_linear_no_lag": ("exact linear, T = 0", dict(color="C0", ls="--", lw=1.2)),
+    "ki_linear": ("exact linear, lag T", dict(color="C0", ls="-", marker="o", ms=3)),
+    "ki_simulated": ("simulated (settles), lag T", dict(color="C3", ls="-", marker="s", ms=3)),
+}
+
+
+def plot_stability_map(maps, path) -> Path:
+    """Gain bounds vs r_M and vs x_d, one row per damping law, log scale, as a PNG.
+
+    ``maps`` is a sequence of :class:`~mckibben.experiments.stability.StabilityMap`.
+    """
+    maps = list(maps)
+    fig, axes = plt.subplots(len(maps), 2, figsize=(10, 3.6 * len(maps)), squeeze=False)
+    for row, m in zip(axes, maps):
+        for ax, sweep in zip(row, ("load", "xd")):
+            for name in m.CURVES:
+                label, style = _CURVE_STYLE[name]
+                xs, ys = m.curve(sweep, name)
+                if sweep == "xd":
+                    xs = xs * 100
+                ax.plot(xs, ys, label=label.replace("T", f"T = {m.lag:g} s") if "lag T" in label else label,
+                        **style)
+            ax.set_yscale("log")
+            ax.grid(alpha=0.3, which="both")
+            ax.set_ylabel("largest stable k_I (1/(m s))")
+            if sweep == "load":
+                ax.set_xlabel("load ratio r_M = Mg / F_max")
+                ax.set_title(f"{m.friction}: versus load, x_d = {m.x_d * 100:g} cm", fontsize=10)
+            else:
+                ax.set_xlabel("target x_d (cm)")
+                ax.set_title(f"{m.friction}: versus target, r_M = {m.load_ratio:g}", fontsize=10)
+            ax.legend(fontsize=7, loc="best")
+    return _save(fig, path)
+
+
+def plot_near_bound(results, path, *, x_max: float, title: str) -> Path:
+    """Step responses at one gain (``results``: label -> SimulationResult), with x_max marked."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True, height_ratios=(3, 1.4))
+    for i, (label, res) in enumerate(results.items()):
+        ax1.plot(res.t, res.x * 100, color=f"C{i}", label=label)
+        ax2.plot(res.t, res.u, color=f"C{i}")
+    ax1.axhline(x_max * 100, color="k", lw=1.0, label="x_max")
+    first = next(iter(results.values()))
+    ax1.axhline(first.x_ref[-1] * 100, color="k", ls="--", lw=0.8, label="x_d")
+    ax1.set_ylabel("contraction x (cm)")
+    ax1.legend(fontsize=8, loc="lower right")
+    ax1.grid(alpha=0.3)
+    ax1.set_title(title, fontsize=10)
+    ax2.set_ylabel("u")
+    ax2.set_xlabel("time (s)")
+    ax2.grid(alpha=0.3)
     return _save(fig, path)

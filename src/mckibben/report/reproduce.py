@@ -9,7 +9,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ..experiments import fig1
-from .figures import plot_panel
+from ..experiments import stability as stab
+from .figures import plot_near_bound, plot_panel, plot_stability_map
 
 __all__ = ["reproduce"]
 
@@ -52,6 +53,143 @@ def _metrics_table(panel) -> list[str]:
     return lines
 
 
+def _num(v, digits=1):
+    if v is None:
+        return "-"
+    return f"{v:.{digits}f}"
+
+
+def _write_map_csv(maps, path: Path) -> None:
+    with path.open("w", newline="") as fh:
+        wr = csv.writer(fh)
+        wr.writerow(["friction", "sweep", "load_ratio", "x_d_m", "lag_s", "ki_paper", "ki_linear_no_lag",
+                     "ki_linear", "ki_simulated", "simulated_non_monotone"])
+        for m in maps:
+            for sweep, rows in (("load", m.versus_load), ("x_d", m.versus_xd)):
+                for r in rows:
+                    wr.writerow([m.friction, sweep, f"{r.load_ratio:g}", f"{r.x_d:g}", f"{m.lag:g}",
+                                 f"{r.ki_paper:.6g}", f"{r.ki_linear_no_lag:.6g}", f"{r.ki_linear:.6g}",
+                                 "" if r.ki_simulated is None else f"{r.ki_simulated:.6g}",
+                                 "" if r.simulated is None else int(r.simulated.non_monotone)])
+
+
+def _bound_table_lines(rows_lag, rows_nolag, paper_eq: str) -> list[str]:
+    lines = [
+        f"| r_M | paper Eq. ({paper_eq}) | linear, T = 0 | simulated, T = 0 | linear, T = 0.05 s | "
+        "simulated, T = 0.05 s | sim/linear - 1 (T = 0.05 s) | just above the simulated bound |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for a, b in zip(rows_lag, rows_nolag):
+        ff = a.simulated.first_failure
+        why = "-" if ff is None else (
+            f"{ff.reason}; max x {ff.max_x_m * 100:.2f} cm; {ff.stick_slip_transitions} stick-slip switches"
+        )
+        lines.append(
+            f"| {a.load_ratio:g} | {_num(a.ki_paper)} | {_num(b.ki_linear)} | {_num(b.ki_simulated)} | "
+            f"{_num(a.ki_linear)} | {_num(a.ki_simulated)} | {a.sim_vs_linear * 100:+.1f} % | {why} |"
+        )
+    return lines
+
+
+def _stability_section(out: Path, bar) -> list[str]:
+    """Section 2.3: numbers, side-by-side table, stability map, the k_I = 363 runs."""
+    bar.set_postfix_str("stability numbers")
+    nums = stab.section23_numbers()
+    tab_v = stab.bound_table("viscous")
+    tab_v0 = stab.bound_table("viscous", lag=0.0)
+    tex_r = stab.PAPER_LOAD_RATIOS[:3]
+    tab_t = stab.bound_table("textile", load_ratios=tex_r)
+    tab_t0 = stab.bound_table("textile", load_ratios=tex_r, lag=0.0)
+    bar.update()
+    maps = []
+    for fr in ("viscous", "textile"):
+        maps.append(stab.stability_map(fr, progress=bar.set_postfix_str))
+    plot_stability_map(maps, out / "stability_map.png")
+    _write_map_csv(maps, out / "stability_map.csv")
+    bar.update()
+    bar.set_postfix_str("k_I = 363 runs")
+    near = stab.near_paper_bound()
+    plot_near_bound(near, out / "stability_near_363.png", x_max=fig1.SECTION22["x_max"],
+                    title=f"viscous, r_M = 0.1, k_I = Eq. (17) = {nums.eq17:.1f} 1/(m s)")
+    bar.update()
+    crit = tab_v[0].simulated.criterion
+    lines = [
+        "## Section 2.3: stability of the integral loop",
+        "",
+        "Computed at the Section 2.2 parameters (k_I in 1/(m s)):",
+        "",
+        "| bound | paper states | computed |",
+        "|---|---|---|",
+        f"| Eq. (17), viscous, x_d = 7 cm | about 363 | {nums.eq17:.2f} |",
+        f"| Eq. (18), viscous, load- and x_d-free | about 24.5 | {nums.eq18:.3f} |",
+        f"| Eq. (21), textile, x_d = 7 cm | (not evaluated) | {nums.eq21:.1f} |",
+        f"| Eq. (22), textile, load- and x_d-free | about 9.8 | {nums.eq22:.3f} |",
+        f"| exact linearisation, viscous, T = 0 | | {nums.linear_viscous_no_lag:.4f} |",
+        f"| exact linearisation, viscous, T = {nums.lag:g} s | | {nums.linear_viscous_lag:.2f} |",
+        f"| exact linearisation, textile, T = 0 | | {nums.linear_textile_no_lag:.1f} |",
+        f"| exact linearisation, textile, T = {nums.lag:g} s | | {nums.linear_textile_lag:.1f} |",
+        "",
+        f"Without the lag the exact Jacobian of the simulated loop gives Eq. (17) to rounding. "
+        f"The paper's lag T = {nums.lag:g} s (on the control) lowers the viscous bound by "
+        f"{nums.lag_reduction_viscous * 100:.0f} %. For the textile law the exact bound differs "
+        "from Eq. (21) even without lag: Eq. (6) scales the friction by u, so the equilibrium "
+        "activation is u_d = Mg / (F_max (1 - x_d/x_max) - F_s) and the friction's u-dependence "
+        "enters the Jacobian; the paper's Eq. (20) keeps F_s unscaled.",
+        "",
+        f"Simulated bound: the largest k_I whose 7 cm step response stays within "
+        f"+-{crit.band * 100:g} % of the step over the last {crit.window * 100:g} % of a "
+        f"{crit.t_end:g} s run (bisection to 0.1 %).",
+        "",
+        "### Viscous law: simulated against linear",
+        "",
+    ]
+    lines += _bound_table_lines(tab_v, tab_v0, "17") + [""]
+    lines += ["### Textile law: simulated against linear", ""]
+    lines += _bound_table_lines(tab_t, tab_t0, "21") + [""]
+    lines += [
+        "(r_M = 0.2 is left out for the textile law: holding 7 cm on the slip branch would need u_d = 1.)",
+        "",
+        "### Stability map",
+        "",
+        "![stability map](stability_map.png)",
+        "",
+        "Data: `stability_map.csv`. The paper's claims, checked on every curve "
+        "(does the bound grow with the load, and as x_d approaches x_max?):",
+        "",
+        "| law | bound | grows with r_M | grows with x_d |",
+        "|---|---|---|---|",
+    ]
+    for m in maps:
+        for name in m.CURVES:
+            lines.append(
+                f"| {m.friction} | {name} | {_fmt(m.increasing('load', name))} | {_fmt(m.increasing('xd', name))} |"
+            )
+    lines += [""]
+    nm = [f"{m.friction} {'r_M' if r in m.versus_load else 'x_d'} = "
+          f"{r.load_ratio if r in m.versus_load else r.x_d:g}"
+          for m in maps for r in m.versus_load + m.versus_xd if r.simulated and r.simulated.non_monotone]
+    if nm:
+        lines += [f"Non-monotone simulated outcome (a gain below the bound failed to settle) at: "
+                  f"{', '.join(nm)}.", ""]
+    lines += ["### At the paper's k_I = 363", "", "![k_I = 363](stability_near_363.png)", ""]
+    for label, res in near.items():
+        late = res.x[res.t >= res.t[-1] - 5.0]
+        lines.append(
+            f"- {label}: max x = {res.x.max() * 100:.2f} cm (x_max = 10 cm), hard-stop contacts "
+            f"{res.counters['hard_stop_contacts']}, saturated: {_fmt(res.saturated)}, "
+            f"peak-to-peak over the last 5 s: {(late.max() - late.min()) * 1e3:.2f} mm."
+        )
+    lines += [
+        "",
+        "The paper reports x exceeding 10 cm near k_I = 363. In this model u is clipped to [0, 1] "
+        "and the muscle force vanishes at x_max, so the contraction stays below x_max: with the "
+        "lag the loop is unstable at 363 and ends on a saturated limit cycle; without it the linear "
+        "loop is exactly marginal at 363 and the oscillation is still there at the end of the run.",
+        "",
+    ]
+    return lines
+
+
 def reproduce(out_dir, *, progress: bool = True) -> Path:
     """Compute every reproduced figure into ``out_dir``; returns the path of ``report.md``."""
     out = Path(out_dir)
@@ -64,13 +202,16 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
         ("fig1d", fig1.fig1d),
     ]
     panels = []
-    bar = tqdm(jobs, desc="reproduce", unit="figure", disable=not progress)
-    for name, fn in bar:
+    bar = tqdm(total=len(jobs) + 3, desc="reproduce", unit="step", disable=not progress)
+    for name, fn in jobs:
         bar.set_postfix_str(name)
         panel = fn()
         plot_panel(panel, out / f"{name}.png")
         _write_panel_csv(panel, out / f"{name}.csv")
         panels.append(panel)
+        bar.update()
+    stability_lines = _stability_section(out, bar)
+    bar.close()
     elapsed = time.perf_counter() - start
 
     lines = [
@@ -89,6 +230,7 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
         lines += [f"## {p.title}", "", f"![{p.name}]({p.name}.png)", "", f"Data: `{p.name}.csv`", ""]
         if p.curves:
             lines += _metrics_table(p) + [""]
+    lines += stability_lines
     lines += [f"Run time: {elapsed:.1f} s.", ""]
     report = out / "report.md"
     report.write_text("\n".join(lines))
