@@ -29,22 +29,30 @@ def test_simulate_every_flag(tmp_path, capsys):
     assert (tmp_path / "r.png").read_bytes()[:4] == b"\x89PNG"
 
 
+BAD_MODEL_INPUT = [
+    (["--xd", "0.12"], "`x_d` must lie in (0, 0.1) m; got 0.12"),
+    (["--ki", "-1"], "`k_i` must be > 0"),
+    (["--lag", "-0.1"], "`lag` must be >= 0 s; got -0.1"),
+    (["--mass-ratio", "nan"], "`mass_ratio` must be a finite real number; got nan"),
+]
+
+
+def _one_line_exit_2(argv, msg, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert msg in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
 @pytest.mark.parametrize(
     "argv, msg",
-    [
-        (["--xd", "0.12"], "`x_d` must lie in (0, 0.1) m; got 0.12"),
-        (["--ki", "-1"], "`k_i` must be > 0"),
-        (["--lag", "-0.1"], "`lag` must be >= 0 s; got -0.1"),
+    BAD_MODEL_INPUT + [
         (["--dt", "20"], "`dt` must be <= t_end = 10 s; got 20"),
-        (["--mass-ratio", "nan"], "`mass_ratio` must be a finite real number; got nan"),
         (["--reference", "wobble"], "`reference` must look like"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(argv, msg, capsys):
-    assert main(["simulate", *argv]) == 2
-    err = capsys.readouterr().err
-    assert msg in err
-    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    _one_line_exit_2(["simulate", *argv], msg, capsys)
 
 
 def test_argparse_rejects_non_numbers_with_exit_2():
@@ -104,18 +112,11 @@ def test_stability_text_output(capsys):
 
 @pytest.mark.parametrize(
     "argv, msg",
-    [
-        (["--xd", "0.12"], "`x_d` must lie in (0, 0.1) m; got 0.12"),
+    BAD_MODEL_INPUT + [
         (["--xd", "0.095"], "cannot be held with 0 < u < 1"),
-        (["--ki", "-1"], "`k_i` must be > 0"),
-        (["--lag", "-0.1"], "`lag` must be >= 0 s; got -0.1"),
-        (["--mass-ratio", "nan"], "`mass_ratio` must be a finite real number; got nan"),
         (["--reference", "step:0.05"], "`--reference` is not used by `stability`"),
         (["--simulate", "--band", "0"], "`band` must be > 0; got 0"),
     ],
 )
 def test_stability_bad_input_is_one_line_exit_2(argv, msg, capsys):
-    assert main(["stability", *argv]) == 2
-    err = capsys.readouterr().err
-    assert msg in err
-    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    _one_line_exit_2(["stability", *argv], msg, capsys)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 
@@ -195,7 +196,7 @@ def _stability(args) -> int:
             "first_failure": None if ff is None else dataclasses.asdict(ff),
         }
     if args.json:
-        print(json.dumps(out, allow_nan=False, default=_json_default))
+        print(json.dumps(_finite(out), allow_nan=False))
     else:
         for k, v in out.items():
             if k not in ("simulated", "poles", "damping_ratios"):
@@ -204,8 +205,15 @@ def _stability(args) -> int:
     return 0
 
 
-def _json_default(o):
-    raise TypeError(f"not JSON serialisable: {o!r}")
+def _finite(o):
+    """JSON has no infinities: a bound not found (inf) or an error that diverged becomes null."""
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_finite(v) for v in o]
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return o
 
 
 def _reproduce(args) -> int:
