@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -16,7 +17,8 @@ from ..control.integral import IntegralController
 from ..control.reference import Step, StepSequence, as_reference
 from ..errors import MckibbenError, ParameterError
 from ..models.plant import MusclePlant
-from . import _kernels
+from ..models.rig import TwinPlant
+from . import _kernels, _twin
 
 __all__ = [
     "simulate",
@@ -77,6 +79,8 @@ class SimulationResult:
     dt: float
     diverged_at: float | None = None
     warnings: tuple[str, ...] = field(default_factory=tuple)
+    extras: dict = field(default_factory=dict)
+    """Plant-specific columns (name with unit -> array), e.g. pressures of the twin."""
 
     @property
     def stick_slip_transitions(self) -> int:
@@ -112,6 +116,7 @@ class SimulationResult:
             "v_mps": self.v,
             "u": self.u,
             "integral_ms": self.z,
+            **self.extras,
             "mode": self.mode.astype(int),
         }
 
@@ -234,13 +239,24 @@ def simulate(
     ----------
     Tondu 2014, Eq. (3)-(7).
     """
-    if not isinstance(plant, MusclePlant):
-        raise ParameterError(f"`plant` must be a MusclePlant; got {type(plant).__name__}")
+    from ..control.pressure import PressureController
+
+    if isinstance(plant, TwinPlant):
+        if isinstance(controller, PressureController):
+            controller = controller.normalised(plant)
+        elif isinstance(controller, IntegralController) and controller.period is None:
+            controller = dataclasses.replace(controller, period=plant.mechanics.period)
+    elif not isinstance(plant, MusclePlant):
+        raise ParameterError(f"`plant` must be a MusclePlant or a TwinPlant; got {type(plant).__name__}")
+    if isinstance(controller, PressureController):
+        raise ParameterError("a PressureController (bar) drives a TwinPlant only; use IntegralController here")
     if not isinstance(controller, IntegralController):
         raise ParameterError(
             f"`controller` must be an IntegralController; got {type(controller).__name__}"
         )
     method = validate_choice("method", method, METHODS)
+    if isinstance(plant, TwinPlant) and method != "hybrid":
+        raise ParameterError(f"`method` must be 'hybrid' for a TwinPlant; got {method!r}")
     ref = as_reference(reference)
     t, n = _grid(t_end, dt)
     x_max = plant.x_max
@@ -263,6 +279,8 @@ def simulate(
             )
 
     state0 = controller.init(x0)
+    if isinstance(plant, TwinPlant):
+        return _simulate_twin(plant, controller, ra, t, n, dt, per, x0, state0)
     lag = controller.lag
     x_ref_seen = np.append(ra, rb[-1])
     if controller.lag_on == "reference" and lag > 0.0 and not controller.sampled:
@@ -275,17 +293,7 @@ def simulate(
         lag_kernel = lag
 
     p = plant.kernel_parameters()
-    c = np.array(
-        [
-            controller.k_i,
-            lag_kernel,
-            1.0 if controller.lag_on == "reference" else 0.0,
-            1.0 if controller.anti_windup else 0.0,
-            1.0 if controller.sampled else 0.0,
-            controller.period if controller.sampled else 0.0,
-            float(per),
-        ]
-    )
+    c = _controller_array(controller, lag_kernel, per)
     xs = np.empty(n + 1)
     vs = np.empty(n + 1)
     zs = np.empty(n + 1)
@@ -302,6 +310,44 @@ def simulate(
     else:
         _kernels.simulate_moreau(p, c, ra, rb, dt, x0, state0.z, w0, xs, vs, zs, ws, us, modes, cnt)
 
+    return _finish(plant, controller, method, dt, t, xs, vs, us, zs, x_ref_seen, modes, cnt,
+                   event_limit=_kernels._MAX_EVENTS_PER_INTERVAL)
+
+
+def _controller_array(controller: IntegralController, lag_kernel: float, per: int) -> np.ndarray:
+    """The controller parameter array ``c`` of the kernels."""
+    return np.array(
+        [
+            controller.k_i,
+            lag_kernel,
+            1.0 if controller.lag_on == "reference" else 0.0,
+            1.0 if controller.anti_windup else 0.0,
+            1.0 if controller.sampled else 0.0,
+            controller.period if controller.sampled else 0.0,
+            float(per),
+        ]
+    )
+
+
+def _simulate_twin(plant: TwinPlant, controller, ra, t, n, dt, per, x0, state0) -> SimulationResult:
+    """The rig twin through the twin kernel; same result type, plus pressure columns."""
+    q = plant.kernel_parameters()
+    c = _controller_array(controller, controller.lag, per)
+    nsub = max(1, int(math.ceil(dt * plant.fastest_rate() / _STIFF_TARGET)))
+    xs, vs, zs, ws, us, ps, pcs = (np.empty(n + 1) for _ in range(7))
+    modes = np.empty(n + 1, dtype=np.int8)
+    cnt = np.zeros(9, dtype=np.int64)
+    _twin.simulate_twin(q, c, ra, dt, nsub, x0, 0.0, state0.z, state0.w, xs, vs, zs, ws, us, ps, pcs, modes, cnt)
+    x_ref_seen = np.append(ra, ra[-1])
+    return _finish(
+        plant, controller, "hybrid", dt, t, xs, vs, us, zs, x_ref_seen, modes, cnt,
+        extras={"p_muscle_bar": ps / 1e5, "p_converter_bar": pcs / 1e5},
+        event_limit=_twin._MAX_EVENTS_PER_INTERVAL,
+    )
+
+
+def _finish(plant, controller, method, dt, t, xs, vs, us, zs, x_ref_seen, modes, cnt, *,
+            extras=None, event_limit) -> SimulationResult:
     counters = {
         "stick_slip_transitions": int(cnt[0]),
         "hard_stop_contacts": int(cnt[1]),
@@ -320,10 +366,10 @@ def simulate(
     if cnt[7] > 0:
         notes.append(
             f"event guard tripped in {int(cnt[7])} output step(s): more than "
-            f"{_kernels._MAX_EVENTS_PER_INTERVAL} stick/slip events inside one step"
+            f"{event_limit} stick/slip events inside one step"
         )
     for msg in notes:
-        warnings.warn(msg, SimulationWarning, stacklevel=2)
+        warnings.warn(msg, SimulationWarning, stacklevel=3)
     return SimulationResult(
         t=t,
         x=xs,
@@ -339,4 +385,7 @@ def simulate(
         dt=float(dt),
         diverged_at=diverged_at,
         warnings=tuple(notes),
+        extras=extras or {},
     )
+
+
