@@ -1,0 +1,277 @@
+"""The paper's three prototypes, and muscle/rig files a user writes, in TOML.
+
+A **muscle file** has a ``[muscle]`` table (``length_m``, ``radius_m``,
+``braid_angle_deg``, optionally ``k``, ``bladder_stiffness_N_per_m``,
+``name``) and a ``[friction]`` table (``fs_5bar_N``, ``fk_5bar_N`` or
+``fk_over_fs``, ``vk_m_per_s``). A **rig file** adds ``[pneumatics]`` and
+``[mechanics]`` (missing ones take the default rig of
+:class:`~mckibben.models.pneumatics.PneumaticChain` and
+:class:`~mckibben.models.rig.RigMechanics`), and may carry a ``[control]``
+table with the tuned gain ``k_i_bar_per_m_s``. Unknown tables or keys,
+wrong types and physically impossible values are refused with a message
+naming the file and the key.
+
+The shipped presets (``rayon``, ``plastic``, ``metal``) say, key by key,
+where each number comes from: Table 1, Section 3.1/3.2, or our assumption.
+
+References
+----------
+Tondu 2014, Table 1, Sections 3.1-3.2.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from numbers import Real
+from pathlib import Path
+
+from ..._validate import validate_interval, validate_nonnegative, validate_positive
+from ...errors import ParameterError
+from ..mckibben import MAGIC_ANGLE_DEG, TonduLopezMuscle
+from ..pneumatics import IPConverter, Orifice, PneumaticChain
+from ..rig import RigMechanics, SleeveFriction, TwinPlant
+
+__all__ = ["PRESET_NAMES", "PresetError", "RigPreset", "load_preset", "load_file", "parse_text"]
+
+PRESET_NAMES = ("rayon", "plastic", "metal")
+
+_KEYS = {
+    "muscle": {"name", "length_m", "radius_m", "braid_angle_deg", "k", "bladder_stiffness_N_per_m"},
+    "friction": {"fs_5bar_N", "fk_5bar_N", "fk_over_fs", "vk_m_per_s"},
+    "pneumatics": {
+        "i_min_mA", "i_max_mA", "p_max_bar", "converter_time_constant_s",
+        "sonic_conductance_m3_per_s_Pa", "critical_ratio", "polytropic_index",
+        "dead_volume_m3", "temperature_K",
+    },
+    "mechanics": {
+        "mobile_mass_kg", "pulley_radius_m", "pulley_inertia_kg_m2", "encoder_counts",
+        "hard_stop_m", "period_s",
+    },
+    "control": {"paper_k_i", "k_i_bar_per_m_s", "tuning_load_kg", "tuning_step_m"},
+}
+_REQUIRED = {"muscle": ("length_m", "radius_m", "braid_angle_deg"), "friction": ("fs_5bar_N", "vk_m_per_s")}
+
+
+class PresetError(ParameterError):
+    """A muscle or rig file is malformed or physically impossible."""
+
+
+@dataclass(frozen=True)
+class RigPreset:
+    """A muscle on a rig, as read from a preset or a file.
+
+    Attributes
+    ----------
+    name : str
+    muscle : TonduLopezMuscle
+    bladder_stiffness : float
+        N/m.
+    friction : SleeveFriction
+    pneumatics : PneumaticChain
+    mechanics : RigMechanics
+    k_i : float or None
+        Tuned gain, bar/(m s).
+    paper_k_i : float or None
+        The gain number printed in the paper.
+    tuning_load_kg : float or None
+    tuning_step : tuple of float or None
+        (from, to), m.
+    source : str
+        ``preset:NAME`` or the file path.
+    """
+
+    name: str
+    muscle: TonduLopezMuscle
+    bladder_stiffness: float
+    friction: SleeveFriction
+    pneumatics: PneumaticChain
+    mechanics: RigMechanics
+    k_i: float | None = None
+    paper_k_i: float | None = None
+    tuning_load_kg: float | None = None
+    tuning_step: tuple[float, float] | None = None
+    source: str = ""
+
+    def plant(self, load_mass: float) -> TwinPlant:
+        """The twin with a load, kg."""
+        return TwinPlant(
+            muscle=self.muscle,
+            friction=self.friction,
+            pneumatics=self.pneumatics,
+            mechanics=self.mechanics,
+            load_mass=load_mass,
+            bladder_stiffness=self.bladder_stiffness,
+            name=self.name,
+        )
+
+    def controller(self, k_i: float | None = None):
+        """The pressure-unit integral controller with ``k_i`` (bar/(m s)) or the tuned one."""
+        from ...control.pressure import PressureController
+
+        k = self.k_i if k_i is None else k_i
+        if k is None:
+            raise PresetError(f"{self.source}: no tuned gain ([control] k_i_bar_per_m_s); pass k_i")
+        return PressureController(
+            k_i=k, p_max_bar=self.pneumatics.converter.p_max_bar, period=self.mechanics.period
+        )
+
+
+def load_preset(name: str) -> RigPreset:
+    """One of the paper's prototypes: ``"rayon"``, ``"plastic"`` or ``"metal"``."""
+    if name not in PRESET_NAMES:
+        allowed = ", ".join(repr(n) for n in PRESET_NAMES)
+        raise PresetError(f"`preset` must be one of {allowed}; got {name!r}")
+    text = resources.files(__name__).joinpath(f"{name}.toml").read_text()
+    return parse_text(text, source=f"preset:{name}")
+
+
+def load_file(path) -> RigPreset:
+    """Read a muscle or rig TOML file."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise PresetError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+    return parse_text(text, source=str(p))
+
+
+def _num(src: str, table: str, key: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise PresetError(f"{src}: `[{table}] {key}` must be a number; got {value!r}")
+    return float(value)
+
+
+def parse_text(text: str, *, source: str = "<string>") -> RigPreset:
+    """Parse TOML text (see the module docstring for the schema)."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise PresetError(f"{source}: not valid TOML: {exc}") from None
+    for table, body in doc.items():
+        if table not in _KEYS:
+            allowed = ", ".join(f"[{t}]" for t in _KEYS)
+            raise PresetError(f"{source}: unknown table or key `{table}`; allowed tables: {allowed}")
+        if not isinstance(body, dict):
+            raise PresetError(f"{source}: `{table}` must be a table ([{table}]); got {body!r}")
+        for key in body:
+            if key not in _KEYS[table]:
+                allowed = ", ".join(sorted(_KEYS[table]))
+                raise PresetError(f"{source}: unknown key `[{table}] {key}`; allowed: {allowed}")
+    for table, keys in _REQUIRED.items():
+        if table not in doc:
+            raise PresetError(f"{source}: missing table [{table}]")
+        for key in keys:
+            if key not in doc[table]:
+                raise PresetError(f"{source}: missing key `[{table}] {key}`")
+
+    def get(table, key, default=None):
+        body = doc.get(table, {})
+        if key not in body:
+            return default
+        return _num(source, table, key, body[key])
+
+    def checked(fn, table, key, *args, **kw):
+        try:
+            return fn(f"[{table}] {key}", *args, **kw)
+        except ParameterError as exc:
+            raise PresetError(f"{source}: {exc}") from None
+
+    mu = doc["muscle"]
+    name = mu.get("name", Path(source).stem if not source.startswith("preset:") else source[7:])
+    if not isinstance(name, str):
+        raise PresetError(f"{source}: `[muscle] name` must be a string; got {name!r}")
+    length = checked(validate_positive, "muscle", "length_m", get("muscle", "length_m"), "m")
+    radius = checked(validate_positive, "muscle", "radius_m", get("muscle", "radius_m"), "m")
+    angle = checked(
+        validate_interval, "muscle", "braid_angle_deg", get("muscle", "braid_angle_deg"), 0.0,
+        MAGIC_ANGLE_DEG, unit="deg (54.74 deg gives no force)", open_lo=True, open_hi=True,
+    )
+    k = get("muscle", "k", 1.0)
+    if k < 1.0:
+        raise PresetError(f"{source}: `[muscle] k` (end-effect correction) must be >= 1; got {k:g}")
+    k_el = checked(
+        validate_nonnegative, "muscle", "bladder_stiffness_N_per_m", get("muscle", "bladder_stiffness_N_per_m", 0.0), "N/m"
+    )
+
+    f_s = checked(validate_nonnegative, "friction", "fs_5bar_N", get("friction", "fs_5bar_N"), "N")
+    fk_abs, fk_ratio = get("friction", "fk_5bar_N"), get("friction", "fk_over_fs")
+    if (fk_abs is None) == (fk_ratio is None):
+        raise PresetError(f"{source}: give exactly one of `[friction] fk_5bar_N` or `[friction] fk_over_fs`")
+    if fk_abs is not None:
+        f_k = checked(validate_nonnegative, "friction", "fk_5bar_N", fk_abs, "N")
+    else:
+        f_k = f_s * checked(validate_nonnegative, "friction", "fk_over_fs", fk_ratio)
+    v_k = checked(validate_positive, "friction", "vk_m_per_s", get("friction", "vk_m_per_s"), "m/s")
+
+    pn_defaults = PneumaticChain()
+    conv = pn_defaults.converter
+    orf = pn_defaults.orifice
+    try:
+        converter = IPConverter(
+            i_min_mA=get("pneumatics", "i_min_mA", conv.i_min_mA),
+            i_max_mA=get("pneumatics", "i_max_mA", conv.i_max_mA),
+            p_max_bar=get("pneumatics", "p_max_bar", conv.p_max_bar),
+            time_constant=get("pneumatics", "converter_time_constant_s", conv.time_constant),
+        )
+        orifice = Orifice(
+            sonic_conductance=get("pneumatics", "sonic_conductance_m3_per_s_Pa", orf.sonic_conductance),
+            critical_ratio=get("pneumatics", "critical_ratio", orf.critical_ratio),
+        )
+        pneumatics = PneumaticChain(
+            converter=converter,
+            orifice=orifice,
+            polytropic_index=get("pneumatics", "polytropic_index", pn_defaults.polytropic_index),
+            temperature=get("pneumatics", "temperature_K", pn_defaults.temperature),
+            dead_volume=get("pneumatics", "dead_volume_m3", pn_defaults.dead_volume),
+        )
+    except ParameterError as exc:
+        raise PresetError(f"{source}: [pneumatics] {exc}") from None
+
+    me_defaults = RigMechanics()
+    counts = doc.get("mechanics", {}).get("encoder_counts", me_defaults.encoder_counts)
+    if isinstance(counts, bool) or not isinstance(counts, int):
+        raise PresetError(f"{source}: `[mechanics] encoder_counts` must be a whole number; got {counts!r}")
+    try:
+        mechanics = RigMechanics(
+            mobile_mass=get("mechanics", "mobile_mass_kg", me_defaults.mobile_mass),
+            pulley_radius=get("mechanics", "pulley_radius_m", me_defaults.pulley_radius),
+            pulley_inertia=get("mechanics", "pulley_inertia_kg_m2", me_defaults.pulley_inertia),
+            encoder_counts=counts,
+            hard_stop=get("mechanics", "hard_stop_m", None),
+            period=get("mechanics", "period_s", me_defaults.period),
+        )
+        muscle = TonduLopezMuscle(length=length, radius=radius, braid_angle_deg=angle, k=k)
+        friction = SleeveFriction(f_s=f_s, f_k=f_k, v_k=v_k, p_ref_bar=converter.p_max_bar)
+    except ParameterError as exc:
+        raise PresetError(f"{source}: {exc}") from None
+    if mechanics.hard_stop is not None and mechanics.hard_stop > muscle.x_max:
+        raise PresetError(
+            f"{source}: `[mechanics] hard_stop_m` must be <= the muscle's maximum contraction "
+            f"{muscle.x_max:g} m; got {mechanics.hard_stop:g}"
+        )
+
+    k_i = get("control", "k_i_bar_per_m_s")
+    if k_i is not None:
+        k_i = checked(validate_positive, "control", "k_i_bar_per_m_s", k_i, "bar/(m s)")
+    paper_k = get("control", "paper_k_i")
+    t_load = get("control", "tuning_load_kg")
+    step = doc.get("control", {}).get("tuning_step_m")
+    if step is not None:
+        if not (isinstance(step, list) and len(step) == 2):
+            raise PresetError(f"{source}: `[control] tuning_step_m` must be [from, to] in m; got {step!r}")
+        step = tuple(_num(source, "control", "tuning_step_m", s) for s in step)
+    return RigPreset(
+        name=name,
+        muscle=muscle,
+        bladder_stiffness=k_el,
+        friction=friction,
+        pneumatics=pneumatics,
+        mechanics=mechanics,
+        k_i=k_i,
+        paper_k_i=paper_k,
+        tuning_load_kg=t_load,
+        tuning_step=step,
+        source=source,
+    )
