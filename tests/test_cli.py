@@ -120,3 +120,44 @@ def test_stability_text_output(capsys):
 )
 def test_stability_bad_input_is_one_line_exit_2(argv, msg, capsys):
     _one_line_exit_2(["stability", *argv], msg, capsys)
+
+
+def test_muscle_json(capsys):
+    assert main(["muscle", "--preset", "rayon", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert abs(out["f_max_5bar_N"] / 1050 - 1) < 0.1
+    assert 0.3 <= out["max_contraction"] <= 0.4
+    assert out["k_i_bar_per_m_s"] > 0
+
+
+def test_muscle_file_errors_are_one_line(tmp_path, capsys):
+    f = tmp_path / "m.toml"
+    f.write_text("[muscle]\nlength_m = 0.3\nradius_m = -0.01\nbraid_angle_deg = 20\n"
+                 "[friction]\nfs_5bar_N = 1\nfk_over_fs = 3\nvk_m_per_s = 0.1\n")
+    _one_line_exit_2(["muscle", "--file", str(f)], "`[muscle] radius_m` must be > 0 m", capsys)
+    f.write_text(f.read_text().replace("-0.01", "0.01"))
+    assert main(["muscle", "--file", str(f), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["name"] == "m"
+
+
+def test_simulate_twin(capsys):
+    argv = ["simulate", "--plant", "twin", "--preset", "rayon", "--load-kg", "5",
+            "--reference", "step:0.02:0.09:8", "--t-end", "20", "--json"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["plant"] == "twin" and out["preset"] == "rayon" and out["settled"]
+    assert abs(out["final_x_m"] - 0.09) < 5e-4
+    assert out["overshoot_pct"] < 2 and 0.5 < out["t95_s"] < 5  # measured from the step at 8 s
+    assert 0 < out["final_pressure_bar"] < 5
+
+
+@pytest.mark.parametrize(
+    "argv, msg",
+    [
+        (["--preset", "rayon"], "`--preset`/`--file` need --plant twin"),
+        (["--plant", "twin", "--friction", "textile"], "`--friction` does not apply to --plant twin"),
+        (["--plant", "twin", "--load-kg", "-2"], "`load_mass` must lie in [0, 500] kg; got -2"),
+    ],
+)
+def test_simulate_twin_bad_input(argv, msg, capsys):
+    _one_line_exit_2(["simulate", *argv], msg, capsys)

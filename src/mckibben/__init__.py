@@ -10,6 +10,7 @@ from .control import (
     ArrayReference,
     CallableReference,
     IntegralController,
+    PressureController,
     Sinusoid,
     Step,
     StepSequence,
@@ -23,7 +24,10 @@ from .models import (
     NoDamping,
     PhenomenologicalMuscle,
     TextileFriction,
+    TonduLopezMuscle,
+    TwinPlant,
     ViscousDamping,
+    load_preset,
 )
 from .sim import SimulationResult, SimulationWarning, simulate
 
@@ -38,6 +42,10 @@ __all__ = [
     "TextileFriction",
     "CoulombFriction",
     "IntegralController",
+    "PressureController",
+    "TonduLopezMuscle",
+    "TwinPlant",
+    "load_preset",
     "Step",
     "StepSequence",
     "Sinusoid",

@@ -25,8 +25,12 @@ def _model_flags(p: argparse.ArgumentParser, *, t_end: float = 10.0) -> None:
     g.add_argument("--fk-ratio", type=float, default=0.7, help="F_k / F_max, textile (0.7)")
     g.add_argument("--vk", type=float, default=0.15, help="speed constant v_k, m/s (0.15)")
     c = p.add_argument_group("controller")
-    c.add_argument("--ki", type=float, default=10.0, help="integral gain k_I, 1/(m s) (10)")
-    c.add_argument("--lag", type=float, default=0.05, help="first-order lag T, s (0.05; 0 = none)")
+    c.add_argument("--ki", type=float, default=None,
+                   help="integral gain k_I: 1/(m s) for the phenomenological plant (10); "
+                        "bar/(m s) for --plant twin (default: the preset's tuned gain)")
+    c.add_argument("--lag", type=float, default=None,
+                   help="first-order lag T, s (0.05; 0 = none; the twin's default is 0: "
+                        "its converter has its own dynamics)")
     c.add_argument("--lag-on", choices=("control", "reference"), default="control",
                    help="where the lag acts (default: control)")
     c.add_argument("--anti-windup", action="store_true", help="conditional integration")
@@ -41,6 +45,17 @@ def _model_flags(p: argparse.ArgumentParser, *, t_end: float = 10.0) -> None:
     r.add_argument("--dt", type=float, default=1e-3, help="output step, s (0.001)")
 
 
+def _twin_flags(p: argparse.ArgumentParser) -> None:
+    t = p.add_argument_group("rig twin (--plant twin)")
+    t.add_argument("--plant", choices=("phenomenological", "twin"), default="phenomenological",
+                   help="Section 2 model (default) or the Section 3 rig twin")
+    src = t.add_mutually_exclusive_group()
+    src.add_argument("--preset", choices=("rayon", "plastic", "metal"), default=None,
+                     help="one of the paper's prototypes (Table 1)")
+    src.add_argument("--file", metavar="RIG.toml", default=None, help="a muscle or rig TOML file")
+    t.add_argument("--load-kg", type=float, default=1.0, help="load on the chain, kg (1)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``mckibben`` command."""
     parser = argparse.ArgumentParser(
@@ -51,6 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     sim = sub.add_parser("simulate", help="simulate one closed-loop run")
     _model_flags(sim)
+    _twin_flags(sim)
     sim.add_argument("--method", choices=("hybrid", "moreau"), default="hybrid",
                      help="engine: event-driven hybrid (default) or Moreau-Jean time-stepping")
     sim.add_argument("--json", action="store_true", help="print one JSON object of metrics")
@@ -68,6 +84,13 @@ def build_parser() -> argparse.ArgumentParser:
     stab.add_argument("--band", type=float, default=0.02,
                       help="settling band, fraction of the step (0.02), over the last 25 %% of --t-end")
     stab.add_argument("--json", action="store_true", help="print one JSON object")
+
+    mus = sub.add_parser("muscle", help="static characteristics of a McKibben muscle (Table 1)")
+    msrc = mus.add_mutually_exclusive_group(required=True)
+    msrc.add_argument("--preset", choices=("rayon", "plastic", "metal"), help="one of the paper's prototypes")
+    msrc.add_argument("--file", metavar="MUSCLE.toml", help="a muscle or rig TOML file")
+    mus.add_argument("--pressure-bar", type=float, default=5.0, help="pressure for the force figures, bar (5)")
+    mus.add_argument("--json", action="store_true", help="print one JSON object")
 
     rep = sub.add_parser("reproduce", help="write every reproduced figure and report.md")
     rep.add_argument("--out", default="reproduce-out", help="output folder (reproduce-out)")
@@ -94,8 +117,41 @@ def _controller(args):
     from .control.integral import IntegralController
 
     return IntegralController(
-        k_i=args.ki, lag=args.lag, lag_on=args.lag_on, anti_windup=args.anti_windup, period=args.period
+        k_i=10.0 if args.ki is None else args.ki,
+        lag=0.05 if args.lag is None else args.lag,
+        lag_on=args.lag_on,
+        anti_windup=args.anti_windup,
+        period=args.period,
     )
+
+
+def _rig(args):
+    from .models.presets import load_file, load_preset
+
+    if args.file:
+        return load_file(args.file)
+    return load_preset(args.preset or "rayon")
+
+
+def _twin_setup(args):
+    from .control.pressure import PressureController
+    from .errors import ParameterError
+
+    if args.friction != "viscous":
+        raise ParameterError("`--friction` does not apply to --plant twin: its sleeve friction comes from the preset")
+    rig = _rig(args)
+    plant = rig.plant(args.load_kg)
+    k = args.ki if args.ki is not None else rig.k_i
+    if k is None:
+        raise ParameterError(f"{rig.source}: no tuned gain in the file; pass --ki (bar/(m s))")
+    ctl = PressureController(
+        k_i=k,
+        p_max_bar=rig.pneumatics.converter.p_max_bar,
+        period=args.period if args.period is not None else rig.mechanics.period,
+        anti_windup=args.anti_windup,
+        lag=0.0 if args.lag is None else args.lag,
+    )
+    return rig, plant, ctl
 
 
 def _simulate(args) -> int:
@@ -103,8 +159,18 @@ def _simulate(args) -> int:
     from .control.reference import Step, parse_reference
     from .sim.engine import simulate
 
-    plant = _plant(args)
-    ctl = _controller(args)
+    from .control.reference import StepSequence
+
+    rig = None
+    if args.plant == "twin":
+        rig, plant, ctl = _twin_setup(args)
+    else:
+        if args.preset or args.file:
+            from .errors import ParameterError
+
+            raise ParameterError("`--preset`/`--file` need --plant twin")
+        plant = _plant(args)
+        ctl = _controller(args)
     ref = parse_reference(args.reference) if args.reference else Step(args.xd)
     import warnings
 
@@ -112,7 +178,11 @@ def _simulate(args) -> int:
         warnings.simplefilter("always")
         res = simulate(plant, ctl, ref, t_end=args.t_end, dt=args.dt, method=args.method)
     target = float(ref.value(args.t_end))
-    met = step_metrics(res, x_target=target) if target != res.x[0] else None
+    x_start, t_step = None, 0.0
+    if isinstance(ref, StepSequence) and len(ref.levels) == 2:
+        x_start, t_step = ref.levels[0], ref.times[1]
+    start = res.x[0] if x_start is None else x_start
+    met = step_metrics(res, x_target=target, x_start=x_start, t_step=t_step) if target != start else None
     out = {
         "final_x_m": float(res.x[-1]),
         "max_x_m": float(res.x.max()),
@@ -130,6 +200,16 @@ def _simulate(args) -> int:
         "warnings": list(res.warnings),
         "method": res.method,
     }
+    if rig is not None:
+        p = res.extras["p_muscle_bar"]
+        out.update(
+            plant="twin",
+            preset=rig.name,
+            load_kg=args.load_kg,
+            k_i_bar_per_m_s=ctl.k_i,
+            final_pressure_bar=float(p[-1]),
+            max_pressure_bar=float(p.max()),
+        )
     if args.csv:
         res.to_csv(args.csv)
     if args.plot:
@@ -144,6 +224,43 @@ def _simulate(args) -> int:
                 print(f"{k:24s} {v}")
     for w in res.warnings:
         print(f"mckibben: warning: {w}", file=sys.stderr)
+    return 0
+
+
+def _muscle(args) -> int:
+    from .models.mckibben import BAR
+
+    rig = _rig(args)
+    m = rig.muscle
+    p = args.pressure_bar * BAR
+    out = {
+        "name": rig.name,
+        "source": rig.source,
+        "length_m": m.length,
+        "radius_m": m.radius,
+        "braid_angle_deg": m.braid_angle_deg,
+        "k": m.k,
+        "a": m.a,
+        "b": m.b,
+        "f_max_5bar_N": m.f_max(5.0 * BAR),
+        "pressure_bar": args.pressure_bar,
+        "f_max_N": m.f_max(p),
+        "max_contraction": m.eps_max,
+        "x_max_m": m.x_max,
+        "rest_volume_m3": m.rest_volume(),
+        "volume_at_max_contraction_m3": float(m.volume(m.eps_max)),
+        "friction_fs_5bar_N": rig.friction.f_s,
+        "friction_fk_5bar_N": rig.friction.f_k,
+        "friction_vk_m_per_s": rig.friction.v_k,
+        "bladder_stiffness_N_per_m": rig.bladder_stiffness,
+        "k_i_bar_per_m_s": rig.k_i,
+        "paper_k_i": rig.paper_k_i,
+    }
+    if args.json:
+        print(json.dumps(_finite(out), allow_nan=False))
+    else:
+        for k, v in out.items():
+            print(f"{k:30s} {v}")
     return 0
 
 
@@ -234,6 +351,8 @@ def main(argv: list[str] | None = None) -> int:
             return _simulate(args)
         if args.command == "stability":
             return _stability(args)
+        if args.command == "muscle":
+            return _muscle(args)
         return _reproduce(args)
     except MckibbenError as exc:
         print(f"mckibben: error: {exc}", file=sys.stderr)

@@ -1,6 +1,7 @@
 """Controllers and position references."""
 
 from .integral import LAG_TARGETS, ControllerState, IntegralController
+from .pressure import GAIN_READINGS, PressureController, paper_gain
 from .reference import (
     ArrayReference,
     CallableReference,
@@ -15,6 +16,9 @@ __all__ = [
     "IntegralController",
     "ControllerState",
     "LAG_TARGETS",
+    "PressureController",
+    "paper_gain",
+    "GAIN_READINGS",
     "Step",
     "StepSequence",
     "Sinusoid",

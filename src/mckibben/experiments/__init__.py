@@ -1,6 +1,6 @@
 """The paper's scenarios; each returns data (results and metrics), never plots."""
 
-from . import stability
+from . import stability, twin
 from .fig1 import SECTION22, Curve, Figure1Panel, fig1a, fig1b, fig1c, fig1d, figure1
 from .stability import (
     BoundRow,
@@ -22,6 +22,7 @@ __all__ = [
     "fig1d",
     "figure1",
     "stability",
+    "twin",
     "BoundRow",
     "Section23Numbers",
     "StabilityMap",

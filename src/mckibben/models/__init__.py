@@ -3,7 +3,11 @@
 from .friction import CoulombFriction, NoDamping, TextileFriction, ViscousDamping
 from .mechanics import STANDARD_GRAVITY, Load
 from .muscle import PhenomenologicalMuscle
+from .mckibben import BAR, MAGIC_ANGLE_DEG, ChouHannafordMuscle, TonduLopezMuscle
 from .plant import FRICTION_NAMES, MusclePlant
+from .pneumatics import IPConverter, Orifice, PneumaticChain
+from .presets import PRESET_NAMES, PresetError, RigPreset, load_file, load_preset
+from .rig import RigMechanics, SleeveFriction, TwinPlant
 
 __all__ = [
     "PhenomenologicalMuscle",
@@ -15,4 +19,19 @@ __all__ = [
     "CoulombFriction",
     "MusclePlant",
     "FRICTION_NAMES",
+    "TonduLopezMuscle",
+    "ChouHannafordMuscle",
+    "BAR",
+    "MAGIC_ANGLE_DEG",
+    "IPConverter",
+    "Orifice",
+    "PneumaticChain",
+    "SleeveFriction",
+    "RigMechanics",
+    "TwinPlant",
+    "RigPreset",
+    "PresetError",
+    "PRESET_NAMES",
+    "load_preset",
+    "load_file",
 ]

@@ -9,7 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-__all__ = ["plot_panel", "plot_result", "plot_stability_map", "plot_near_bound"]
+__all__ = ["plot_panel", "plot_result", "plot_stability_map", "plot_near_bound", "plot_twin_steps"]
 
 
 def _save(fig, path) -> Path:
@@ -116,6 +116,25 @@ def plot_near_bound(results, path, *, x_max: float, title: str) -> Path:
     ax1.grid(alpha=0.3)
     ax1.set_title(title, fontsize=10)
     ax2.set_ylabel("u")
+    ax2.set_xlabel("time (s)")
+    ax2.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_twin_steps(steps, path, *, title: str) -> Path:
+    """Step responses of the twin at several loads (position and muscle pressure), as a PNG."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True, height_ratios=(3, 1.6))
+    for i, ts in enumerate(steps):
+        r = ts.result
+        ax1.plot(r.t, r.x * 100, color=f"C{i}", label=f"{ts.load_kg:g} kg")
+        ax2.plot(r.t, r.extras["p_muscle_bar"], color=f"C{i}")
+    r0 = steps[0].result
+    ax1.plot(r0.t, r0.x_ref * 100, "k--", lw=0.8, label="x_d")
+    ax1.set_ylabel("contraction x (cm)")
+    ax1.legend(fontsize=8, loc="lower right")
+    ax1.grid(alpha=0.3)
+    ax1.set_title(title, fontsize=10)
+    ax2.set_ylabel("muscle pressure (bar)")
     ax2.set_xlabel("time (s)")
     ax2.grid(alpha=0.3)
     return _save(fig, path)

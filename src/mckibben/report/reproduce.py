@@ -10,7 +10,9 @@ from tqdm import tqdm
 
 from ..experiments import fig1
 from ..experiments import stability as stab
-from .figures import plot_near_bound, plot_panel, plot_stability_map
+from ..experiments import twin as etwin
+from ..models.presets import load_preset
+from .figures import plot_near_bound, plot_panel, plot_stability_map, plot_twin_steps
 
 __all__ = ["reproduce"]
 
@@ -190,6 +192,93 @@ def _stability_section(out: Path, bar) -> list[str]:
     return lines
 
 
+def _twin_section(out: Path, bar) -> list[str]:
+    """Section 3 on the twin: Table 1, the gain's reading, tuning and load robustness."""
+    bar.set_postfix_str("Table 1, gain readings")
+    rows = etwin.table1()
+    lines = [
+        "## Section 3: the physical muscle and the rig twin",
+        "",
+        "### Table 1 recomputed from the geometry (Tondu-Lopez, k = 1)",
+        "",
+        "| prototype | F_max at 5 bar, paper (daN) | ours (daN) | difference | max contraction, paper | ours | x_max (cm) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r.name} | {r.paper_f_max_daN:g} | {r.f_max_daN:.1f} | {r.f_max_error * 100:+.1f} % | "
+            f"{r.paper_max_contraction:g} | {r.max_contraction:.3f} | {r.x_max_cm:.2f} |"
+        )
+    lines += [
+        "",
+        "### The paper's gain unit",
+        "",
+        "The printed gains (0.0075 bar m^-1 s^-1 for rayon, 0.04 for plastic and metal) under four "
+        "readings, run on the twin (t95 from the step; `-`: not settled within 12 s). The bound is "
+        "the shortest 95 % time the pressure could take to reach the frictionless holding pressure "
+        "at 95 % of the step, rising at most k_I x step bar/s.",
+        "",
+        "| prototype | reading | k_I (bar/(m s)) | loads (kg) | t95 on the twin (s) | bound (s) | paper reports (s) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    tuned = {}
+    for name in ("rayon", "plastic"):
+        pre = load_preset(name)
+        for g in etwin.gain_readings(pre):
+            loads = ", ".join(f"{s.load_kg:g}" for s in g.steps)
+            t95 = ", ".join("-" if s.metrics.t95_s is None else f"{s.metrics.t95_s:.2f}" for s in g.steps)
+            bounds = ", ".join(f"{b:.3g}" for b in g.bounds_s)
+            rep = ", ".join(f"{v:g}" for v in etwin.REPORTED_T95_S[name].values())
+            lines.append(f"| {name} | {g.reading} | {g.k_i:.4g} | {loads} | {t95} | {bounds} | {rep} |")
+    bar.update()
+    bar.set_postfix_str("tuning, load robustness")
+    lines += [
+        "",
+        "(metal behaves as plastic here: same geometry and gain.)",
+        "",
+        "### Tuned once at a light load, kept for every load",
+        "",
+        f"Rule: the fastest 95 % response that settles with at most {etwin.OVERSHOOT_LIMIT_PCT:g} % overshoot "
+        f"and stays so with the gain raised {etwin.GAIN_MARGIN:g}x.",
+        "",
+        "| prototype | tuned at (kg) | step (cm) | k_I (bar/(m s)) | preset's k_I | load (kg) | t95 (s) | "
+        "overshoot (%) | steady-state error (mm) | settled | stick-slip switches |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    robust = {}
+    for name in ("rayon", "plastic", "metal"):
+        pre = load_preset(name)
+        tr = etwin.tune_gain(pre)
+        tuned[name] = tr
+        runs = etwin.load_robustness(pre, k_i=tr.k_i)
+        robust[name] = runs
+        lo, hi = tr.step
+        for i, ts in enumerate(runs):
+            m = ts.metrics
+            head = (f"| {name} | {tr.load_kg:g} | {lo * 100:g} -> {hi * 100:g} | {tr.k_i:.1f} | {pre.k_i:g} "
+                    if i == 0 else "| | | | | ")
+            lines.append(
+                head + f"| {ts.load_kg:g} | {_fmt(m.t95_s, 1.0, 2)} | {m.overshoot_pct:.2f} | "
+                f"{m.steady_state_error_m * 1e3:.3f} | {_fmt(ts.acceptable)} | {m.stick_slip_transitions} |"
+            )
+    plot_twin_steps(robust["rayon"], out / "twin_rayon_steps.png",
+                    title=f"rayon twin, 2 -> 9 cm, k_I = {tuned['rayon'].k_i:.1f} bar/(m s) for every load")
+    plot_twin_steps(robust["metal"], out / "twin_metal_steps.png",
+                    title=f"metal twin, 1 -> 5 cm, k_I = {tuned['metal'].k_i:.1f} bar/(m s) for every load")
+    bar.update()
+    lines += [
+        "",
+        "![rayon twin](twin_rayon_steps.png)",
+        "",
+        "![metal twin](twin_metal_steps.png)",
+        "",
+        "Twin parameters and where each comes from: `src/mckibben/models/presets/*.toml` "
+        "(Table 1, Section 3.1/3.2, or marked as our assumption or fit).",
+        "",
+    ]
+    return lines
+
+
 def reproduce(out_dir, *, progress: bool = True) -> Path:
     """Compute every reproduced figure into ``out_dir``; returns the path of ``report.md``."""
     out = Path(out_dir)
@@ -202,7 +291,7 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
         ("fig1d", fig1.fig1d),
     ]
     panels = []
-    bar = tqdm(total=len(jobs) + 3, desc="reproduce", unit="step", disable=not progress)
+    bar = tqdm(total=len(jobs) + 5, desc="reproduce", unit="step", disable=not progress)
     for name, fn in jobs:
         bar.set_postfix_str(name)
         panel = fn()
@@ -211,6 +300,7 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
         panels.append(panel)
         bar.update()
     stability_lines = _stability_section(out, bar)
+    twin_lines = _twin_section(out, bar)
     bar.close()
     elapsed = time.perf_counter() - start
 
@@ -231,6 +321,7 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
         if p.curves:
             lines += _metrics_table(p) + [""]
     lines += stability_lines
+    lines += twin_lines
     lines += [f"Run time: {elapsed:.1f} s.", ""]
     report = out / "report.md"
     report.write_text("\n".join(lines))
