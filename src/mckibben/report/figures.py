@@ -111,14 +111,7 @@ def plot_near_bound(results, path, *, x_max: float, title: str) -> Path:
     ax1.axhline(x_max * 100, color="k", lw=1.0, label="x_max")
     first = next(iter(results.values()))
     ax1.axhline(first.x_ref[-1] * 100, color="k", ls="--", lw=0.8, label="x_d")
-    ax1.set_ylabel("contraction x (cm)")
-    ax1.legend(fontsize=8, loc="lower right")
-    ax1.grid(alpha=0.3)
-    ax1.set_title(title, fontsize=10)
-    ax2.set_ylabel("u")
-    ax2.set_xlabel("time (s)")
-    ax2.grid(alpha=0.3)
-    return _save(fig, path)
+    return _two_rows_done(fig, ax1, ax2, path, title=title, lower="u")
 
 
 def plot_twin_steps(steps, path, *, title: str) -> Path:
@@ -130,11 +123,16 @@ def plot_twin_steps(steps, path, *, title: str) -> Path:
         ax2.plot(r.t, r.extras["p_muscle_bar"], color=f"C{i}")
     r0 = steps[0].result
     ax1.plot(r0.t, r0.x_ref * 100, "k--", lw=0.8, label="x_d")
+    return _two_rows_done(fig, ax1, ax2, path, title=title, lower="muscle pressure (bar)")
+
+
+def _two_rows_done(fig, ax1, ax2, path, *, title: str, lower: str) -> Path:
+    """Shared labels of the position-over-signal figures, then save."""
     ax1.set_ylabel("contraction x (cm)")
     ax1.legend(fontsize=8, loc="lower right")
     ax1.grid(alpha=0.3)
     ax1.set_title(title, fontsize=10)
-    ax2.set_ylabel("muscle pressure (bar)")
+    ax2.set_ylabel(lower)
     ax2.set_xlabel("time (s)")
     ax2.grid(alpha=0.3)
     return _save(fig, path)
