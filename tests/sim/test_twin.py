@@ -95,3 +95,25 @@ def test_twin_input_errors():
         p.plant(-1.0)
     with pytest.raises(mk.ParameterError, match="`p_max_bar` must equal the rig's full scale 5 bar; got 6"):
         mk.simulate(p.plant(1.0), PressureController(10.0, p_max_bar=6.0), mk.Step(0.07), t_end=1.0)
+
+
+def test_external_force_is_an_operator_holding_the_load():
+    p = load_preset("rayon")
+    plant = p.plant(5.0)
+    w = plant.weight
+
+    def hand(t):
+        return np.where((t >= 6.0) & (t < 9.0), w, 0.0)  # carries the whole weight for 3 s
+
+    ref = mk.Step(0.05)
+    free = mk.simulate(plant, p.controller(), ref, t_end=15.0)
+    held = mk.simulate(plant, p.controller(), ref, t_end=15.0, external_force=hand)
+    during = (held.t > 6.0) & (held.t < 9.0)
+    np.testing.assert_allclose(held.x[held.t < 6.0], free.x[free.t < 6.0])
+    # Unloaded, the loop lowers the pressure to what the bladder alone needs.
+    assert held.extras["p_muscle_bar"][during][-1] < 0.6 * free.extras["p_muscle_bar"][during][-1]
+    assert abs(held.x[-1] - 0.05) < 1e-3  # back on target after the release
+    with pytest.raises(mk.ParameterError, match="`external_force` is supported for a TwinPlant only"):
+        mk.simulate(mk.MusclePlant.from_ratios(), mk.IntegralController(10.0), ref, t_end=1.0, external_force=hand)
+    with pytest.raises(mk.ParameterError, match="`external_force` must be a callable"):
+        mk.simulate(plant, p.controller(), ref, t_end=1.0, external_force=3.0)

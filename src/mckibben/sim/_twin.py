@@ -147,13 +147,17 @@ def _event_value(q, kind, x, v, s):
 
 
 @njit(cache=True, error_model="numpy")
-def simulate_twin(q, c, ra, dt, nsub, x0, p0, z0, w0, xs, vs, zs, ws, us, ps, pcs, modes, cnt):
+def simulate_twin(q_in, c, ra, fe, dt, nsub, x0, p0, z0, w0, xs, vs, zs, ws, us, ps, pcs, modes, cnt):
     """Event-driven simulation of the twin over ``len(ra)`` output intervals of ``dt``.
 
     The controller samples every ``c[6]`` intervals (period ``c[5]``): it
     reads the position quantised to ``q[21]`` and sets the converter's
-    pressure ``u * q[22]``, held until the next sample.
+    pressure ``u * q[22]``, held until the next sample. ``fe[k]`` is an
+    external force on the load (N, positive upward, i.e. helping the
+    contraction), held over interval ``k``; it enters through the weight term.
     """
+    q = q_in.copy()
+    weight = q_in[6]
     ki = c[0]
     lag = c[1]
     lag_ref = c[2] != 0.0
@@ -194,6 +198,7 @@ def simulate_twin(q, c, ra, dt, nsub, x0, p0, z0, w0, xs, vs, zs, ws, us, ps, pc
     modes[0] = mode
 
     for k in range(n):
+        q[6] = weight - fe[k]
         if k % per == 0:
             xm = x
             if res > 0.0:

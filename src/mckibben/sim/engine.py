@@ -205,6 +205,7 @@ def simulate(
     dt: float = DEFAULT_DT,
     method: str = "hybrid",
     x0: float = 0.0,
+    external_force=None,
 ) -> SimulationResult:
     """Simulate the closed loop of ``plant`` under ``controller`` tracking ``reference``.
 
@@ -224,6 +225,10 @@ def simulate(
     method : {"hybrid", "moreau"}
     x0 : float
         Initial contraction, m, at rest (v = 0).
+    external_force : callable t -> N, optional
+        A force on the load (N, positive upward: it helps the muscle), e.g.
+        an operator catching the load. Read at the start of each output
+        step and held over it. TwinPlant only.
 
     Returns
     -------
@@ -280,7 +285,10 @@ def simulate(
 
     state0 = controller.init(x0)
     if isinstance(plant, TwinPlant):
-        return _simulate_twin(plant, controller, ra, t, n, dt, per, x0, state0)
+        fe = _external_force(external_force, t_left)
+        return _simulate_twin(plant, controller, ra, fe, t, n, dt, per, x0, state0)
+    if external_force is not None:
+        raise ParameterError("`external_force` is supported for a TwinPlant only")
     lag = controller.lag
     x_ref_seen = np.append(ra, rb[-1])
     if controller.lag_on == "reference" and lag > 0.0 and not controller.sampled:
@@ -329,7 +337,18 @@ def _controller_array(controller: IntegralController, lag_kernel: float, per: in
     )
 
 
-def _simulate_twin(plant: TwinPlant, controller, ra, t, n, dt, per, x0, state0) -> SimulationResult:
+def _external_force(fn, t_left: np.ndarray) -> np.ndarray:
+    if fn is None:
+        return np.zeros(t_left.size)
+    if not callable(fn):
+        raise ParameterError(f"`external_force` must be a callable t -> N; got {type(fn).__name__}")
+    fe = np.broadcast_to(np.asarray(fn(t_left), dtype=float), t_left.shape).copy()
+    if not np.all(np.isfinite(fe)):
+        raise ParameterError("`external_force` must be finite; it returned NaN or infinite values")
+    return fe
+
+
+def _simulate_twin(plant: TwinPlant, controller, ra, fe, t, n, dt, per, x0, state0) -> SimulationResult:
     """The rig twin through the twin kernel; same result type, plus pressure columns."""
     q = plant.kernel_parameters()
     c = _controller_array(controller, controller.lag, per)
@@ -337,7 +356,7 @@ def _simulate_twin(plant: TwinPlant, controller, ra, t, n, dt, per, x0, state0) 
     xs, vs, zs, ws, us, ps, pcs = (np.empty(n + 1) for _ in range(7))
     modes = np.empty(n + 1, dtype=np.int8)
     cnt = np.zeros(9, dtype=np.int64)
-    _twin.simulate_twin(q, c, ra, dt, nsub, x0, 0.0, state0.z, state0.w, xs, vs, zs, ws, us, ps, pcs, modes, cnt)
+    _twin.simulate_twin(q, c, ra, fe, dt, nsub, x0, 0.0, state0.z, state0.w, xs, vs, zs, ws, us, ps, pcs, modes, cnt)
     x_ref_seen = np.append(ra, ra[-1])
     return _finish(
         plant, controller, "hybrid", dt, t, xs, vs, us, zs, x_ref_seen, modes, cnt,
