@@ -70,8 +70,13 @@ def test_reproduce_writes_figures_and_report(tmp_path, capsys):
     assert report.count("| curve |") == 3
     assert "k_I = 10" in report
     assert "stability_map.png" in report and "Section 2.3" in report
-    for name in ("stability_map", "stability_near_363"):
+    for name in ("stability_map", "stability_near_363", "fig4a", "fig6a", "fig6b", "fig6c", "fig6d", "fig7",
+                 "fig8", "fig9a", "fig9b", "fig10a", "fig10b", "fig10d", "twin_rayon_steps"):
         assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
+    assert "## Paper vs ours" in report and report.count("| reproduced |") >= 8
+    html = (tmp_path / "report.html").read_text()
+    assert html.startswith("<!DOCTYPE html>") and "<table>" in html
+    assert html.count('src="data:image/png;base64,') >= 20 and 'src="fig' not in html
     rows = (tmp_path / "stability_map.csv").read_text().splitlines()
     assert rows[0].startswith("friction,sweep,load_ratio,x_d_m")
     assert len(rows) > 40
@@ -161,3 +166,36 @@ def test_simulate_twin(capsys):
 )
 def test_simulate_twin_bad_input(argv, msg, capsys):
     _one_line_exit_2(["simulate", *argv], msg, capsys)
+
+
+def test_identify_friction_cli(tmp_path, capsys):
+    from mckibben.experiments import identification as ei
+
+    f = ei.write_csv(ei.synth_friction_record().columns(), tmp_path / "fr.csv")
+    png = tmp_path / "fr.png"
+    assert main(["identify", "friction", str(f), "--json", "--plot", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for k in ("fs_N", "fk_N", "vk_mps", "fs_N_ci95", "fk_N_ci95", "vk_mps_ci95"):
+        assert k in out
+    assert abs(out["vk_mps"] / 0.12 - 1) < 0.05
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_identify_static_cli(tmp_path, capsys):
+    from mckibben.experiments import identification as ei
+
+    f = ei.write_csv(ei.synth_static_data(force_noise_N=5.0).columns(), tmp_path / "st.csv")
+    assert main(["identify", "static", str(f), "--length", "0.36", "--json"]) == 0
+    cap = capsys.readouterr()
+    out = json.loads(cap.out)
+    assert {"r0_m", "alpha0_deg", "k"} <= set(out)
+    assert "strongly correlated" in cap.err
+    assert main(["identify", "static", str(f), "--length", "0.36", "--fix", "r0_m=0.008", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["r0_m"] == 0.008 and abs(out["alpha0_deg"] / 23 - 1) < 0.05
+
+
+def test_identify_bad_csv_is_one_line(tmp_path, capsys):
+    f = tmp_path / "bad.csv"
+    f.write_text("t,x\n1,2\n")
+    _one_line_exit_2(["identify", "friction", str(f)], "missing column(s) 'force_N'", capsys)

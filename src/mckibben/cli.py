@@ -92,6 +92,24 @@ def build_parser() -> argparse.ArgumentParser:
     mus.add_argument("--pressure-bar", type=float, default=5.0, help="pressure for the force figures, bar (5)")
     mus.add_argument("--json", action="store_true", help="print one JSON object")
 
+    ide = sub.add_parser("identify", help="fit sleeve friction (Eq. 6) or the static model to a CSV")
+    isub = ide.add_subparsers(dest="what", required=True)
+    fr = isub.add_parser("friction", help="columns t (s), x (m), force_N: fit F_s, F_k, v_k")
+    fr.add_argument("data", metavar="DATA.csv")
+    fr.add_argument("--mass-kg", type=float, default=None,
+                    help="moving mass, kg: subtract m*a from the force (default: inertia neglected)")
+    fr.add_argument("--accel-tol", type=float, default=0.05,
+                    help="|a| below which the speed counts as constant, m/s^2 (0.05)")
+    fr.add_argument("--min-duration", type=float, default=0.1, help="shortest segment, s (0.1)")
+    st_ = isub.add_parser("static", help="columns pressure_bar, contraction, force_N: fit r0, alpha0, k")
+    st_.add_argument("data", metavar="DATA.csv")
+    st_.add_argument("--length", type=float, required=True, help="initial active length l0, m")
+    st_.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                     help="hold a measured parameter: r0_m=..., alpha0_deg=... or k=... (repeatable)")
+    for q in (fr, st_):
+        q.add_argument("--json", action="store_true", help="print one JSON object")
+        q.add_argument("--plot", metavar="PNG", help="write a figure of the data and the fit")
+
     rep = sub.add_parser("reproduce", help="write every reproduced figure and report.md")
     rep.add_argument("--out", default="reproduce-out", help="output folder (reproduce-out)")
     rep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -264,6 +282,41 @@ def _muscle(args) -> int:
     return 0
 
 
+def _identify(args) -> int:
+    import warnings
+
+    from .analysis import identification as idf
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", idf.IdentificationWarning)
+        if args.what == "friction":
+            cols = idf.read_columns(args.data, ("t", "x", "force_N"), time_column="t")
+            fit = idf.fit_friction(cols["t"], cols["x"], cols["force_N"], mass_kg=args.mass_kg,
+                                   accel_tol=args.accel_tol, min_duration=args.min_duration)
+            if args.plot:
+                from .report.figures import plot_friction_fit
+
+                plot_friction_fit(fit, args.plot)
+        else:
+            cols = idf.read_columns(args.data, ("pressure_bar", "contraction", "force_N"))
+            fit = idf.fit_static(cols["pressure_bar"], cols["contraction"], cols["force_N"],
+                                 length_m=args.length, fix=args.fix)
+            if args.plot:
+                from .report.figures import plot_static_fit
+
+                plot_static_fit(fit, cols, args.plot)
+    out = fit.as_dict()
+    if args.json:
+        print(json.dumps(_finite(out), allow_nan=False))
+    else:
+        for k, v in out.items():
+            if k != "warnings":
+                print(f"{k:24s} {v}")
+    for w in caught:
+        print(f"mckibben: warning: {w.message}", file=sys.stderr)
+    return 0
+
+
 def _stability(args) -> int:
     import dataclasses
 
@@ -338,7 +391,7 @@ def _reproduce(args) -> int:
 
     t0 = time.perf_counter()
     report = reproduce(args.out, progress=not args.no_progress)
-    print(f"wrote {report} ({time.perf_counter() - t0:.1f} s)")
+    print(f"wrote {report} and {report.with_suffix('.html')} ({time.perf_counter() - t0:.1f} s)")
     return 0
 
 
@@ -353,6 +406,8 @@ def main(argv: list[str] | None = None) -> int:
             return _stability(args)
         if args.command == "muscle":
             return _muscle(args)
+        if args.command == "identify":
+            return _identify(args)
         return _reproduce(args)
     except MckibbenError as exc:
         print(f"mckibben: error: {exc}", file=sys.stderr)

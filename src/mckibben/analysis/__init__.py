@@ -1,5 +1,7 @@
-"""Analysis of the closed loop: step metrics, stability bounds (Section 2.3)."""
+"""Analysis: step metrics, stability bounds (Section 2.3), identification from data (Section 3.1)."""
 
+from . import identification
+from .identification import DataError, FrictionFit, StaticFit, fit_friction, fit_static, read_columns
 from .metrics import SETTLING_BAND, StepMetrics, step_metrics
 from .simbound import SettlingCriterion, SettlingRun, SimulatedBound, ki_max_simulated, settles
 from .stability import (
@@ -21,6 +23,13 @@ from .stability import (
 )
 
 __all__ = [
+    "identification",
+    "DataError",
+    "FrictionFit",
+    "StaticFit",
+    "fit_friction",
+    "fit_static",
+    "read_columns",
     "StepMetrics",
     "step_metrics",
     "SETTLING_BAND",

@@ -1,6 +1,6 @@
 """The paper's scenarios; each returns data (results and metrics), never plots."""
 
-from . import stability, twin
+from . import identification, section3, stability, twin
 from .fig1 import SECTION22, Curve, Figure1Panel, fig1a, fig1b, fig1c, fig1d, figure1
 from .stability import (
     BoundRow,
@@ -23,6 +23,8 @@ __all__ = [
     "figure1",
     "stability",
     "twin",
+    "section3",
+    "identification",
     "BoundRow",
     "Section23Numbers",
     "StabilityMap",

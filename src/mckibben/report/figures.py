@@ -9,7 +9,15 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-__all__ = ["plot_panel", "plot_result", "plot_stability_map", "plot_near_bound", "plot_twin_steps"]
+__all__ = [
+    "plot_panel",
+    "plot_result",
+    "plot_stability_map",
+    "plot_near_bound",
+    "plot_twin_steps",
+    "plot_friction_fit",
+    "plot_static_fit",
+]
 
 
 def _save(fig, path) -> Path:
@@ -136,3 +144,117 @@ def _two_rows_done(fig, ax1, ax2, path, *, title: str, lower: str) -> Path:
     ax2.set_xlabel("time (s)")
     ax2.grid(alpha=0.3)
     return _save(fig, path)
+
+
+def plot_friction_fit(fit, path, *, normal_force_N: float | None = None, title: str | None = None) -> Path:
+    """Segment means and the fitted Eq. (6) law (as a coefficient if ``normal_force_N`` is given)."""
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    v = np.array([s.speed for s in fit.segments])
+    f = np.array([s.force for s in fit.segments])
+    sd = np.array([s.force_std for s in fit.segments])
+    scale = 1.0 / normal_force_N if normal_force_N else 1.0
+    vv = np.linspace(0.0, v.max() * 1.1, 200)
+    ax.errorbar(v, f * scale, yerr=sd * scale, fmt="o", ms=4, capsize=2, label="constant-speed segments")
+    ax.plot(vv, fit.force(vv) * scale, "-",
+            label=f"Eq. (6): F_s = {fit.fs_N:.1f} N, F_k = {fit.fk_N:.1f} N, v_k = {fit.vk_mps:.3f} m/s")
+    ax.set_xlabel("speed (m/s)")
+    ax.set_ylabel("kinetic friction coefficient" if normal_force_N else "friction force (N)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    if title:
+        ax.set_title(title, fontsize=10)
+    return _save(fig, path)
+
+
+def plot_static_fit(fit, columns, path) -> Path:
+    """Static data by pressure with the fitted Tondu-Lopez curves."""
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    p, e, f = columns["pressure_bar"], columns["contraction"], columns["force_N"]
+    for i, pb in enumerate(np.unique(p)):
+        sel = p == pb
+        ax.plot(e[sel], f[sel], "o", ms=3, color=f"C{i % 10}", label=f"{pb:g} bar")
+        ee = np.linspace(0.0, e[sel].max() * 1.05, 100)
+        ax.plot(ee, fit.force(pb, ee), "-", color=f"C{i % 10}")
+    ax.set_xlabel("contraction ratio")
+    ax.set_ylabel("force (N)")
+    ax.set_title(f"Tondu-Lopez fit: r0 = {fit.r0_m * 1e3:.2f} mm, alpha0 = {fit.alpha0_deg:.2f} deg, "
+                 f"k = {fit.k:.3f}", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def plot_step_experiment(ex, path, *, closeup: bool = False) -> Path:
+    """Figs. 6-8: position at every load (``closeup``: the convergence on the upper level, mm)."""
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.4))
+    t_up, t_down, _ = ex.times
+    hi = ex.step[1]
+    for i, r in enumerate(ex.runs):
+        res = r.result
+        if closeup:
+            sel = (res.t >= t_up + 0.5 * (t_down - t_up)) & (res.t <= t_down)
+            ax.plot(res.t[sel], (res.x[sel] - hi) * 1e3, color=f"C{i % 10}", label=f"{r.load_kg:g} kg")
+        else:
+            ax.plot(res.t, res.x * 100, color=f"C{i % 10}", label=f"{r.load_kg:g} kg")
+    if closeup:
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_ylabel("x - x_d (mm)")
+        lim = max(0.6, 1.2 * max(float(np.max(np.abs(r.result.x[(r.result.t >= t_up + 0.5 * (t_down - t_up))
+                                                                 & (r.result.t <= t_down)] - hi))) * 1e3
+                                  for r in ex.runs))
+        ax.set_ylim(-lim, lim)
+        ax.set_title(ex.name + ": close-up of the convergence", fontsize=10)
+    else:
+        r0 = ex.runs[0].result
+        ax.plot(r0.t, r0.x_ref * 100, "k--", lw=0.8, label="x_d")
+        ax.set_ylabel("contraction x (cm)")
+        ax.set_title(f"{ex.name}, k_I = {ex.k_i:.1f} bar/(m s) for every load", fontsize=10)
+    ax.set_xlabel("time (s)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2, loc="best")
+    return _save(fig, path)
+
+
+def plot_sine_experiment(ex, path, *, errors: bool = False) -> Path:
+    """Figs. 9a, 10a-c: tracking (or, with ``errors``, the tracking error over the analysed periods)."""
+    fig, ax = plt.subplots(figsize=(7.5, 4.4))
+    for i, r in enumerate(ex.runs):
+        if errors:
+            ax.plot(r.t - r.t[0], r.error * 100, color=f"C{i % 10}", label=f"{r.load_kg:g} kg")
+        else:
+            ax.plot(r.result.t, r.result.x * 100, color=f"C{i % 10}", label=f"{r.load_kg:g} kg")
+    if errors:
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_ylabel("tracking error x_d - x (cm)")
+        ax.set_xlabel("time over the last periods (s)")
+    else:
+        r0 = ex.runs[0].result
+        ax.plot(r0.t, r0.x_ref * 100, "k--", lw=0.8, label="x_d")
+        ax.set_ylabel("contraction x (cm)")
+        ax.set_xlabel("time (s)")
+    ax.set_title(f"{ex.name}, k_I = {ex.k_i:.1f} bar/(m s)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2, loc="best")
+    return _save(fig, path)
+
+
+def plot_perturbation(run, path) -> Path:
+    """Figs. 9b, 10d: tracking with the load caught and released, beside the undisturbed run."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 5.2), sharex=True, height_ratios=(3, 1.6))
+    d, n = run.disturbed, run.nominal
+    ax1.plot(d.t, d.x * 100, label="caught and released")
+    ax1.plot(n.t, n.x * 100, color="0.6", lw=0.8, label="undisturbed")
+    ax1.plot(d.t, d.x_ref * 100, "k--", lw=0.8, label="x_d")
+    for ax in (ax1, ax2):
+        ax.axvspan(*run.catch, color="C1", alpha=0.15)
+    ax2.plot(d.t, run.deviation * 1e3, color="C3")
+    ax2.set_ylabel("deviation (mm)")
+    ax1.set_title(f"{run.preset}, {run.load_kg:g} kg: load held for "
+                  f"{run.catch[1] - run.catch[0]:g} s (shaded)", fontsize=10)
+    return _two_rows_done(fig, ax1, ax2, path, title=ax1.get_title(), lower="deviation (mm)")

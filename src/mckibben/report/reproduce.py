@@ -13,6 +13,7 @@ from ..experiments import stability as stab
 from ..experiments import twin as etwin
 from ..models.presets import load_preset
 from .figures import plot_near_bound, plot_panel, plot_stability_map, plot_twin_steps
+from .paper import experiments_section, static_verdicts, verdict_table, write_html
 
 __all__ = ["reproduce"]
 
@@ -189,7 +190,8 @@ def _stability_section(out: Path, bar) -> list[str]:
         "loop is exactly marginal at 363 and the oscillation is still there at the end of the run.",
         "",
     ]
-    return lines
+    claims_hold = all(m.increasing(sw, c) for m in maps for sw in ("load", "xd") for c in m.CURVES)
+    return lines, claims_hold
 
 
 def _twin_section(out: Path, bar) -> list[str]:
@@ -291,7 +293,7 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
         ("fig1d", fig1.fig1d),
     ]
     panels = []
-    bar = tqdm(total=len(jobs) + 5, desc="reproduce", unit="step", disable=not progress)
+    bar = tqdm(total=len(jobs) + 10, desc="reproduce", unit="step", disable=not progress)
     for name, fn in jobs:
         bar.set_postfix_str(name)
         panel = fn()
@@ -299,8 +301,10 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
         _write_panel_csv(panel, out / f"{name}.csv")
         panels.append(panel)
         bar.update()
-    stability_lines = _stability_section(out, bar)
+    stability_lines, claims_hold = _stability_section(out, bar)
     twin_lines = _twin_section(out, bar)
+    exp_lines, verdicts = experiments_section(out, bar)
+    verdicts = static_verdicts(claims_hold) + verdicts
     bar.close()
     elapsed = time.perf_counter() - start
 
@@ -315,6 +319,13 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
         "t95: time after which |x - x_d| stays within 5 % of the step. "
         "Overshoot: % of the step.",
         "",
+        "## Paper vs ours",
+        "",
+        "Every number the paper reports, beside ours (Section 3 on the rig twin; its assumptions are "
+        "listed in `src/mckibben/models/presets/*.toml`).",
+        "",
+        *verdict_table(verdicts),
+        "",
     ]
     for p in panels:
         lines += [f"## {p.title}", "", f"![{p.name}]({p.name}.png)", "", f"Data: `{p.name}.csv`", ""]
@@ -322,7 +333,10 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
             lines += _metrics_table(p) + [""]
     lines += stability_lines
     lines += twin_lines
-    lines += [f"Run time: {elapsed:.1f} s.", ""]
+    lines += exp_lines
+    lines += [f"Run time of the whole `reproduce`: {elapsed:.1f} s.", ""]
     report = out / "report.md"
-    report.write_text("\n".join(lines))
+    text = "\n".join(lines)
+    report.write_text(text)
+    write_html(text, out)
     return report
