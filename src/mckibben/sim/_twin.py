@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from ..control._law import integral_step
@@ -146,6 +147,149 @@ def _event_value(q, kind, x, v, s):
     return q[10] - x
 
 
+
+@njit(cache=True, error_model="numpy")
+def advance(q, st, pcmd, dt, hsub, cnt):
+    """Advance the plant state ``st = [x, v, p, pc, mode, s]`` by ``dt`` under a held
+    converter set pressure ``pcmd`` (Pa): RK4 substeps of at most ``hsub`` with events.
+
+    Returns False if the state became non-finite.
+    """
+    x = st[0]
+    v = st[1]
+    p = st[2]
+    pc = st[3]
+    mode = int(st[4])
+    s = st[5]
+    xhi = q[10]
+    tau = 0.0
+    events = 0
+    while tau < dt * (1.0 - 1e-12):
+        hs = hsub
+        if tau + hs > dt:
+            hs = dt - tau
+        if mode == SLIP:
+            x1, v1, p1, pc1 = _rk4(q, x, v, p, pc, hs, s, pcmd, True)
+            cnt[6] += 1
+            kind = -1
+            if s * v1 <= 0.0:
+                kind = 0
+            if x1 < 0.0:
+                kind = 1 if kind < 0 else kind
+            if x1 > xhi:
+                kind = 2 if kind < 0 else kind
+            if kind < 0 or (kind == 0 and v == 0.0 and x1 >= 0.0 and x1 <= xhi):
+                if kind == 0:
+                    # Fresh slip whose first substep ends with the wrong sign:
+                    # rounding at the breakaway root; decide again at rest.
+                    x, p, pc = x1, p1, pc1
+                    v = 0.0
+                    g, d = _margin(q, p, x, x <= 0.0, x >= xhi)
+                    if g <= 0.0:
+                        mode = _rest_mode(q, x)
+                        cnt[0] += 1
+                else:
+                    x, v, p, pc = x1, v1, p1, pc1
+                tau += hs
+                if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(p)):
+                    break
+                continue
+            # Earliest event among v = 0, x = 0, x = xhi, by bisection.
+            th_best = 1.0
+            kind_best = -1
+            for kk in range(3):
+                if kk == 0 and not (s * v1 <= 0.0):
+                    continue
+                if kk == 1 and not (x1 < 0.0):
+                    continue
+                if kk == 2 and not (x1 > xhi):
+                    continue
+                lo = 0.0
+                hi = 1.0
+                for _ in range(_BISECT):
+                    mid = 0.5 * (lo + hi)
+                    xm2, vm2, pm2, cm2 = _rk4(q, x, v, p, pc, hs * mid, s, pcmd, True)
+                    if _event_value(q, kk, xm2, vm2, s) > 0.0:
+                        lo = mid
+                    else:
+                        hi = mid
+                if hi < th_best or kind_best < 0:
+                    th_best = hi
+                    kind_best = kk
+            x, v, p, pc = _rk4(q, x, v, p, pc, hs * th_best, s, pcmd, True)
+            tau += hs * th_best
+            cnt[5] += 1
+            events += 1
+            v = 0.0
+            if kind_best == 1:
+                x = 0.0
+                cnt[2] += 1
+            elif kind_best == 2:
+                x = xhi
+                cnt[1] += 1
+            g, d = _margin(q, p, x, x <= 0.0, x >= xhi)
+            if g > 0.0:
+                if d != s:
+                    cnt[4] += 1
+                s = d
+            else:
+                mode = _rest_mode(q, x)
+                if mode == STICK:
+                    cnt[0] += 1
+            if events > _MAX_EVENTS_PER_INTERVAL:
+                cnt[7] += 1
+                mode = _rest_mode(q, x)
+                # Hold still for the rest of the interval; the pressures still evolve.
+                _, _, p, pc = _rk4(q, x, 0.0, p, pc, dt - tau, 0.0, pcmd, False)
+                tau = dt
+        else:
+            x1, v1, p1, pc1 = _rk4(q, x, 0.0, p, pc, hs, 0.0, pcmd, False)
+            cnt[6] += 1
+            at_low = x <= 0.0
+            at_high = x >= xhi
+            g1, d1 = _margin(q, p1, x, at_low, at_high)
+            if g1 <= 0.0:
+                p, pc = p1, pc1
+                tau += hs
+                if not math.isfinite(p):
+                    break
+                continue
+            lo = 0.0
+            hi = 1.0
+            for _ in range(_BISECT):
+                mid = 0.5 * (lo + hi)
+                _, _, pm2, cm2 = _rk4(q, x, 0.0, p, pc, hs * mid, 0.0, pcmd, False)
+                gm, _ = _margin(q, pm2, x, at_low, at_high)
+                if gm > 0.0:
+                    hi = mid
+                else:
+                    lo = mid
+            _, _, p, pc = _rk4(q, x, 0.0, p, pc, hs * hi, 0.0, pcmd, False)
+            tau += hs * hi
+            _, d = _margin(q, p, x, at_low, at_high)
+            if mode == STICK:
+                cnt[0] += 1
+            elif mode == REST_LOW:
+                cnt[3] += 1
+            mode = SLIP
+            s = d
+            v = 0.0
+            cnt[5] += 1
+            events += 1
+            if events > _MAX_EVENTS_PER_INTERVAL:
+                cnt[7] += 1
+                mode = _rest_mode(q, x)
+                _, _, p, pc = _rk4(q, x, 0.0, p, pc, dt - tau, 0.0, pcmd, False)
+                tau = dt
+    st[0] = x
+    st[1] = v
+    st[2] = p
+    st[3] = pc
+    st[4] = mode
+    st[5] = s
+    return math.isfinite(x) and math.isfinite(v) and math.isfinite(p)
+
+
 @njit(cache=True, error_model="numpy")
 def simulate_twin(q_in, c, ra, fe, dt, nsub, x0, p0, z0, w0, xs, vs, zs, ws, us, ps, pcs, modes, cnt):
     """Event-driven simulation of the twin over ``len(ra)`` output intervals of ``dt``.
@@ -187,6 +331,7 @@ def simulate_twin(q_in, c, ra, fe, dt, nsub, x0, p0, z0, w0, xs, vs, zs, ws, us,
         mode = SLIP
         s = d0
     hsub = dt / nsub
+    st = np.empty(6)
 
     xs[0] = x
     vs[0] = v
@@ -205,125 +350,19 @@ def simulate_twin(q_in, c, ra, fe, dt, nsub, x0, p0, z0, w0, xs, vs, zs, ws, us,
                 xm = res * math.floor(x / res + 0.5)
             u, z, w = integral_step(z, w, ra[k], xm, period, ki, lag, lag_ref, aw)
             pcmd = u * pmax
-        tau = 0.0
-        events = 0
-        while tau < dt * (1.0 - 1e-12):
-            hs = hsub
-            if tau + hs > dt:
-                hs = dt - tau
-            if mode == SLIP:
-                x1, v1, p1, pc1 = _rk4(q, x, v, p, pc, hs, s, pcmd, True)
-                cnt[6] += 1
-                kind = -1
-                if s * v1 <= 0.0:
-                    kind = 0
-                if x1 < 0.0:
-                    kind = 1 if kind < 0 else kind
-                if x1 > xhi:
-                    kind = 2 if kind < 0 else kind
-                if kind < 0 or (kind == 0 and v == 0.0 and x1 >= 0.0 and x1 <= xhi):
-                    if kind == 0:
-                        # Fresh slip whose first substep ends with the wrong sign:
-                        # rounding at the breakaway root; decide again at rest.
-                        x, p, pc = x1, p1, pc1
-                        v = 0.0
-                        g, d = _margin(q, p, x, x <= 0.0, x >= xhi)
-                        if g <= 0.0:
-                            mode = _rest_mode(q, x)
-                            cnt[0] += 1
-                    else:
-                        x, v, p, pc = x1, v1, p1, pc1
-                    tau += hs
-                    if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(p)):
-                        break
-                    continue
-                # Earliest event among v = 0, x = 0, x = xhi, by bisection.
-                th_best = 1.0
-                kind_best = -1
-                for kk in range(3):
-                    if kk == 0 and not (s * v1 <= 0.0):
-                        continue
-                    if kk == 1 and not (x1 < 0.0):
-                        continue
-                    if kk == 2 and not (x1 > xhi):
-                        continue
-                    lo = 0.0
-                    hi = 1.0
-                    for _ in range(_BISECT):
-                        mid = 0.5 * (lo + hi)
-                        xm2, vm2, pm2, cm2 = _rk4(q, x, v, p, pc, hs * mid, s, pcmd, True)
-                        if _event_value(q, kk, xm2, vm2, s) > 0.0:
-                            lo = mid
-                        else:
-                            hi = mid
-                    if hi < th_best or kind_best < 0:
-                        th_best = hi
-                        kind_best = kk
-                x, v, p, pc = _rk4(q, x, v, p, pc, hs * th_best, s, pcmd, True)
-                tau += hs * th_best
-                cnt[5] += 1
-                events += 1
-                v = 0.0
-                if kind_best == 1:
-                    x = 0.0
-                    cnt[2] += 1
-                elif kind_best == 2:
-                    x = xhi
-                    cnt[1] += 1
-                g, d = _margin(q, p, x, x <= 0.0, x >= xhi)
-                if g > 0.0:
-                    if d != s:
-                        cnt[4] += 1
-                    s = d
-                else:
-                    mode = _rest_mode(q, x)
-                    if mode == STICK:
-                        cnt[0] += 1
-                if events > _MAX_EVENTS_PER_INTERVAL:
-                    cnt[7] += 1
-                    mode = _rest_mode(q, x)
-                    # Hold still for the rest of the interval; the pressures still evolve.
-                    _, _, p, pc = _rk4(q, x, 0.0, p, pc, dt - tau, 0.0, pcmd, False)
-                    tau = dt
-            else:
-                x1, v1, p1, pc1 = _rk4(q, x, 0.0, p, pc, hs, 0.0, pcmd, False)
-                cnt[6] += 1
-                at_low = x <= 0.0
-                at_high = x >= xhi
-                g1, d1 = _margin(q, p1, x, at_low, at_high)
-                if g1 <= 0.0:
-                    p, pc = p1, pc1
-                    tau += hs
-                    if not math.isfinite(p):
-                        break
-                    continue
-                lo = 0.0
-                hi = 1.0
-                for _ in range(_BISECT):
-                    mid = 0.5 * (lo + hi)
-                    _, _, pm2, cm2 = _rk4(q, x, 0.0, p, pc, hs * mid, 0.0, pcmd, False)
-                    gm, _ = _margin(q, pm2, x, at_low, at_high)
-                    if gm > 0.0:
-                        hi = mid
-                    else:
-                        lo = mid
-                _, _, p, pc = _rk4(q, x, 0.0, p, pc, hs * hi, 0.0, pcmd, False)
-                tau += hs * hi
-                _, d = _margin(q, p, x, at_low, at_high)
-                if mode == STICK:
-                    cnt[0] += 1
-                elif mode == REST_LOW:
-                    cnt[3] += 1
-                mode = SLIP
-                s = d
-                v = 0.0
-                cnt[5] += 1
-                events += 1
-                if events > _MAX_EVENTS_PER_INTERVAL:
-                    cnt[7] += 1
-                    mode = _rest_mode(q, x)
-                    _, _, p, pc = _rk4(q, x, 0.0, p, pc, dt - tau, 0.0, pcmd, False)
-                    tau = dt
+        st[0] = x
+        st[1] = v
+        st[2] = p
+        st[3] = pc
+        st[4] = mode
+        st[5] = s
+        advance(q, st, pcmd, dt, hsub, cnt)
+        x = st[0]
+        v = st[1]
+        p = st[2]
+        pc = st[3]
+        mode = int(st[4])
+        s = st[5]
         if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(p) and math.isfinite(z)):
             cnt[8] = k + 1
             for j in range(k + 1, n + 1):
