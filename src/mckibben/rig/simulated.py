@@ -1,0 +1,121 @@
+"""The twin as a rig: stepped in real time (or on a given clock), in process.
+
+:class:`TwinStepper` advances the twin's compiled plant by arbitrary time
+increments under a held converter command; :class:`SimulatedRig` wraps it
+behind the :class:`~mckibben.rig.base.Rig` interface, advancing to the
+current time on every read, and the Modbus server serves the same stepper.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Callable
+
+import numpy as np
+
+from ..models.mckibben import BAR
+from ..models.rig import TwinPlant
+from ..sim import _twin
+from ..sim._kernels import REST_LOW
+from .base import Reading, Rig
+
+__all__ = ["TwinStepper", "SimulatedRig"]
+
+
+class TwinStepper:
+    """Steps a :class:`~mckibben.models.rig.TwinPlant` by wall-clock increments.
+
+    The converter set pressure (Pa) is held between calls to :meth:`command`.
+    """
+
+    def __init__(self, plant: TwinPlant) -> None:
+        self.plant = plant
+        self.q = plant.kernel_parameters()
+        self._weight = float(self.q[6])
+        self.st = np.array([0.0, 0.0, 0.0, 0.0, float(REST_LOW), 0.0])
+        self.cnt = np.zeros(9, dtype=np.int64)
+        self.hsub = 0.5 / plant.fastest_rate()
+        self.pcmd = 0.0
+        self.t = 0.0
+        self.diverged = False
+
+    def command(self, pressure_pa: float) -> None:
+        """Set the converter's set pressure, Pa (clamped to [0, p_max])."""
+        self.pcmd = min(max(float(pressure_pa), 0.0), self.plant.p_max)
+
+    def set_external_force(self, force_n: float) -> None:
+        """An upward force on the load, N (e.g. a hand holding it)."""
+        self.q[6] = self._weight - float(force_n)
+
+    def advance(self, dt: float) -> None:
+        """Advance the plant by ``dt`` s (split into steps of at most 10 ms)."""
+        while dt > 1e-12 and not self.diverged:
+            h = min(dt, 0.01)
+            ok = _twin.advance(self.q, self.st, self.pcmd, h, min(self.hsub, h), self.cnt)
+            self.diverged = not ok
+            self.t += h
+            dt -= h
+
+    @property
+    def position(self) -> float:
+        """Contraction, m."""
+        return float(self.st[0])
+
+    @property
+    def pressure(self) -> float:
+        """Muscle gauge pressure, Pa."""
+        return float(self.st[2])
+
+
+class SimulatedRig(Rig):
+    """The twin behind the Rig interface, in this process.
+
+    Parameters
+    ----------
+    plant : TwinPlant
+    clock : callable, optional
+        Returns the time in s (default ``time.monotonic``); the twin is
+        advanced to it on every read.
+    quantise : bool
+        Report the position in encoder counts of the plant's rig.
+    """
+
+    def __init__(self, plant: TwinPlant, *, clock: Callable[[], float] = time.monotonic, quantise: bool = True) -> None:
+        super().__init__()
+        self.plant = plant
+        self.p_max_bar = plant.p_max / BAR
+        self.stroke_m = (0.0, plant.x_max)
+        self._clock = clock
+        self._quantum = plant.mechanics.resolution if quantise else 0.0
+        self._lock = threading.Lock()
+        self.stepper: TwinStepper | None = None
+        self._t_last = 0.0
+        self._seq = 0
+
+    def _open(self) -> None:
+        self.stepper = TwinStepper(self.plant)
+        self._t_last = self._clock()
+
+    def _close(self) -> None:
+        pass
+
+    def _sync(self) -> float:
+        now = self._clock()
+        with self._lock:
+            self.stepper.advance(max(0.0, now - self._t_last))
+            self._t_last = now
+        return now
+
+    def _read(self) -> Reading:
+        now = self._sync()
+        x = self.stepper.position
+        if self._quantum > 0:
+            x = self._quantum * math.floor(x / self._quantum + 0.5)
+        self._seq += 1
+        return Reading(t=now, position_m=x, pressure_bar=self.stepper.pressure / BAR, sequence=self._seq)
+
+    def _write(self, pressure_bar: float) -> None:
+        self._sync()
+        self.stepper.command(pressure_bar * BAR)
