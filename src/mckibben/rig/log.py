@@ -1,0 +1,202 @@
+"""Crash-safe run logs: one text file per run, appended by a writer thread, synced often.
+
+Format (``.mlog``, UTF-8 text): a first line ``# mckibben-log 1 {json}`` with
+the run's metadata, a CSV header, then one CSV row per control cycle; a
+final ``# end {json}`` line when the run ends normally. The writer calls
+``flush`` and ``os.fsync`` at least every ``sync_every`` s (default 50 ms),
+so a run killed with SIGKILL leaves a readable log missing at most that
+much; the reader drops a torn last line.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import queue
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import MckibbenError, ParameterError
+
+__all__ = ["COLUMNS", "LogWriter", "RunLog", "read_log", "convert_log", "LogError"]
+
+MAGIC = "# mckibben-log 1 "
+COLUMNS = ("t_s", "unix_s", "x_ref_m", "x_m", "p_cmd_bar", "p_meas_bar", "lateness_s", "cycle_s", "overruns", "fault")
+
+
+class LogError(MckibbenError, ValueError):
+    """A log file cannot be read."""
+
+
+class LogWriter:
+    """Append samples from a bounded queue to ``path`` in a background thread.
+
+    ``put()`` never blocks: it returns False when the queue is full (the
+    loop treats that as a fault rather than stall).
+    """
+
+    def __init__(self, path, meta: dict, *, maxsize: int = 100_000, sync_every: float = 0.05) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._q: queue.Queue = queue.Queue(maxsize=maxsize)
+        self._sync_every = sync_every
+        self._fh = self.path.open("w", encoding="utf-8", newline="")
+        self._fh.write(MAGIC + json.dumps(meta, sort_keys=True) + "\n")
+        self._fh.write(",".join(COLUMNS) + "\n")
+        self._sync()
+        self.written = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="mckibben-log", daemon=True)
+        self._thread.start()
+
+    def _sync(self) -> None:
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def put(self, row: tuple) -> bool:
+        """Queue one row (values in :data:`COLUMNS` order); False if the buffer is full."""
+        try:
+            self._q.put_nowait(row)
+            return True
+        except queue.Full:
+            return False
+
+    def _drain(self, buf: io.StringIO) -> int:
+        n = 0
+        wr = csv.writer(buf, lineterminator="\n")
+        while True:
+            try:
+                row = self._q.get_nowait()
+            except queue.Empty:
+                return n
+            wr.writerow(["" if v is None else (repr(float(v)) if isinstance(v, float) else v) for v in row])
+            n += 1
+
+    def _run(self) -> None:
+        last = time.monotonic()
+        while not self._stop.is_set():
+            time.sleep(min(0.01, self._sync_every / 2))
+            buf = io.StringIO()
+            n = self._drain(buf)
+            if n:
+                self._fh.write(buf.getvalue())
+                self.written += n
+            now = time.monotonic()
+            if n or now - last >= self._sync_every:
+                self._sync()
+                last = now
+
+    def close(self, summary: dict | None = None) -> None:
+        """Write what is queued, the end line, sync and close."""
+        self._stop.set()
+        self._thread.join()
+        buf = io.StringIO()
+        self.written += self._drain(buf)
+        self._fh.write(buf.getvalue())
+        self._fh.write("# end " + json.dumps(summary or {}, sort_keys=True, default=str) + "\n")
+        self._sync()
+        self._fh.close()
+
+
+@dataclass(frozen=True)
+class RunLog:
+    """A run log read back: metadata, columns, and how it ended."""
+
+    path: Path
+    meta: dict
+    columns: dict[str, np.ndarray]
+    faults: list[tuple[float, str]]
+    end: dict | None = None
+    torn_lines: int = 0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def complete(self) -> bool:
+        """True if the run ended normally (an end line was written)."""
+        return self.end is not None
+
+    @property
+    def duration_s(self) -> float:
+        """Time span of the samples, s."""
+        t = self.columns["t_s"]
+        return float(t[-1] - t[0]) if t.size else 0.0
+
+
+def read_log(path) -> RunLog:
+    """Read a ``.mlog`` file, tolerating a torn last line (a killed run)."""
+    p = Path(path)
+    if p.is_dir():
+        logs = sorted(p.glob("*.mlog"))
+        if not logs:
+            raise LogError(f"{p}: no .mlog file in this folder")
+        p = logs[-1]
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise LogError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+    lines = text.split("\n")
+    if not lines or not lines[0].startswith(MAGIC):
+        raise LogError(f"{p}: not a mckibben log (first line must start with {MAGIC.strip()!r})")
+    meta = json.loads(lines[0][len(MAGIC):])
+    header = lines[1].split(",") if len(lines) > 1 else []
+    if tuple(header) != COLUMNS:
+        raise LogError(f"{p}: unexpected columns {header}")
+    rows, faults, end, torn = [], [], None, 0
+    body = lines[2:]
+    complete_last = text.endswith("\n")
+    for i, ln in enumerate(body):
+        if not ln:
+            continue
+        if ln.startswith("# end "):
+            end = json.loads(ln[6:])
+            continue
+        last = i == len(body) - 1
+        vals = next(csv.reader([ln]))
+        if len(vals) != len(COLUMNS) or (last and not complete_last):
+            torn += 1
+            continue
+        try:
+            num = [float(v) if v != "" else np.nan for v in vals[:-1]]
+        except ValueError:
+            torn += 1
+            continue
+        rows.append(num)
+        if vals[-1]:
+            faults.append((num[0], vals[-1]))
+    arr = np.array(rows, dtype=float).reshape(-1, len(COLUMNS) - 1)
+    cols = {c: arr[:, j] for j, c in enumerate(COLUMNS[:-1])}
+    return RunLog(p, meta, cols, faults, end, torn)
+
+
+def convert_log(log: RunLog, out, *, fmt: str | None = None) -> Path:
+    """Write a log's samples as CSV or Parquet (``fmt`` from the suffix if not given)."""
+    out = Path(out)
+    fmt = fmt or out.suffix.lstrip(".").lower()
+    if fmt not in ("csv", "parquet"):
+        raise ParameterError(f"`format` must be 'csv' or 'parquet'; got {fmt!r}")
+    if fmt == "csv":
+        with out.open("w", newline="") as fh:
+            wr = csv.writer(fh)
+            wr.writerow(list(log.columns))
+            for row in zip(*log.columns.values()):
+                wr.writerow([f"{v:.9g}" for v in row])
+        return out
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        from ..analysis.stability import OptionalDependencyError
+
+        raise OptionalDependencyError(
+            "Parquet output needs pyarrow; install it with `pip install 'mckibben[parquet]'`"
+        ) from None
+    table = pa.table({k: pa.array(v) for k, v in log.columns.items()})
+    table = table.replace_schema_metadata({"mckibben": json.dumps(log.meta)})
+    pq.write_table(table, out)
+    return out

@@ -1,0 +1,188 @@
+"""The real-time loop: same controller as the simulator, faults that vent, logs that survive."""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import mckibben as mk
+from mckibben.analysis import step_metrics
+from mckibben.models.presets import load_preset
+from mckibben.rig import FAULTS, Reading, Rig, RigError, SafetyLimits, SimulatedRig, StopFlag, read_log, run
+
+
+def _metrics(res, lo, hi, t_step):
+    import types
+
+    view = types.SimpleNamespace(t=res.t, x=res.x, x_ref=res.x_ref, diverged=False, saturated=False,
+                                 limit_contact=False, stick_slip_transitions=0)
+    return step_metrics(view, x_target=hi, x_start=lo, t_step=t_step)
+
+
+def test_in_process_step_matches_the_offline_twin(tmp_path):
+    pre = load_preset("rayon")
+    ref = mk.StepSequence((0.0, 2.0), (0.02, 0.09))
+    res = run(SimulatedRig(pre.plant(5.0)), pre.controller(), ref, period=0.01, duration=7.0, log_dir=tmp_path)
+    off = mk.simulate(pre.plant(5.0), pre.controller(), ref, t_end=7.0)
+    m, mo = _metrics(res, 0.02, 0.09, 2.0), step_metrics(off, x_target=0.09, x_start=0.02, t_step=2.0)
+    assert res.stop_reason == "duration" and res.vented
+    assert abs(m.t95_s / mo.t95_s - 1) < 0.2
+    assert abs(res.x[-1] - off.x[-1]) < 1e-3
+    tm = res.timing()
+    assert tm["rate_hz"] == pytest.approx(100.0, rel=0.01)
+    log = read_log(res.log_path)
+    assert log.complete and log.end["stop_reason"] == "duration"
+    assert log.columns["t_s"].size == res.t.size
+
+
+class _Faulty(Rig):
+    """Wraps a simulated rig and misbehaves after ``after`` reads."""
+
+    def __init__(self, inner, kind, after=50):
+        super().__init__()
+        self.inner, self.kind, self.after, self.n = inner, kind, after, 0
+        self.p_max_bar, self.stroke_m = inner.p_max_bar, inner.stroke_m
+        self.writes = []
+
+    def _open(self):
+        self.inner.open()
+
+    def _close(self):
+        self.inner.close()
+
+    def _read(self):
+        r = self.inner.read()
+        self.n += 1
+        if self.n < self.after:
+            return r
+        k = self.kind
+        if k == "nan":
+            return Reading(r.t, float("nan"), r.pressure_bar, r.sequence)
+        if k == "jump":
+            return Reading(r.t, r.position_m + 0.05, r.pressure_bar, r.sequence)
+        if k == "stroke":
+            return Reading(r.t, -0.2 if self.n > self.after + 1 else r.position_m, r.pressure_bar, r.sequence)
+        if k == "stale":
+            return Reading(r.t, r.position_m, r.pressure_bar, 7)
+        if k == "lost":
+            raise RigError("connection reset by peer")
+        if k == "slow":
+            time.sleep(0.05)
+        return r
+
+    def _write(self, p):
+        self.writes.append(p)
+        self.inner._write(p)
+
+
+@pytest.mark.parametrize("kind, reason", [
+    ("nan", "nonfinite_reading"),
+    ("jump", "position_jump"),
+    ("stale", "stale_reading"),
+    ("lost", "lost_connection"),
+    ("slow", "overruns"),
+])
+def test_every_fault_vents_and_is_logged(kind, reason, tmp_path):
+    pre = load_preset("rayon")
+    rig = _Faulty(SimulatedRig(pre.plant(5.0)), kind)
+    t0 = time.monotonic()
+    res = run(rig, pre.controller(), mk.Step(0.05), period=0.01, duration=10.0, log_dir=tmp_path)
+    assert time.monotonic() - t0 < 3.0  # stopped, not hung
+    assert res.stop_reason == reason and res.faulted
+    assert reason in FAULTS
+    assert rig.writes[-1] == 0.0 and res.vented
+    log = read_log(res.log_path)
+    assert log.end["stop_reason"] == reason
+    assert log.faults and log.faults[-1][1].startswith(reason)
+
+
+def test_out_of_stroke_is_a_fault():
+    pre = load_preset("rayon")
+    lim = SafetyLimits(max_speed_m_per_s=1000.0)  # let the jump through, the stroke check must catch it
+    res = run(_Faulty(SimulatedRig(pre.plant(5.0)), "stroke"), pre.controller(), mk.Step(0.05),
+              period=0.01, duration=5.0, limits=lim)
+    assert res.stop_reason == "outside_stroke"
+
+
+def test_pressure_is_clamped_and_rate_limited():
+    pre = load_preset("rayon")
+    rig = _Faulty(SimulatedRig(pre.plant(5.0)), "none", after=10**9)
+    lim = SafetyLimits(p_max_bar=2.0, max_rate_bar_per_s=5.0)
+    ctl = pre.controller(500.0)  # aggressive, so the limits bind
+    res = run(rig, ctl, mk.Step(0.12), period=0.01, duration=2.0, limits=lim)
+    assert max(rig.writes) <= 2.0
+    assert np.max(np.diff(res.p_cmd)) <= 5.0 * 0.011 + 1e-9
+
+
+def test_stop_flag_stops_and_vents():
+    pre = load_preset("rayon")
+    flag = StopFlag()
+    threading.Timer(0.5, flag.set, args=("operator",)).start()
+    rig = _Faulty(SimulatedRig(pre.plant(5.0)), "none", after=10**9)
+    res = run(rig, pre.controller(), mk.Step(0.05), period=0.01, duration=10.0, stop=flag)
+    assert res.stop_reason == "signal" and res.fault_detail == "operator"
+    assert rig.writes[-1] == 0.0 and res.t[-1] < 1.0
+
+
+def test_sigterm_is_a_clean_stop(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "mckibben.cli", "run", "--rig", "sim:rayon", "--duration", "20",
+                             "--log", str(tmp_path), "--quiet", "--json"], stdout=subprocess.PIPE, text=True)
+    time.sleep(2.5)
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=10)
+    import json
+
+    res = json.loads(out)
+    assert res["stop_reason"] == "signal" and res["vented"]
+    assert read_log(tmp_path).complete
+
+
+def test_sigkill_leaves_a_readable_log(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "mckibben.cli", "run", "--rig", "sim:rayon", "--duration", "20",
+                             "--log", str(tmp_path), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(3.0)
+    t_kill = time.time()
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(5)
+    log = read_log(tmp_path)
+    assert not log.complete  # no end line: it was killed
+    last = float(log.columns["unix_s"][-1])
+    assert t_kill - last < 0.1  # at most the last 100 ms are missing
+    assert log.columns["t_s"].size > 100
+
+
+def test_log_convert_and_plot(tmp_path):
+    from mckibben.cli import main
+
+    pre = load_preset("metal")
+    res = run(SimulatedRig(pre.plant(1.0)), pre.controller(), mk.Step(0.03), period=0.01, duration=1.5,
+              log_dir=tmp_path)
+    assert main(["log", "convert", str(res.log_path), "--out", str(tmp_path / "r.csv")]) == 0
+    rows = (tmp_path / "r.csv").read_text().splitlines()
+    assert rows[0].startswith("t_s,unix_s,x_ref_m,x_m") and len(rows) == res.t.size + 1
+    pq = pytest.importorskip("pyarrow.parquet")
+    assert main(["log", "convert", str(res.log_path), "--out", str(tmp_path / "r.parquet")]) == 0
+    table = pq.read_table(tmp_path / "r.parquet")
+    assert table.num_rows == res.t.size and "x_m" in table.column_names
+    assert main(["log", "plot", str(tmp_path), "--out", str(tmp_path / "r.png")]) == 0
+    assert (tmp_path / "r.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_torn_last_line_is_dropped(tmp_path):
+    pre = load_preset("metal")
+    res = run(SimulatedRig(pre.plant(1.0)), pre.controller(), mk.Step(0.03), period=0.01, duration=0.5,
+              log_dir=tmp_path)
+    text = res.log_path.read_text()
+    cut = text[: text.rfind("# end")]  # as if killed: no end line...
+    res.log_path.write_text(cut + "0.5,1797000000.1,0.03,0.02")  # ...and a half-written row
+    log = read_log(res.log_path)
+    assert not log.complete and log.torn_lines == 1
+    assert log.columns["t_s"].size == res.t.size
+    with pytest.raises(mk.MckibbenError, match="not a mckibben log"):
+        (tmp_path / "x.mlog").write_text("hello\n")
+        read_log(tmp_path / "x.mlog")
