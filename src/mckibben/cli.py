@@ -8,6 +8,8 @@ import math
 import sys
 import time
 
+import numpy as np
+
 from .errors import MckibbenError
 
 __all__ = ["main", "build_parser"]
@@ -109,6 +111,49 @@ def build_parser() -> argparse.ArgumentParser:
     for q in (fr, st_):
         q.add_argument("--json", action="store_true", help="print one JSON object")
         q.add_argument("--plot", metavar="PNG", help="write a figure of the data and the fit")
+
+    rig = sub.add_parser("rig", help="rig utilities: serve the simulated rig, status, fault injection")
+    rsub = rig.add_subparsers(dest="rig_cmd", required=True)
+    srv = rsub.add_parser("serve-sim", help="serve the twin over Modbus TCP on loopback, in real time")
+    srv.add_argument("--preset", choices=("rayon", "plastic", "metal"), default="rayon")
+    srv.add_argument("--load-kg", type=float, default=1.0, help="load, kg (1)")
+    srv.add_argument("--host", default="127.0.0.1", help="address to bind (127.0.0.1)")
+    srv.add_argument("--port", type=int, default=0, help="port (0: any free one, printed)")
+    srv.add_argument("--allow-remote", action="store_true", help="allow binding a non-loopback address")
+    rst = rsub.add_parser("status", help="position, pressure and watchdog of a rig")
+    rst.add_argument("rig", metavar="RIG", help="modbus://HOST:PORT or a rig TOML file")
+    rst.add_argument("--json", action="store_true")
+    rin = rsub.add_parser("inject", help="inject a fault into the simulated rig server")
+    rin.add_argument("rig", metavar="RIG")
+    rin.add_argument("fault", choices=("none", "jump", "garbage", "nan", "freeze", "drop", "delay"))
+    rin.add_argument("--param", type=int, default=0, help="counts (jump) or ms (drop, delay)")
+
+    runp = sub.add_parser("run", help="run the controller on a rig, logged, with safety stops")
+    runp.add_argument("--rig", required=True, metavar="RIG",
+                      help="sim:PRESET (in process), modbus://HOST:PORT, or a rig TOML file")
+    runp.add_argument("--reference", default="step:0.02:0.09", help="as for simulate (step:0.02:0.09)")
+    runp.add_argument("--ki", type=float, default=None, help="gain, bar/(m s) (default: the preset's)")
+    runp.add_argument("--preset", choices=("rayon", "plastic", "metal"), default="rayon",
+                      help="whose tuned gain to use when --ki is not given (rayon)")
+    runp.add_argument("--load-kg", type=float, default=1.0, help="load of an in-process sim: rig, kg (1)")
+    runp.add_argument("--period", type=float, default=0.01, help="loop period, s (0.01)")
+    runp.add_argument("--duration", type=float, default=20.0, help="s (20)")
+    runp.add_argument("--log", metavar="DIR", default=None, help="folder for the crash-safe run log")
+    runp.add_argument("--max-rate", type=float, default=20.0, help="command rate limit, bar/s (20)")
+    runp.add_argument("--json", action="store_true", help="print the same metrics object as simulate")
+    runp.add_argument("--quiet", action="store_true", help="no live progress line")
+
+    lg = sub.add_parser("log", help="read run logs")
+    lsub = lg.add_subparsers(dest="log_cmd", required=True)
+    lshow = lsub.add_parser("show", help="summary of a run log")
+    lshow.add_argument("run", metavar="RUN", help="a .mlog file or a folder (its newest log)")
+    lshow.add_argument("--json", action="store_true")
+    lconv = lsub.add_parser("convert", help="to CSV or Parquet")
+    lconv.add_argument("run", metavar="RUN")
+    lconv.add_argument("--out", required=True, help="output file (.csv or .parquet)")
+    lplot = lsub.add_parser("plot", help="position, reference and command of a run")
+    lplot.add_argument("run", metavar="RUN")
+    lplot.add_argument("--out", required=True, help="PNG file")
 
     rep = sub.add_parser("reproduce", help="write every reproduced figure and report.md")
     rep.add_argument("--out", default="reproduce-out", help="output folder (reproduce-out)")
@@ -386,6 +431,149 @@ def _finite(o):
     return o
 
 
+def _rig_cmd(args) -> int:
+    from .rig import open_rig
+    from .rig.modbus import ModbusRig
+
+    if args.rig_cmd == "serve-sim":
+        import asyncio
+
+        from .models.presets import load_preset
+        from .rig.regmap import load_register_map
+        from .rig.server import SimRigServer
+
+        server = SimRigServer(load_preset(args.preset).plant(args.load_kg), load_register_map(None),
+                              host=args.host, port=args.port, allow_remote=args.allow_remote)
+
+        def ready(host, port):
+            print(f"mckibben-sim listening on {host}:{port}", flush=True)
+
+        import signal
+
+        async def main():
+            stop = asyncio.Event()
+            loop = asyncio.get_running_loop()
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                loop.add_signal_handler(sig, stop.set)
+            await server.serve(on_ready=ready, stop=stop)
+
+        asyncio.run(main())
+        return 0
+    rig = open_rig(args.rig)
+    if not isinstance(rig, ModbusRig):
+        from .errors import ParameterError
+
+        raise ParameterError("`rig status`/`rig inject` need a Modbus rig (modbus://HOST:PORT or a rig file)")
+    rig._configure_wd = False
+    rig.vent_on_close = False
+    with rig:
+        if args.rig_cmd == "status":
+            out = rig.status()
+            print(json.dumps(_finite(out)) if args.json else
+                  "\n".join(f"{k:14s} {v}" for k, v in out.items()))
+        else:
+            from .rig.server import FAULT_CODES
+
+            rig.inject(FAULT_CODES[args.fault], args.param)
+            print(f"injected {args.fault} (param {args.param})")
+    return 0
+
+
+def _run_cmd(args) -> int:
+    from .analysis.metrics import step_metrics
+    from .control.reference import Step, StepSequence, parse_reference
+    from .models.presets import load_preset
+    from .rig import open_rig
+    from .rig.loop import SafetyLimits, run
+
+    rig = open_rig(args.rig, load_kg=args.load_kg)
+    preset = load_preset(args.preset)
+    ctl = preset.controller(args.ki)
+    ref = parse_reference(args.reference)
+
+    def show(d):
+        print(f"\rt {d['t']:6.2f} s  x {d['x'] * 100:6.2f} cm  error {d['error'] * 1e3:+7.2f} mm  "
+              f"p {d['p']:4.2f} bar  overruns {d['overruns']}", end="", file=sys.stderr, flush=True)
+
+    res = run(rig, ctl, ref, period=args.period, duration=args.duration,
+              limits=SafetyLimits(max_rate_bar_per_s=args.max_rate), log_dir=args.log,
+              meta=dict(rig=args.rig, reference=args.reference, k_i=ctl.k_i),
+              progress=None if args.quiet else show)
+    if not args.quiet:
+        print(file=sys.stderr)
+    import types
+
+    view = types.SimpleNamespace(
+        t=res.t, x=res.x, x_ref=res.x_ref, diverged=False, saturated=bool(np.any(res.p_cmd >= rig.p_max_bar)),
+        limit_contact=False, stick_slip_transitions=0, counters={}, warnings=[],
+    )
+    target = float(ref.value(res.t[-1])) if res.t.size else float("nan")
+    x_start, t_step = None, 0.0
+    if isinstance(ref, StepSequence) and len(ref.levels) == 2:
+        x_start, t_step = ref.levels[0], ref.times[1]
+    elif isinstance(ref, Step):
+        x_start = float(res.x[0]) if res.x.size else None
+    met = None
+    if res.x.size > 10 and x_start is not None and target != x_start:
+        met = step_metrics(view, x_target=target, x_start=x_start, t_step=t_step)
+    out = {
+        "final_x_m": float(res.x[-1]) if res.x.size else None,
+        "max_x_m": float(np.max(res.x)) if res.x.size else None,
+        "overshoot_pct": met.overshoot_pct if met else None,
+        "t95_s": met.t95_s if met else None,
+        "steady_state_error_m": met.steady_state_error_m if met else None,
+        "tracking_error_min_m": float(np.min(res.x_ref - res.x)) if res.x.size else None,
+        "tracking_error_max_m": float(np.max(res.x_ref - res.x)) if res.x.size else None,
+        "saturated": view.saturated,
+        "limit_contact": False,
+        "settled": met.settled if met else None,
+        "stick_slip_transitions": None,
+        "diverged": False,
+        "stop_reason": res.stop_reason,
+        "fault_detail": res.fault_detail,
+        "vented": res.vented,
+        "overruns": res.overruns,
+        "cycles": int(res.t.size),
+        "timing": res.timing(),
+        "log": str(res.log_path) if res.log_path else None,
+    }
+    if args.json:
+        print(json.dumps(_finite(out), allow_nan=False))
+    else:
+        for k, v in out.items():
+            print(f"{k:24s} {v}")
+    return 3 if res.faulted else 0
+
+
+def _log_cmd(args) -> int:
+    from .rig.log import convert_log, read_log
+
+    lg = read_log(args.run)
+    if args.log_cmd == "show":
+        out = {
+            "path": str(lg.path),
+            "samples": int(lg.columns["t_s"].size),
+            "duration_s": lg.duration_s,
+            "complete": lg.complete,
+            "end": lg.end,
+            "faults": [f"{t:.3f} s: {msg}" for t, msg in lg.faults],
+            "torn_lines": lg.torn_lines,
+            "meta": lg.meta,
+        }
+        if args.json:
+            print(json.dumps(_finite(out), allow_nan=False, default=str))
+        else:
+            for k, v in out.items():
+                print(f"{k:12s} {v}")
+    elif args.log_cmd == "convert":
+        print(f"wrote {convert_log(lg, args.out)}")
+    else:
+        from .report.figures import plot_run_log
+
+        print(f"wrote {plot_run_log(lg, args.out)}")
+    return 0
+
+
 def _reproduce(args) -> int:
     from .report.reproduce import reproduce
 
@@ -408,6 +596,12 @@ def main(argv: list[str] | None = None) -> int:
             return _muscle(args)
         if args.command == "identify":
             return _identify(args)
+        if args.command == "rig":
+            return _rig_cmd(args)
+        if args.command == "run":
+            return _run_cmd(args)
+        if args.command == "log":
+            return _log_cmd(args)
         return _reproduce(args)
     except MckibbenError as exc:
         print(f"mckibben: error: {exc}", file=sys.stderr)

@@ -17,6 +17,7 @@ __all__ = [
     "plot_twin_steps",
     "plot_friction_fit",
     "plot_static_fit",
+    "plot_run_log",
 ]
 
 
@@ -258,3 +259,20 @@ def plot_perturbation(run, path) -> Path:
     ax1.set_title(f"{run.preset}, {run.load_kg:g} kg: load held for "
                   f"{run.catch[1] - run.catch[0]:g} s (shaded)", fontsize=10)
     return _two_rows_done(fig, ax1, ax2, path, title=ax1.get_title(), lower="deviation (mm)")
+
+
+def plot_run_log(log, path) -> Path:
+    """Position, reference and commanded pressure of a rig run log."""
+    c = log.columns
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 5.2), sharex=True, height_ratios=(3, 1.6))
+    ax1.plot(c["t_s"], c["x_m"] * 100, label="x")
+    ax1.plot(c["t_s"], c["x_ref_m"] * 100, "k--", lw=0.8, label="x_d")
+    ax2.plot(c["t_s"], c["p_cmd_bar"], color="C3", label="command")
+    if not all(map(lambda v: v != v, c["p_meas_bar"])):
+        ax2.plot(c["t_s"], c["p_meas_bar"], color="C2", label="measured")
+    for t, msg in log.faults:
+        ax1.axvline(t, color="r", lw=1.0)
+        ax1.annotate(msg, (t, ax1.get_ylim()[1]), fontsize=7, color="r", va="top", rotation=90)
+    end = log.end or {"stop_reason": "killed (no end line)"}
+    return _two_rows_done(fig, ax1, ax2, path, title=f"{log.path.name}: {end.get('stop_reason')}",
+                          lower="pressure (bar)")
