@@ -116,7 +116,9 @@ def test_pressure_is_clamped_and_rate_limited():
     ctl = pre.controller(500.0)  # aggressive, so the limits bind
     res = run(rig, ctl, mk.Step(0.12), period=0.01, duration=2.0, limits=lim)
     assert max(rig.writes) <= 2.0
-    assert np.max(np.diff(res.p_cmd)) <= 5.0 * 0.011 + 1e-9
+    # The limit is per second of *measured* cycle time (a late cycle may move further).
+    assert np.all(np.diff(res.p_cmd) <= 5.0 * res.cycle[1:] + 1e-9)
+    assert np.max(np.diff(res.p_cmd)) > 0.9 * 5.0 * 0.01  # and it does bind
 
 
 def test_stop_flag_stops_and_vents():
