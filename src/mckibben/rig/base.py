@@ -113,6 +113,10 @@ class Rig(ABC):
     def feed(self) -> None:
         """Keep the device watchdog alive (no-op where there is none); called every cycle."""
 
+    def commanded_bar(self) -> float | None:
+        """The output the device holds now, bar, read back where the device allows (else None)."""
+        return None
+
     @abstractmethod
     def _open(self) -> None: ...
 

@@ -118,7 +118,8 @@ class RunResult:
     overruns : int
         Cycles that woke more than one period late.
     vented : bool
-        The final 0 bar command was accepted by the rig.
+        The final 0 bar command was accepted, and read back as 0 where the
+        device allows it.
     log_path : Path or None
     """
 
@@ -327,7 +328,10 @@ def run(
         try:
             if rig.is_open:
                 rig.write(0.0)
-                vented = True
+                held = rig.commanded_bar()  # confirm where the device can be read back
+                vented = held is None or held <= 1e-3
+                if not vented:
+                    detail = detail + ("; " if detail else "") + f"vent not confirmed: output reads {held:g} bar"
         except RigError as exc:
             detail = detail + ("; " if detail else "") + f"vent not confirmed: {exc}"
         try:

@@ -104,6 +104,13 @@ class ModbusRig(Rig):
         self._feed = (self._feed + 1) & 0xFFFF
         self._call("watchdog feed", self._client.write_register, self.map.wd_feed_address, self._feed)
 
+    def commanded_bar(self) -> float | None:
+        """The analog output register read back, bar."""
+        if self._client is None:
+            raise RigError(f"{self!r} is not open")
+        ao = self._call("output read", self._client.read_holding_registers, self.map.ao_address, count=1)
+        return self.map.pressure_for_raw(ao.registers[0])
+
     def status(self) -> dict:
         """Position, pressure and watchdog state, read once."""
         r = self.read()
