@@ -1,5 +1,6 @@
-"""Simulation engines: event-driven hybrid (default) and Moreau-Jean time-stepping."""
+"""Simulation engines: event-driven hybrid (default), Moreau-Jean time-stepping, and the batch engine."""
 
+from .batch import METRICS, BatchResult, simulate_batch
 from .engine import (
     DEFAULT_DT,
     METHODS,
@@ -9,4 +10,4 @@ from .engine import (
     simulate,
 )
 
-__all__ = ["simulate", "SimulationResult", "SimulationWarning", "METHODS", "MODE_NAMES", "DEFAULT_DT"]
+__all__ = ["simulate_batch", "BatchResult", "METRICS", "simulate", "SimulationResult", "SimulationWarning", "METHODS", "MODE_NAMES", "DEFAULT_DT"]
