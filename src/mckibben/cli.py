@@ -87,6 +87,23 @@ def build_parser() -> argparse.ArgumentParser:
                       help="settling band, fraction of the step (0.02), over the last 25 %% of --t-end")
     stab.add_argument("--json", action="store_true", help="print one JSON object")
 
+    swp = sub.add_parser("sweep", help="grid or Monte Carlo sweep of step responses: metrics table + heat maps")
+    _model_flags(swp)
+    _twin_flags(swp)
+    swp.add_argument("--grid", action="append", default=[], metavar="NAME=A:B:N",
+                     help="N evenly spaced values from A to B inclusive (repeatable; e.g. ki=1:100:50)")
+    swp.add_argument("--samples", type=int, default=0, help="random draws per grid point (with --dist)")
+    swp.add_argument("--dist", action="append", default=[], metavar="NAME=uniform:A:B|normal:MEAN:STD",
+                     help="distribution of an uncertain parameter (repeatable)")
+    swp.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    swp.add_argument("--out", required=True, metavar="DIR", help="output folder (resumable)")
+    swp.add_argument("--chunk", type=int, default=500, help="runs per chunk (500)")
+    swp.add_argument("--format", choices=("csv", "parquet"), default="csv", help="results table format (csv)")
+    ex = swp.add_mutually_exclusive_group()
+    ex.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this Dask scheduler")
+    ex.add_argument("--dask-local", type=int, metavar="N", help="run on a local Dask cluster of N workers")
+    swp.add_argument("--no-progress", action="store_true")
+
     mus = sub.add_parser("muscle", help="static characteristics of a McKibben muscle (Table 1)")
     msrc = mus.add_mutually_exclusive_group(required=True)
     msrc.add_argument("--preset", choices=("rayon", "plastic", "metal"), help="one of the paper's prototypes")
@@ -287,6 +304,48 @@ def _simulate(args) -> int:
                 print(f"{k:24s} {v}")
     for w in res.warnings:
         print(f"mckibben: warning: {w}", file=sys.stderr)
+    return 0
+
+
+def _sweep(args) -> int:
+    from .errors import ParameterError
+    from .experiments.sweep import SweepSpec, parse_dist, parse_grid, run_sweep
+
+    if args.reference:
+        raise ParameterError("`--reference` is not used by `sweep`: every run is a step to --xd")
+    if args.chunk < 1:
+        raise ParameterError(f"`--chunk` must be >= 1; got {args.chunk}")
+    grids = {}
+    for g in args.grid:
+        name, vals = parse_grid(g)
+        if name in grids:
+            raise ParameterError(f"`--grid {name}` given twice")
+        grids[name] = vals.tolist()
+    dists = {}
+    for d in args.dist:
+        name, kind, a, b = parse_dist(d)
+        dists[name] = (kind, a, b)
+    if not grids and not dists:
+        raise ParameterError("`sweep` needs at least one --grid or --dist")
+    if args.plant == "twin":
+        base = {"ki": args.ki, "period": args.period, "xd": args.xd, "load-kg": args.load_kg,
+                "preset": args.preset, "file": args.file}
+    else:
+        base = {"ki": 10.0 if args.ki is None else args.ki, "lag": 0.05 if args.lag is None else args.lag,
+                "period": args.period, "xd": args.xd, "xmax": args.xmax, "load-ratio": args.load_ratio,
+                "mass-ratio": args.mass_ratio, "viscous-ratio": args.viscous_ratio, "fs-ratio": args.fs_ratio,
+                "fk-ratio": args.fk_ratio, "vk": args.vk, "friction": args.friction, "lag-on": args.lag_on,
+                "anti-windup": args.anti_windup}
+    spec = SweepSpec(plant=args.plant, base=base, grids=grids, dists=dists, samples=args.samples, seed=args.seed,
+                     t_end=args.t_end, dt=args.dt, chunk=args.chunk)
+    executor = "dask" if (args.scheduler or args.dask_local) else "local"
+    res = run_sweep(spec, args.out, executor=executor, scheduler=args.scheduler,
+                    dask_workers=args.dask_local or 2, progress=not args.no_progress, fmt=args.format)
+    n = len(res.table["run"])
+    print(f"{n} runs ({res.computed_chunks} chunks computed, {res.reused_chunks} reused) in {res.elapsed_s:.1f} s; "
+          f"settled {np.nanmean(res.table['settled']) * 100:.1f} %")
+    for f in res.files:
+        print(f"wrote {f}")
     return 0
 
 
@@ -594,6 +653,8 @@ def main(argv: list[str] | None = None) -> int:
             return _stability(args)
         if args.command == "muscle":
             return _muscle(args)
+        if args.command == "sweep":
+            return _sweep(args)
         if args.command == "identify":
             return _identify(args)
         if args.command == "rig":

@@ -1,6 +1,6 @@
 """The paper's scenarios; each returns data (results and metrics), never plots."""
 
-from . import identification, section3, stability, twin
+from . import identification, section3, stability, sweep, twin
 from .fig1 import SECTION22, Curve, Figure1Panel, fig1a, fig1b, fig1c, fig1d, figure1
 from .stability import (
     BoundRow,
@@ -24,6 +24,7 @@ __all__ = [
     "stability",
     "twin",
     "section3",
+    "sweep",
     "identification",
     "BoundRow",
     "Section23Numbers",

@@ -18,6 +18,7 @@ __all__ = [
     "plot_friction_fit",
     "plot_static_fit",
     "plot_run_log",
+    "plot_sweep_maps",
 ]
 
 
@@ -276,3 +277,41 @@ def plot_run_log(log, path) -> Path:
     end = log.end or {"stop_reason": "killed (no end line)"}
     return _two_rows_done(fig, ax1, ax2, path, title=f"{log.path.name}: {end.get('stop_reason')}",
                           lower="pressure (bar)")
+
+
+_SWEEP_PANELS = (
+    ("settled", "settled (fraction)", "viridis"),
+    ("overshoot_pct", "overshoot (%, mean)", "magma"),
+    ("t95_s", "t95 (s, mean of settled)", "cividis"),
+    ("stable", "linearly stable (fraction)", "viridis"),
+)
+
+
+def plot_sweep_maps(cols, names, path) -> Path:
+    """Heat maps (or curves, for one swept parameter) of a sweep's metrics, averaged over the rest."""
+    import numpy as np
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5))
+    xs = np.unique(cols[names[0]])
+    ys = np.unique(cols[names[1]]) if len(names) > 1 else None
+    for ax, (metric, label, cmap) in zip(axes.ravel(), _SWEEP_PANELS):
+        v = np.asarray(cols[metric], dtype=float)
+        if ys is None:
+            m = [np.nanmean(v[cols[names[0]] == x]) if np.any(np.isfinite(v[cols[names[0]] == x])) else np.nan
+                 for x in xs]
+            ax.plot(xs, m, "o-")
+            ax.set_xlabel(names[0])
+            ax.set_ylabel(label)
+        else:
+            grid = np.full((ys.size, xs.size), np.nan)
+            for i, y in enumerate(ys):
+                for j, x in enumerate(xs):
+                    sel = (cols[names[0]] == x) & (cols[names[1]] == y) & np.isfinite(v)
+                    if np.any(sel):
+                        grid[i, j] = np.mean(v[sel])
+            im = ax.pcolormesh(xs, ys, grid, shading="nearest", cmap=cmap)
+            fig.colorbar(im, ax=ax)
+            ax.set_xlabel(names[0])
+            ax.set_ylabel(names[1])
+        ax.set_title(label, fontsize=10)
+    return _save(fig, path)

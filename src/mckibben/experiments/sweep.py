@@ -1,0 +1,369 @@
+"""Parameter sweeps: grids and Monte Carlo samples of step responses, resumable, local or on Dask.
+
+A sweep is a base model (the ``mckibben simulate`` flags) plus grids
+(``ki=1:100:50``: 50 evenly spaced values from 1 to 100 inclusive) and
+random distributions (``load-ratio=normal:0.1:0.01``) drawn ``samples``
+times at every grid point from a seeded generator. Every run is built and
+validated before any work starts. Runs are computed by chunks with the
+batch engine; each finished chunk is written atomically to
+``OUT/chunks/``, so a killed sweep restarts where it stopped without
+computing a run twice or losing a row. The executor is this process (all
+cores, through numba) or a Dask cluster.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import MckibbenError, ParameterError
+from ..sim.batch import METRICS, simulate_batch
+
+__all__ = [
+    "PHENOMENOLOGICAL_PARAMS",
+    "TWIN_PARAMS",
+    "SweepSpec",
+    "parse_grid",
+    "parse_dist",
+    "build_runs",
+    "run_sweep",
+    "SweepResult",
+]
+
+PHENOMENOLOGICAL_PARAMS = ("ki", "lag", "period", "xd", "xmax", "load-ratio", "mass-ratio", "viscous-ratio",
+                           "fs-ratio", "fk-ratio", "vk")
+TWIN_PARAMS = ("ki", "period", "xd", "load-kg")
+
+
+def parse_grid(spec: str) -> tuple[str, np.ndarray]:
+    """``name=a:b:n`` -> (name, n evenly spaced values from a to b inclusive)."""
+    name, sep, rng = spec.partition("=")
+    parts = rng.split(":")
+    if not sep or len(parts) != 3:
+        raise ParameterError(f"`--grid` must look like name=a:b:n; got {spec!r}")
+    try:
+        a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise ParameterError(f"`--grid {spec}`: a and b must be numbers and n a whole number") from None
+    if n < 1:
+        raise ParameterError(f"`--grid {spec}`: empty range (n must be >= 1; got {n})")
+    if n == 1 and a != b:
+        raise ParameterError(f"`--grid {spec}`: n = 1 needs a == b")
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise ParameterError(f"`--grid {spec}`: bounds must be finite")
+    return name.strip(), np.linspace(a, b, n)
+
+
+def parse_dist(spec: str) -> tuple[str, str, float, float]:
+    """``name=uniform:a:b`` or ``name=normal:mean:std`` -> (name, kind, p1, p2)."""
+    name, sep, rest = spec.partition("=")
+    parts = rest.split(":")
+    if not sep or len(parts) != 3 or parts[0] not in ("uniform", "normal"):
+        raise ParameterError(f"`--dist` must look like name=uniform:a:b or name=normal:mean:std; got {spec!r}")
+    try:
+        p1, p2 = float(parts[1]), float(parts[2])
+    except ValueError:
+        raise ParameterError(f"`--dist {spec}`: parameters must be numbers") from None
+    if parts[0] == "uniform" and not p2 > p1:
+        raise ParameterError(f"`--dist {spec}`: empty range (b must be > a)")
+    if parts[0] == "normal" and not p2 > 0:
+        raise ParameterError(f"`--dist {spec}`: std must be > 0")
+    return name.strip(), parts[0], p1, p2
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """Everything that defines a sweep (and its resume identity).
+
+    Parameters
+    ----------
+    plant : {"phenomenological", "twin"}
+    base : dict
+        Base values of every parameter (flag names, SI or the flag's unit).
+    grids : dict
+        name -> list of values.
+    dists : dict
+        name -> (kind, p1, p2).
+    samples : int
+        Draws per grid point (0: no random parameters).
+    seed : int
+    t_end, dt : float
+        s.
+    chunk : int
+        Runs per chunk.
+    """
+
+    plant: str
+    base: dict
+    grids: dict = field(default_factory=dict)
+    dists: dict = field(default_factory=dict)
+    samples: int = 0
+    seed: int = 0
+    t_end: float = 10.0
+    dt: float = 1e-3
+    chunk: int = 500
+
+    def allowed(self) -> tuple[str, ...]:
+        return TWIN_PARAMS if self.plant == "twin" else PHENOMENOLOGICAL_PARAMS
+
+    def key(self) -> str:
+        """A hash of the spec: a resumed sweep must have the same one."""
+        blob = json.dumps(asdict(self), sort_keys=True, default=float)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _runs_table(spec: SweepSpec) -> tuple[list[str], np.ndarray]:
+    allowed = spec.allowed()
+    for name in list(spec.grids) + list(spec.dists):
+        if name not in allowed:
+            raise ParameterError(
+                f"unknown sweep parameter {name!r} for the {spec.plant} plant; allowed: {', '.join(allowed)}"
+            )
+    both = set(spec.grids) & set(spec.dists)
+    if both:
+        raise ParameterError(f"parameter(s) {', '.join(sorted(both))} given both a grid and a distribution")
+    if spec.dists and spec.samples < 1:
+        raise ParameterError("`--dist` needs `--samples N` with N >= 1")
+    names = list(spec.grids) + list(spec.dists)
+    grid_pts = list(itertools.product(*[spec.grids[n] for n in spec.grids])) or [()]
+    reps = max(1, spec.samples)
+    rng = np.random.default_rng(spec.seed)
+    rows = []
+    for gp in grid_pts:
+        for _ in range(reps):
+            draw = []
+            for n in spec.dists:
+                kind, a, b = spec.dists[n]
+                draw.append(rng.uniform(a, b) if kind == "uniform" else rng.normal(a, b))
+            rows.append(list(gp) + draw)
+    return names, np.array(rows, dtype=float).reshape(len(rows), len(names))
+
+
+def _objects(spec: SweepSpec, values: dict):
+    """Build (plant, controller, x_d) of one run from base + swept values (validated by the models)."""
+    v = dict(spec.base)
+    v.update(values)
+    if spec.plant == "twin":
+        from ..models.presets import load_file, load_preset
+
+        rig = load_file(v["file"]) if v.get("file") else load_preset(v.get("preset") or "rayon")
+        plant = rig.plant(v["load-kg"])
+        k = v["ki"] if v.get("ki") is not None else rig.k_i
+        ctl = rig.controller(k)
+        if v.get("period"):
+            import dataclasses
+
+            ctl = dataclasses.replace(ctl, period=v["period"])
+        return plant, ctl, v["xd"]
+    from ..control.integral import IntegralController
+    from ..models.plant import MusclePlant
+
+    plant = MusclePlant.from_ratios(
+        x_max=v["xmax"], load_ratio=v["load-ratio"], mass_ratio=v["mass-ratio"], friction=v["friction"],
+        viscous_ratio=v["viscous-ratio"], fs_ratio=v["fs-ratio"], fk_ratio=v["fk-ratio"], vk=v["vk"],
+    )
+    ctl = IntegralController(k_i=v["ki"], lag=v["lag"], lag_on=v.get("lag-on", "control"),
+                             anti_windup=bool(v.get("anti-windup", False)), period=v.get("period") or None)
+    return plant, ctl, v["xd"]
+
+
+def _build(spec: SweepSpec, names, table, start: int, stop: int):
+    objs = []
+    for i in range(start, stop):
+        values = dict(zip(names, map(float, table[i])))
+        try:
+            p, c, xd = _objects(spec, values)
+            if not 0.0 < xd < p.x_max:
+                raise ParameterError(f"`xd` must lie in (0, {p.x_max:g}) m; got {xd:g}")
+            if c.period is not None and abs(c.period / spec.dt - round(c.period / spec.dt)) > 1e-9:
+                raise ParameterError(f"`period` must be a whole multiple of dt = {spec.dt:g} s; got {c.period:g}")
+        except MckibbenError as exc:
+            shown = ", ".join(f"{k}={v:g}" for k, v in values.items())
+            raise ParameterError(f"run {i} ({shown}): {exc}") from None
+        objs.append((p, c, xd))
+    return objs
+
+
+def build_runs(spec: SweepSpec):
+    """All runs' objects, validated; raises ParameterError naming the first bad run."""
+    names, table = _runs_table(spec)
+    return names, table, _build(spec, names, table, 0, table.shape[0])
+
+
+def _stable(plant, ctl, xd) -> float:
+    """Exact linear stability of one run (1/0), NaN where it does not apply."""
+    from ..models.plant import MusclePlant
+
+    if not isinstance(plant, MusclePlant):
+        return math.nan
+    from ..analysis.stability import linearise
+
+    try:
+        return 1.0 if linearise(plant, ctl, xd).stable else 0.0
+    except MckibbenError:
+        return math.nan
+
+
+def compute_chunk(spec_dict: dict, start: int, stop: int) -> dict[str, list]:
+    """Compute runs ``start:stop`` of a sweep (a plain function, so Dask can ship it)."""
+    spec = SweepSpec(**spec_dict)
+    names, table = _runs_table(spec)
+    part = _build(spec, names, table, start, stop)
+    res = simulate_batch([o[0] for o in part], [o[1] for o in part], [o[2] for o in part],
+                         t_end=spec.t_end, dt=spec.dt)
+    out = {"run": list(range(start, stop))}
+    for j, n in enumerate(names):
+        out[n] = table[start:stop, j].tolist()
+    for m in METRICS:
+        out[m] = res.table[m].tolist()
+    out["stable"] = [_stable(*o) for o in part]
+    return out
+
+
+def _write_chunk(path: Path, cols: dict[str, list]) -> None:
+    tmp = path.with_suffix(".tmp")
+    names = list(cols)
+    with tmp.open("w") as fh:
+        fh.write(",".join(names) + "\n")
+        for row in zip(*(cols[n] for n in names)):
+            fh.write(",".join(repr(float(v)) if not isinstance(v, int) else str(v) for v in row) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _read_chunk(path: Path) -> dict[str, np.ndarray]:
+    with path.open() as fh:
+        names = fh.readline().strip().split(",")
+        data = np.loadtxt(fh, delimiter=",", ndmin=2)
+    return {n: data[:, j] for j, n in enumerate(names)}
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """The assembled table (one row per run, in run order) and where it was written."""
+
+    table: dict[str, np.ndarray]
+    out_dir: Path
+    computed_chunks: int
+    reused_chunks: int
+    elapsed_s: float
+    files: tuple[Path, ...]
+
+
+def run_sweep(spec: SweepSpec, out_dir, *, executor: str = "local", scheduler: str | None = None,
+              dask_workers: int = 2, progress: bool = True, fmt: str = "csv") -> SweepResult:
+    """Run (or resume) a sweep into ``out_dir``.
+
+    Parameters
+    ----------
+    executor : {"local", "dask"}
+        ``"dask"`` with ``scheduler`` (``tcp://HOST:PORT``) or a local
+        cluster of ``dask_workers`` processes.
+    fmt : {"csv", "parquet"}
+        Format of the assembled table (chunks are always CSV).
+    """
+    if fmt not in ("csv", "parquet"):
+        raise ParameterError(f"`format` must be 'csv' or 'parquet'; got {fmt!r}")
+    t0 = time.perf_counter()
+    names, table, _objs = build_runs(spec)  # validate everything before any work
+    n_runs = table.shape[0]
+    out = Path(out_dir)
+    chunks_dir = out / "chunks"
+    chunks_dir.mkdir(parents=True, exist_ok=True)
+    manifest = out / "manifest.json"
+    key = spec.key()
+    if manifest.exists():
+        old = json.loads(manifest.read_text())
+        if old.get("key") != key:
+            raise ParameterError(f"{out} holds a different sweep (key {old.get('key')}, this one {key}); use another --out")
+    else:
+        manifest.write_text(json.dumps({"key": key, "spec": asdict(spec), "runs": n_runs}, default=float, indent=1))
+    bounds = [(s, min(s + spec.chunk, n_runs)) for s in range(0, n_runs, spec.chunk)]
+    path_of = {b: chunks_dir / f"chunk-{b[0]:08d}-{b[1]:08d}.csv" for b in bounds}
+    todo = [b for b in bounds if not path_of[b].exists()]
+    reused = len(bounds) - len(todo)
+    from tqdm import tqdm
+
+    bar = tqdm(total=n_runs, initial=sum(b[1] - b[0] for b in bounds if b not in todo), unit="run",
+               desc="sweep", disable=not progress)
+    spec_dict = asdict(spec)
+    if executor == "local":
+        for b in todo:
+            _write_chunk(path_of[b], compute_chunk(spec_dict, *b))
+            bar.update(b[1] - b[0])
+    elif executor == "dask":
+        _run_dask(spec_dict, todo, path_of, bar, scheduler, dask_workers)
+    else:
+        raise ParameterError(f"`executor` must be 'local' or 'dask'; got {executor!r}")
+    bar.close()
+    parts = [_read_chunk(path_of[b]) for b in bounds]
+    cols = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    if cols["run"].size != n_runs or np.any(np.diff(cols["run"]) != 1):
+        raise MckibbenError(f"{out}: chunks do not cover runs 0..{n_runs - 1} exactly once")
+    files = [_write_table(cols, out / f"results.{fmt}", fmt)]
+    files += _heatmaps(cols, spec, out)
+    return SweepResult(cols, out, len(todo), reused, time.perf_counter() - t0, tuple(files))
+
+
+def _run_dask(spec_dict, todo, path_of, bar, scheduler, workers) -> None:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        from ..analysis.stability import OptionalDependencyError
+
+        raise OptionalDependencyError("the Dask executor needs `pip install 'mckibben[dask]'`") from None
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
+                               processes=True)
+        client = Client(cluster)
+    try:
+        futures = {client.submit(compute_chunk, spec_dict, b[0], b[1], pure=False): b for b in todo}
+        for fut in as_completed(futures):
+            b = futures[fut]
+            _write_chunk(path_of[b], fut.result())
+            bar.update(b[1] - b[0])
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _write_table(cols, path: Path, fmt: str) -> Path:
+    if fmt == "parquet":
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError:
+            from ..analysis.stability import OptionalDependencyError
+
+            raise OptionalDependencyError("Parquet output needs `pip install 'mckibben[parquet]'`") from None
+        pq.write_table(pa.table({k: pa.array(v) for k, v in cols.items()}), path)
+        return path
+    names = list(cols)
+    with path.open("w") as fh:
+        fh.write(",".join(names) + "\n")
+        for row in zip(*(cols[n] for n in names)):
+            fh.write(",".join(f"{v:.10g}" for v in row) + "\n")
+    return path
+
+
+def _heatmaps(cols, spec: SweepSpec, out: Path) -> list[Path]:
+    """settled, overshoot, t95, stable over the first two grid parameters (means over the rest)."""
+    gnames = list(spec.grids)
+    if len(gnames) < 1:
+        return []
+    from ..report.figures import plot_sweep_maps
+
+    return [plot_sweep_maps(cols, gnames[:2], out / "heatmaps.png")]
