@@ -5,7 +5,7 @@ McKibben Artificial Muscle Contraction with a Linear Single Integral Action",
 Actuators 2014. SI units throughout.
 """
 
-from . import analysis, control, experiments, models, sim
+from . import analysis, control, experiments, models, rig, sim
 from .control import (
     ArrayReference,
     CallableReference,
@@ -29,7 +29,7 @@ from .models import (
     ViscousDamping,
     load_preset,
 )
-from .sim import SimulationResult, SimulationWarning, simulate
+from .sim import SimulationResult, SimulationWarning, simulate, simulate_batch
 
 __version__ = "0.1.0"
 
@@ -52,6 +52,7 @@ __all__ = [
     "ArrayReference",
     "CallableReference",
     "simulate",
+    "simulate_batch",
     "linearise",
     "Linearisation",
     "ki_max_linear",
@@ -66,5 +67,6 @@ __all__ = [
     "control",
     "experiments",
     "models",
+    "rig",
     "sim",
 ]
