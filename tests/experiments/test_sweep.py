@@ -85,7 +85,7 @@ def test_dask_local_cluster_gives_identical_results(tmp_path):
 
 def test_killed_sweep_resumes_without_recomputing(tmp_path):
     args = [sys.executable, "-m", "mckibben.cli", "sweep", "--grid", "ki=2:300:40", "--grid",
-            "load-ratio=0.02:0.2:10", "--t-end", "20", "--chunk", "20", "--no-progress"]
+            "load-ratio=0.02:0.2:10", "--t-end", "60", "--chunk", "20", "--no-progress"]
     straight = tmp_path / "straight"
     subprocess.run(args + ["--out", str(straight)], check=True, capture_output=True)
     killed = tmp_path / "killed"

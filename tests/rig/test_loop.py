@@ -131,10 +131,21 @@ def test_stop_flag_stops_and_vents():
     assert rig.writes[-1] == 0.0 and res.t[-1] < 1.0
 
 
+def _wait_for_rows(folder, n, timeout=30.0):
+    """Poll until the run's log holds n samples (the process is past its imports and running)."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        logs = list(folder.glob("*.mlog"))
+        if logs and logs[0].read_text().count("\n") > n + 2:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"no log with {n} rows in {folder} after {timeout} s")
+
+
 def test_sigterm_is_a_clean_stop(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "mckibben.cli", "run", "--rig", "sim:rayon", "--duration", "20",
                              "--log", str(tmp_path), "--quiet", "--json"], stdout=subprocess.PIPE, text=True)
-    time.sleep(2.5)
+    _wait_for_rows(tmp_path, 50)
     proc.send_signal(signal.SIGTERM)
     out, _ = proc.communicate(timeout=10)
     import json
@@ -147,7 +158,8 @@ def test_sigterm_is_a_clean_stop(tmp_path):
 def test_sigkill_leaves_a_readable_log(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "mckibben.cli", "run", "--rig", "sim:rayon", "--duration", "20",
                              "--log", str(tmp_path), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    time.sleep(3.0)
+    _wait_for_rows(tmp_path, 150)
+    time.sleep(0.37)  # kill at an arbitrary point between two syncs
     t_kill = time.time()
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(5)
