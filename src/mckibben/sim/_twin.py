@@ -299,6 +299,7 @@ def simulate_twin(q_in, c, ra, fe, dt, nsub, x0, p0, z0, w0, xs, vs, zs, ws, us,
     pressure ``u * q[22]``, held until the next sample. ``fe[k]`` is an
     external force on the load (N, positive upward, i.e. helping the
     contraction), held over interval ``k``; it enters through the weight term.
+    The plant state lives in ``st = [x, v, p, pc, mode, s]`` (see :func:`advance`).
     """
     q = q_in.copy()
     weight = q_in[6]
@@ -316,70 +317,52 @@ def simulate_twin(q_in, c, ra, fe, dt, nsub, x0, p0, z0, w0, xs, vs, zs, ws, us,
         cnt[i] = 0
     cnt[8] = -1
 
-    x = x0
-    v = 0.0
-    p = p0
-    pc = p0
+    st = np.empty(6)
+    st[0] = x0
+    st[1] = 0.0
+    st[2] = p0
+    st[3] = p0
+    st[4] = _rest_mode(q, x0)
+    st[5] = 0.0
+    g0, d0 = _margin(q, p0, x0, x0 <= 0.0, x0 >= xhi)
+    if g0 > 0.0:
+        st[4] = SLIP
+        st[5] = d0
     z = z0
     w = w0
     u = 0.0
     pcmd = 0.0
-    mode = _rest_mode(q, x)
-    s = 0.0
-    g0, d0 = _margin(q, p, x, x <= 0.0, x >= xhi)
-    if g0 > 0.0:
-        mode = SLIP
-        s = d0
     hsub = dt / nsub
-    st = np.empty(6)
-
-    xs[0] = x
-    vs[0] = v
-    zs[0] = z
-    ws[0] = w
-    us[0] = u
-    ps[0] = p
-    pcs[0] = pc
-    modes[0] = mode
-
+    _record(xs, vs, zs, ws, us, ps, pcs, modes, 0, st, z, w, u)
     for k in range(n):
         q[6] = weight - fe[k]
         if k % per == 0:
-            xm = x
-            if res > 0.0:
-                xm = res * math.floor(x / res + 0.5)
+            x = st[0]
+            xm = x if res <= 0.0 else res * math.floor(x / res + 0.5)
             u, z, w = integral_step(z, w, ra[k], xm, period, ki, lag, lag_ref, aw)
             pcmd = u * pmax
-        st[0] = x
-        st[1] = v
-        st[2] = p
-        st[3] = pc
-        st[4] = mode
-        st[5] = s
-        advance(q, st, pcmd, dt, hsub, cnt)
-        x = st[0]
-        v = st[1]
-        p = st[2]
-        pc = st[3]
-        mode = int(st[4])
-        s = st[5]
-        if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(p) and math.isfinite(z)):
+        ok = advance(q, st, pcmd, dt, hsub, cnt)
+        if not (ok and math.isfinite(z)):
             cnt[8] = k + 1
             for j in range(k + 1, n + 1):
-                xs[j] = math.nan
-                vs[j] = math.nan
-                zs[j] = math.nan
-                ws[j] = math.nan
-                us[j] = math.nan
-                ps[j] = math.nan
-                pcs[j] = math.nan
-                modes[j] = -1
+                st[0] = math.nan
+                st[1] = math.nan
+                st[2] = math.nan
+                st[3] = math.nan
+                st[4] = -1
+                _record(xs, vs, zs, ws, us, ps, pcs, modes, j, st, math.nan, math.nan, math.nan)
             return
-        xs[k + 1] = x
-        vs[k + 1] = v
-        zs[k + 1] = z
-        ws[k + 1] = w
-        us[k + 1] = u
-        ps[k + 1] = p
-        pcs[k + 1] = pc
-        modes[k + 1] = mode
+        _record(xs, vs, zs, ws, us, ps, pcs, modes, k + 1, st, z, w, u)
+
+
+@njit(cache=True, error_model="numpy")
+def _record(xs, vs, zs, ws, us, ps, pcs, modes, i, st, z, w, u):
+    """Output sample ``i`` (the twin is not on the benchmarked hot path, so one helper serves)."""
+    xs[i] = st[0]
+    vs[i] = st[1]
+    ps[i] = st[2]
+    pcs[i] = st[3]
+    modes[i] = int(st[4])
+    zs[i] = z
+    ws[i] = w
+    us[i] = u
