@@ -491,7 +491,6 @@ def _finite(o):
 
 
 def _rig_cmd(args) -> int:
-    from .rig import open_rig
     from .rig.modbus import ModbusRig
 
     if args.rig_cmd == "serve-sim":
@@ -518,13 +517,14 @@ def _rig_cmd(args) -> int:
 
         asyncio.run(main())
         return 0
-    rig = open_rig(args.rig)
-    if not isinstance(rig, ModbusRig):
+    from .rig.regmap import parse_rig_url
+
+    if args.rig.startswith("sim:"):
         from .errors import ParameterError
 
         raise ParameterError("`rig status`/`rig inject` need a Modbus rig (modbus://HOST:PORT or a rig file)")
-    rig._configure_wd = False
-    rig.vent_on_close = False
+    # A side connection: it neither feeds the watchdog nor vents on close.
+    rig = ModbusRig(parse_rig_url(args.rig), configure_watchdog=False)
     with rig:
         if args.rig_cmd == "status":
             out = rig.status()
@@ -560,12 +560,6 @@ def _run_cmd(args) -> int:
               progress=None if args.quiet else show)
     if not args.quiet:
         print(file=sys.stderr)
-    import types
-
-    view = types.SimpleNamespace(
-        t=res.t, x=res.x, x_ref=res.x_ref, diverged=False, saturated=bool(np.any(res.p_cmd >= rig.p_max_bar)),
-        limit_contact=False, stick_slip_transitions=0, counters={}, warnings=[],
-    )
     target = float(ref.value(res.t[-1])) if res.t.size else float("nan")
     x_start, t_step = None, 0.0
     if isinstance(ref, StepSequence) and len(ref.levels) == 2:
@@ -574,7 +568,7 @@ def _run_cmd(args) -> int:
         x_start = float(res.x[0]) if res.x.size else None
     met = None
     if res.x.size > 10 and x_start is not None and target != x_start:
-        met = step_metrics(view, x_target=target, x_start=x_start, t_step=t_step)
+        met = step_metrics(res, x_target=target, x_start=x_start, t_step=t_step)
     out = {
         "final_x_m": float(res.x[-1]) if res.x.size else None,
         "max_x_m": float(np.max(res.x)) if res.x.size else None,
@@ -583,7 +577,7 @@ def _run_cmd(args) -> int:
         "steady_state_error_m": met.steady_state_error_m if met else None,
         "tracking_error_min_m": float(np.min(res.x_ref - res.x)) if res.x.size else None,
         "tracking_error_max_m": float(np.max(res.x_ref - res.x)) if res.x.size else None,
-        "saturated": view.saturated,
+        "saturated": res.saturated,
         "limit_contact": False,
         "settled": met.settled if met else None,
         "stick_slip_transitions": None,

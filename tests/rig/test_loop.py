@@ -17,11 +17,7 @@ from mckibben.rig import FAULTS, Reading, Rig, RigError, SafetyLimits, Simulated
 
 
 def _metrics(res, lo, hi, t_step):
-    import types
-
-    view = types.SimpleNamespace(t=res.t, x=res.x, x_ref=res.x_ref, diverged=False, saturated=False,
-                                 limit_contact=False, stick_slip_transitions=0)
-    return step_metrics(view, x_target=hi, x_start=lo, t_step=t_step)
+    return step_metrics(res, x_target=hi, x_start=lo, t_step=t_step)
 
 
 def test_in_process_step_matches_the_offline_twin(tmp_path):

@@ -28,9 +28,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
+from scipy.special import stdtrit
 from scipy.optimize import least_squares
-from scipy.signal import savgol_filter
 
 from .._validate import validate_positive
 from ..errors import MckibbenError, ParameterError
@@ -147,7 +146,7 @@ def _intervals(res, n_obs: int, names: tuple[str, ...], level: float = 0.95):
     except np.linalg.LinAlgError:
         cov = np.full((len(names), len(names)), np.inf)
     se = np.sqrt(np.abs(np.diag(cov)))
-    tq = stats.t.ppf(0.5 + level / 2.0, dof)
+    tq = float(stdtrit(dof, 0.5 + level / 2.0))  # Student t quantile
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
     return se, tq, corr, math.sqrt(s2)
@@ -236,6 +235,8 @@ def friction_segments(
     ``trim`` is cut at each end. If the moving mass is known
     (``mass_kg``), ``m a`` is taken out of the force first.
     """
+    from scipy.signal import savgol_filter  # scipy.signal costs ~0.4 s to import: only when used
+
     t, x, force = _as_arrays(("t", "x", "force_N"), t, x, force)
     if np.any(np.diff(t) <= 0):
         raise DataError("`t` must increase strictly")

@@ -13,12 +13,11 @@ Tondu 2014, Section 3.1, Fig. 3-4.
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from .._io import write_csv
 from ..analysis.identification import FrictionFit, fit_friction
 from ..models.mckibben import BAR, TonduLopezMuscle
 from ..models.mechanics import STANDARD_GRAVITY
@@ -153,18 +152,3 @@ def fig4(*, seed: int = 4) -> Figure4:
     rec = synth_friction_record(seed=seed)
     fit = fit_friction(rec.t, rec.x, rec.force_N, mass_kg=None)
     return Figure4(rec, fit, rec.mass_kg * STANDARD_GRAVITY)
-
-
-def write_csv(columns: dict[str, np.ndarray], path) -> Path:
-    """Write named columns to a CSV file with a header row."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    names = list(columns)
-    with path.open("w", newline="") as fh:
-        wr = csv.writer(fh)
-        wr.writerow(names)
-        for row in zip(*(columns[n] for n in names)):
-            wr.writerow([f"{v:.9g}" for v in row])
-    return path
-
-

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +30,8 @@ import numpy as np
 from ..analysis.metrics import StepMetrics, step_metrics
 from ..control.reference import CallableReference, StepSequence
 from ..models.presets import RigPreset, load_preset
-from ..sim.engine import SimulationResult, SimulationWarning, simulate
+from ..sim.engine import SimulationResult
+from .twin import run_twin
 
 __all__ = [
     "RAYON_LOADS",
@@ -77,12 +77,6 @@ def window(res: SimulationResult, t0: float, t1: float) -> SimulationResult:
         mode=res.mode[sel],
         extras={k: v[sel] for k, v in res.extras.items()},
     )
-
-
-def _run(preset: RigPreset, load: float, k_i: float | None, ref, t_end: float, force=None) -> SimulationResult:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", SimulationWarning)
-        return simulate(preset.plant(load), preset.controller(k_i), ref, t_end=t_end, external_force=force)
 
 
 @dataclass(frozen=True)
@@ -154,7 +148,7 @@ def step_experiment(
     band = 0.05 * abs(hi - lo)
     runs = []
     for load in loads:
-        res = _run(pre, load, k, ref, t_end)
+        res = run_twin(pre, load, k, ref, t_end)
         rise = step_metrics(window(res, 0.0, t_down), x_target=hi, x_start=lo, t_step=t_up)
         last = (res.t > t_down - 1.0) & (res.t <= t_down)
         acc = float(np.mean(np.abs(res.x[last] - hi)))
@@ -280,17 +274,17 @@ def sine_experiment(
         factor = SINE_GAIN_FACTORS[-1]
         results = None
         for f in SINE_GAIN_FACTORS:
-            trial = [_run(pre, load, f * pre.k_i, ref, t_end) for load in loads]
+            trial = [run_twin(pre, load, f * pre.k_i, ref, t_end) for load in loads]
             if all(_holds_still(r, lo, hi, t_hold) for r in trial):
                 factor, results = f, trial
                 break
         k = factor * pre.k_i
         if results is None:
-            results = [_run(pre, load, k, ref, t_end) for load in loads]
+            results = [run_twin(pre, load, k, ref, t_end) for load in loads]
     else:
         factor = None
         k = k_i
-        results = [_run(pre, load, k, ref, t_end) for load in loads]
+        results = [run_twin(pre, load, k, ref, t_end) for load in loads]
     runs = []
     for load, res in zip(loads, results):
         sel = res.t >= t_end - analysed * T
@@ -397,8 +391,8 @@ def perturbation_experiment(
         return np.where((t >= t0) & (t < t1), weight, 0.0)
 
     ref = _sine_reference(*range_m, frequency, t_hold)
-    nominal = _run(pre, load_kg, k, ref, t_end)
-    disturbed = _run(pre, load_kg, k, ref, t_end, force=hand)
+    nominal = run_twin(pre, load_kg, k, ref, t_end)
+    disturbed = run_twin(pre, load_kg, k, ref, t_end, force=hand)
     d = disturbed.x - nominal.x
     after = disturbed.t >= t1
     peak = float(np.max(np.abs(d[after])))

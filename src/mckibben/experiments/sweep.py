@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import write_csv, write_parquet
 from ..errors import MckibbenError, ParameterError
 from ..sim.batch import METRICS, simulate_batch
 
@@ -342,21 +343,8 @@ def _run_dask(spec_dict, todo, path_of, bar, scheduler, workers) -> None:
 
 def _write_table(cols, path: Path, fmt: str) -> Path:
     if fmt == "parquet":
-        try:
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-        except ImportError:
-            from ..analysis.stability import OptionalDependencyError
-
-            raise OptionalDependencyError("Parquet output needs `pip install 'mckibben[parquet]'`") from None
-        pq.write_table(pa.table({k: pa.array(v) for k, v in cols.items()}), path)
-        return path
-    names = list(cols)
-    with path.open("w") as fh:
-        fh.write(",".join(names) + "\n")
-        for row in zip(*(cols[n] for n in names)):
-            fh.write(",".join(f"{v:.10g}" for v in row) + "\n")
-    return path
+        return write_parquet(cols, path)
+    return write_csv(cols, path, float_format=".10g")
 
 
 def _heatmaps(cols, spec: SweepSpec, out: Path) -> list[Path]:

@@ -27,6 +27,7 @@ __all__ = [
     "TABLE1",
     "Table1Row",
     "table1",
+    "run_twin",
     "TwinStep",
     "twin_step",
     "TuningResult",
@@ -94,6 +95,18 @@ def table1() -> tuple[Table1Row, ...]:
     return tuple(rows)
 
 
+def run_twin(preset: RigPreset, load_kg: float, k_i: float | None, reference, t_end: float, *,
+             dt: float = 1e-3, force=None) -> SimulationResult:
+    """One run of a preset's twin at a load with its controller (gain ``k_i`` or the tuned one).
+
+    Warnings are not raised: callers read divergence and event storms from the result.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SimulationWarning)
+        return simulate(preset.plant(load_kg), preset.controller(k_i), reference, t_end=t_end, dt=dt,
+                        external_force=force)
+
+
 @dataclass(frozen=True)
 class TwinStep:
     """A step between two levels on the twin: the run and its metrics (from the step instant)."""
@@ -124,9 +137,7 @@ def twin_step(
     lo, hi = step or preset.tuning_step or (0.02, 0.09)
     ctl = preset.controller(k_i)
     ref = StepSequence((0.0, t_hold), (lo, hi))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", SimulationWarning)
-        res = simulate(preset.plant(load_kg), ctl, ref, t_end=t_hold + t_after, dt=dt)
+    res = run_twin(preset, load_kg, k_i, ref, t_hold + t_after, dt=dt)
     met = step_metrics(res, x_target=hi, x_start=lo, t_step=t_hold)
     before = res.x[(res.t > 0.75 * t_hold) & (res.t <= t_hold)]
     settled_before = bool(before.size and np.max(np.abs(before - lo)) <= 0.05 * abs(hi - lo))

@@ -266,9 +266,8 @@ def experiments_section(out: Path, bar) -> tuple[list[str], list[Verdict]]:
     return lines, verdicts
 
 
-def static_verdicts(claims_hold: bool) -> list[Verdict]:
+def static_verdicts(n: stab.Section23Numbers, claims_hold: bool) -> list[Verdict]:
     """Rows for the numbers of Sections 2.3 and Table 1 (``claims_hold``: from the stability map)."""
-    n = stab.section23_numbers()
     out = [
         Verdict("Stability bound Eq. (17)", "Section 2.3", "about 363", f"{n.eq17:.2f}", "reproduced"),
         Verdict("Load-free bound Eq. (18)", "Section 2.3", "about 24.5", f"{n.eq18:.3f}", "reproduced"),

@@ -191,7 +191,7 @@ def _stability_section(out: Path, bar) -> list[str]:
         "",
     ]
     claims_hold = all(m.increasing(sw, c) for m in maps for sw in ("load", "xd") for c in m.CURVES)
-    return lines, claims_hold
+    return lines, claims_hold, nums
 
 
 def _twin_section(out: Path, bar) -> list[str]:
@@ -301,10 +301,10 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
         _write_panel_csv(panel, out / f"{name}.csv")
         panels.append(panel)
         bar.update()
-    stability_lines, claims_hold = _stability_section(out, bar)
+    stability_lines, claims_hold, numbers = _stability_section(out, bar)
     twin_lines = _twin_section(out, bar)
     exp_lines, verdicts = experiments_section(out, bar)
-    verdicts = static_verdicts(claims_hold) + verdicts
+    verdicts = static_verdicts(numbers, claims_hold) + verdicts
     bar.close()
     elapsed = time.perf_counter() - start
 

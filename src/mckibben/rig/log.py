@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io import write_csv, write_parquet
 from ..errors import MckibbenError, ParameterError
 
 __all__ = ["COLUMNS", "LogWriter", "RunLog", "read_log", "convert_log", "LogError"]
@@ -181,22 +182,5 @@ def convert_log(log: RunLog, out, *, fmt: str | None = None) -> Path:
     if fmt not in ("csv", "parquet"):
         raise ParameterError(f"`format` must be 'csv' or 'parquet'; got {fmt!r}")
     if fmt == "csv":
-        with out.open("w", newline="") as fh:
-            wr = csv.writer(fh)
-            wr.writerow(list(log.columns))
-            for row in zip(*log.columns.values()):
-                wr.writerow([f"{v:.9g}" for v in row])
-        return out
-    try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-    except ImportError:
-        from ..analysis.stability import OptionalDependencyError
-
-        raise OptionalDependencyError(
-            "Parquet output needs pyarrow; install it with `pip install 'mckibben[parquet]'`"
-        ) from None
-    table = pa.table({k: pa.array(v) for k, v in log.columns.items()})
-    table = table.replace_schema_metadata({"mckibben": json.dumps(log.meta)})
-    pq.write_table(table, out)
-    return out
+        return write_csv(log.columns, out)
+    return write_parquet(log.columns, out, metadata={"mckibben": log.meta})

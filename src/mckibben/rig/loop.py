@@ -136,7 +136,22 @@ class RunResult:
     vented: bool
     period: float
     log_path: Path | None = None
+    p_max_bar: float = math.inf
     extra: dict = field(default_factory=dict)
+
+    # Read by analysis.metrics.step_metrics, so a rig run gets the same metrics as a simulation.
+    limit_contact = False
+    stick_slip_transitions = 0
+
+    @property
+    def diverged(self) -> bool:
+        """True if a recorded position is not finite."""
+        return bool(not np.all(np.isfinite(self.x)))
+
+    @property
+    def saturated(self) -> bool:
+        """True if the command reached the pressure ceiling."""
+        return bool(np.any(self.p_cmd >= self.p_max_bar))
 
     @property
     def faulted(self) -> bool:
@@ -221,6 +236,8 @@ def run(
     overruns = consecutive = 0
     n = 0
     vented = False
+    p_max = rig.p_max_bar
+    t0 = time.perf_counter()
     try:
         if not rig.is_open:
             rig.open()
@@ -234,12 +251,8 @@ def run(
             writer = LogWriter(log_path, info)
         first = rig.read()
         x0 = first.position_m
-        if isinstance(controller, PressureController):
-            scale = 1.0
-            state = controller.init(x0)
-        else:
-            scale = p_max
-            state = controller.init(x0)
+        scale = 1.0 if isinstance(controller, PressureController) else p_max
+        state = controller.init(x0)
         # Warm up (compiled law, first write) before the clock starts.
         controller.step(state, x0, x0, period)
         rig.write(0.0)
@@ -339,7 +352,7 @@ def run(
         except RigError:
             pass
         if writer is not None:
-            t_end = time.perf_counter() - t0 if "t0" in locals() else 0.0
+            t_end = time.perf_counter() - t0
             if reason in FAULTS:
                 writer.put((t_end, time.time(), None, None, 0.0, None, None, None, overruns, f"{reason}: {detail}"))
             writer.close(dict(stop_reason=reason, detail=detail, vented=vented, overruns=overruns, cycles=n))
@@ -349,5 +362,5 @@ def run(
     return RunResult(
         t=rec["t"][sl], x_ref=rec["x_ref"][sl], x=rec["x"][sl], p_cmd=rec["p_cmd"][sl], p_meas=rec["p_meas"][sl],
         lateness=rec["lateness"][sl], cycle=rec["cycle"][sl], stop_reason=reason, fault_detail=detail,
-        overruns=overruns, vented=vented, period=period, log_path=log_path,
+        overruns=overruns, vented=vented, period=period, log_path=log_path, p_max_bar=p_max,
     )

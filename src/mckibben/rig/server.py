@@ -78,7 +78,6 @@ class SimRigServer:
         self.seq = 0
         self._frozen: tuple[int, int] | None = None
         self._server = None
-        self._stopping = asyncio.Event() if False else None
 
     # -- register image ---------------------------------------------------------
     def _image(self) -> None:

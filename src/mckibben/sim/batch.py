@@ -26,7 +26,7 @@ from ..errors import ParameterError
 from ..models.plant import MusclePlant
 from ..models.rig import TwinPlant
 from . import _kernels, _twin
-from .engine import _STIFF_TARGET, _controller_array, _substeps
+from .engine import _controller_array, _steps_per_period, _substeps, _twin_substeps
 
 __all__ = ["METRICS", "BatchResult", "simulate_batch"]
 
@@ -207,11 +207,7 @@ def simulate_batch(plants, controllers, x_d, *, t_end: float, dt: float = 1e-3, 
             raise ParameterError(f"`controllers[{i}]` must be an IntegralController; got {type(c).__name__}")
         if c.lag_on == "reference" and c.lag > 0 and not c.sampled:
             raise ParameterError("`lag_on='reference'` with a continuous controller is not supported by the batch engine")
-        per = 1
-        if c.sampled:
-            per = int(round(c.period / dt))
-            if per < 1 or abs(c.period / dt - per) > 1e-9 * max(1.0, per):
-                raise ParameterError(f"`controllers[{i}].period` must be a whole multiple of dt = {dt:g} s; got {c.period:g}")
+        per = _steps_per_period(c, dt, name=f"controllers[{i}]")
         if not 0.0 < XD[i] < p.x_max:
             raise ParameterError(f"`x_d[{i}]` must lie in (0, {p.x_max:g}) m; got {XD[i]:g}")
         if not 0.0 <= X0[i] <= p.x_max:
@@ -221,10 +217,7 @@ def simulate_batch(plants, controllers, x_d, *, t_end: float, dt: float = 1e-3, 
             P = np.empty((N, row.size))
         P[i] = row
         C[i] = _controller_array(c, c.lag, per)
-        if twin:
-            NSUB[i] = max(1, int(math.ceil(dt * p.fastest_rate() / _STIFF_TARGET)))
-        else:
-            NSUB[i] = _substeps(p, c, dt)
+        NSUB[i] = _twin_substeps(p, dt) if twin else _substeps(p, c, dt)
     out = np.full((N, _NM), np.nan)
     if twin:
         _batch_twin(P, C, XD, X0, NSUB, dt, n, out)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import math
 import warnings
@@ -10,8 +9,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import lfilter
 
+from .._io import write_csv
 from .._validate import validate_choice, validate_interval, validate_positive
 from ..control.integral import IntegralController
 from ..control.reference import Step, StepSequence, as_reference
@@ -122,20 +121,7 @@ class SimulationResult:
 
     def to_csv(self, path) -> Path:
         """Write the trajectory to a CSV file; returns its path."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        cols = self.columns()
-        names = list(cols)
-        with path.open("w", newline="") as fh:
-            wr = csv.writer(fh)
-            wr.writerow(names)
-            for row in zip(*(cols[n] for n in names)):
-                wr.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in map(_py, row)])
-        return path
-
-
-def _py(v):
-    return v.item() if hasattr(v, "item") else v
+        return write_csv(self.columns(), path)
 
 
 def _grid(t_end: float, dt: float) -> tuple[np.ndarray, int]:
@@ -173,6 +159,8 @@ def _lag_prefilter(ra: np.ndarray, rb: np.ndarray, dt: float, lag: float, w0: fl
     Over each interval ``w_{k+1} = e w_k + b_k`` with ``e = exp(-dt/T)``, a
     linear recurrence that ``lfilter`` runs in compiled code.
     """
+    from scipy.signal import lfilter  # imported here: scipy.signal is slow to import
+
     e = math.exp(-dt / lag)
     slope = (rb - ra) / dt
     p0 = ra - lag * slope
@@ -273,15 +261,7 @@ def simulate(
     rb = np.asarray(ref.value(t_right), dtype=float)
     _check_reference_range(ref, np.concatenate([ra, rb]), x_max)
 
-    per = 1
-    if controller.sampled:
-        ratio = controller.period / dt
-        per = int(round(ratio))
-        if per < 1 or abs(ratio - per) > 1e-9 * max(1.0, ratio):
-            raise ParameterError(
-                f"`controller.period` must be a whole multiple of dt = {dt:g} s; "
-                f"got {controller.period:g} s"
-            )
+    per = _steps_per_period(controller, dt)
 
     state0 = controller.init(x0)
     if isinstance(plant, TwinPlant):
@@ -322,6 +302,24 @@ def simulate(
                    event_limit=_kernels._MAX_EVENTS_PER_INTERVAL)
 
 
+def _steps_per_period(controller: IntegralController, dt: float, name: str = "controller") -> int:
+    """Output steps per controller sample (1 for continuous control); the period must be a multiple of dt."""
+    if not controller.sampled:
+        return 1
+    ratio = controller.period / dt
+    per = int(round(ratio))
+    if per < 1 or abs(ratio - per) > 1e-9 * max(1.0, ratio):
+        raise ParameterError(
+            f"`{name}.period` must be a whole multiple of dt = {dt:g} s; got {controller.period:g} s"
+        )
+    return per
+
+
+def _twin_substeps(plant: TwinPlant, dt: float) -> int:
+    """RK4 substeps per output step of the twin, from its fastest rate."""
+    return max(1, int(math.ceil(dt * plant.fastest_rate() / _STIFF_TARGET)))
+
+
 def _controller_array(controller: IntegralController, lag_kernel: float, per: int) -> np.ndarray:
     """The controller parameter array ``c`` of the kernels."""
     return np.array(
@@ -352,7 +350,7 @@ def _simulate_twin(plant: TwinPlant, controller, ra, fe, t, n, dt, per, x0, stat
     """The rig twin through the twin kernel; same result type, plus pressure columns."""
     q = plant.kernel_parameters()
     c = _controller_array(controller, controller.lag, per)
-    nsub = max(1, int(math.ceil(dt * plant.fastest_rate() / _STIFF_TARGET)))
+    nsub = _twin_substeps(plant, dt)
     xs, vs, zs, ws, us, ps, pcs = (np.empty(n + 1) for _ in range(7))
     modes = np.empty(n + 1, dtype=np.int8)
     cnt = np.zeros(9, dtype=np.int64)
