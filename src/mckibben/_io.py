@@ -29,7 +29,7 @@ def write_parquet(columns: dict, path, *, metadata: dict | None = None) -> Path:
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
-        from .analysis.stability import OptionalDependencyError
+        from .errors import OptionalDependencyError
 
         raise OptionalDependencyError(
             "Parquet output needs pyarrow; install it with `pip install 'mckibben[parquet]'`"

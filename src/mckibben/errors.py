@@ -1,21 +1,84 @@
-"""Exceptions raised by mckibben.
+"""Every exception and warning class of mckibben, in one place.
 
-Every exception derives from :class:`MckibbenError`; each subclass also
-inherits the builtin it resembles, so ``except ValueError`` keeps working.
+Every exception derives from :class:`MckibbenError`; each class also
+inherits the builtin it resembles, so ``except ValueError`` (or
+``except RuntimeError``, ``except ImportError``) keeps working. The
+warnings derive from :class:`MckibbenError` as well, so a caller can filter
+every warning of the library with one ``warnings.simplefilter(..., MckibbenError)``.
+
+The tree::
+
+    MckibbenError (Exception)
+    ├── ParameterError (ValueError)        an argument outside what is accepted
+    │   ├── DataError                      a data file or array that cannot be used
+    │   └── PresetError                    a malformed or impossible muscle/rig file
+    ├── LogError (ValueError)              a run log that cannot be read
+    ├── RigError (RuntimeError)            a rig that cannot be used
+    ├── SimulationError (RuntimeError)     a run that cannot give a trustworthy result
+    ├── OptionalDependencyError (ImportError)
+    ├── SimulationWarning (RuntimeWarning) a result that needs care
+    └── IdentificationWarning (UserWarning) a fit whose parameters are poorly determined
+
+The modules that raise them re-export them under their old names
+(``from mckibben.rig import RigError`` keeps working).
 """
 
 from __future__ import annotations
 
-__all__ = ["MckibbenError", "ParameterError", "SimulationError"]
+__all__ = [
+    "MckibbenError",
+    "ParameterError",
+    "DataError",
+    "PresetError",
+    "LogError",
+    "RigError",
+    "SimulationError",
+    "OptionalDependencyError",
+    "SimulationWarning",
+    "IdentificationWarning",
+]
 
 
 class MckibbenError(Exception):
-    """Base class of every error raised on purpose by this library."""
+    """Base class of every error and warning raised on purpose by this library."""
 
 
 class ParameterError(MckibbenError, ValueError):
     """An argument is outside the range the model or the solver accepts."""
 
 
+class DataError(ParameterError):
+    """A data file or array cannot be used (missing column, non-numeric, too short, ...)."""
+
+
+class PresetError(ParameterError):
+    """A muscle or rig file is malformed or physically impossible."""
+
+
+class LogError(MckibbenError, ValueError):
+    """A run log file cannot be read."""
+
+
+class RigError(MckibbenError, RuntimeError):
+    """The rig cannot be used: not open, connection lost, device error."""
+
+
 class SimulationError(MckibbenError, RuntimeError):
-    """A simulation could not be carried out (e.g. the state diverged)."""
+    """A run cannot give a trustworthy result (e.g. the ODE solver gave up).
+
+    Divergence of the closed loop is *not* an error: it is a result (an
+    unstable gain), reported by :class:`SimulationWarning` and
+    ``SimulationResult.diverged_at``.
+    """
+
+
+class OptionalDependencyError(MckibbenError, ImportError):
+    """A feature needs an optional package that is not installed; the message names the extra."""
+
+
+class SimulationWarning(MckibbenError, RuntimeWarning):
+    """A simulation finished but its result needs care (divergence, event storm)."""
+
+
+class IdentificationWarning(MckibbenError, UserWarning):
+    """A fit converged but its parameters are poorly determined."""

@@ -32,7 +32,7 @@ from scipy.special import stdtrit
 from scipy.optimize import least_squares
 
 from .._validate import validate_positive
-from ..errors import MckibbenError, ParameterError
+from ..errors import DataError, IdentificationWarning, ParameterError
 from ..models.mckibben import BAR, MAGIC_ANGLE_DEG
 
 __all__ = [
@@ -53,14 +53,6 @@ MIN_POINTS = 20
 """Fewest rows a data file may have."""
 
 STATIC_PARAMETERS = ("r0_m", "alpha0_deg", "k")
-
-
-class DataError(ParameterError):
-    """A data file or array cannot be used (missing column, non-numeric, too short, ...)."""
-
-
-class IdentificationWarning(MckibbenError, UserWarning):
-    """A fit converged but its parameters are poorly determined."""
 
 
 def read_columns(path, required: tuple[str, ...], *, time_column: str | None = None) -> dict[str, np.ndarray]:

@@ -35,7 +35,7 @@ from scipy.optimize import brentq
 from .._validate import validate_finite, validate_interval, validate_positive
 from ..control._law import integral_step
 from ..control.integral import IntegralController
-from ..errors import MckibbenError, ParameterError
+from ..errors import OptionalDependencyError, ParameterError
 from ..models.friction import (
     CoulombFriction,
     NoDamping,
@@ -62,10 +62,6 @@ __all__ = [
     "linearise",
     "ki_max_linear",
 ]
-
-
-class OptionalDependencyError(MckibbenError, ImportError):
-    """A feature needs an optional package that is not installed."""
 
 
 # ------------------------------------------------------------------ checks

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import write_csv, write_parquet
-from ..errors import MckibbenError, ParameterError
+from ..errors import MckibbenError, ParameterError, SimulationError
 from ..sim.batch import METRICS, simulate_batch
 
 __all__ = [
@@ -309,7 +309,7 @@ def run_sweep(spec: SweepSpec, out_dir, *, executor: str = "local", scheduler: s
     parts = [_read_chunk(path_of[b]) for b in bounds]
     cols = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     if cols["run"].size != n_runs or np.any(np.diff(cols["run"]) != 1):
-        raise MckibbenError(f"{out}: chunks do not cover runs 0..{n_runs - 1} exactly once")
+        raise SimulationError(f"{out}: chunks do not cover runs 0..{n_runs - 1} exactly once")
     files = [_write_table(cols, out / f"results.{fmt}", fmt)]
     files += _heatmaps(cols, spec, out)
     return SweepResult(cols, out, len(todo), reused, time.perf_counter() - t0, tuple(files))
@@ -319,7 +319,7 @@ def _run_dask(spec_dict, todo, path_of, bar, scheduler, workers) -> None:
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:
-        from ..analysis.stability import OptionalDependencyError
+        from ..errors import OptionalDependencyError
 
         raise OptionalDependencyError("the Dask executor needs `pip install 'mckibben[dask]'`") from None
     cluster = None

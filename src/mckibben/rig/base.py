@@ -18,13 +18,9 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
-from ..errors import MckibbenError, ParameterError
+from ..errors import ParameterError, RigError
 
 __all__ = ["Reading", "Rig", "RigError", "check_rig"]
-
-
-class RigError(MckibbenError, RuntimeError):
-    """The rig cannot be used: not open, connection lost, device error."""
 
 
 @dataclass(frozen=True)

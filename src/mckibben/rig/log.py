@@ -23,16 +23,12 @@ from pathlib import Path
 import numpy as np
 
 from .._io import write_csv, write_parquet
-from ..errors import MckibbenError, ParameterError
+from ..errors import LogError, ParameterError
 
 __all__ = ["COLUMNS", "LogWriter", "RunLog", "read_log", "convert_log", "LogError"]
 
 MAGIC = "# mckibben-log 1 "
 COLUMNS = ("t_s", "unix_s", "x_ref_m", "x_m", "p_cmd_bar", "p_meas_bar", "lateness_s", "cycle_s", "overruns", "fault")
-
-
-class LogError(MckibbenError, ValueError):
-    """A log file cannot be read."""
 
 
 class LogWriter:

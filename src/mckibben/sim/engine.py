@@ -14,7 +14,7 @@ from .._io import write_csv
 from .._validate import validate_choice, validate_interval, validate_positive
 from ..control.integral import IntegralController
 from ..control.reference import Step, StepSequence, as_reference
-from ..errors import MckibbenError, ParameterError
+from ..errors import ParameterError, SimulationWarning
 from ..models.plant import MusclePlant
 from ..models.rig import TwinPlant
 from . import _kernels, _twin
@@ -34,10 +34,6 @@ DEFAULT_DT = 1e-3
 """Default output (and continuous-control) step, s."""
 
 _STIFF_TARGET = 0.5
-
-
-class SimulationWarning(MckibbenError, RuntimeWarning):
-    """A simulation finished but its result needs care (divergence, event storm)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,6 +217,15 @@ def simulate(
     Returns
     -------
     SimulationResult
+
+    Warns
+    -----
+    SimulationWarning
+        If the state becomes non-finite (an unstable gain: the samples after
+        ``diverged_at`` are NaN) or the event guard trips (more than 200
+        stick/slip events inside one output step; the rest of that step is
+        skipped). Both are results, not failures: the stability bounds
+        bisect on divergence, so neither raises :class:`SimulationError`.
 
     Notes
     -----

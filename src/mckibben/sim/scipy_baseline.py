@@ -14,7 +14,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..control.integral import IntegralController
-from ..errors import ParameterError
+from ..errors import ParameterError, SimulationError
 from ..models.plant import MusclePlant
 
 __all__ = ["solve_ivp_step_response"]
@@ -41,6 +41,12 @@ def solve_ivp_step_response(
     Returns
     -------
     (x, nfev) : the contraction at ``t_eval`` (m) and the number of right-hand-side evaluations.
+
+    Raises
+    ------
+    SimulationError
+        If ``solve_ivp`` gives up (step size too small, too much work): its
+        partial trajectory would not be a trustworthy baseline.
     """
     if controller.sampled or controller.lag_on != "control" or controller.anti_windup:
         raise ParameterError("`controller` must be continuous, lag on the control, no anti-windup")
@@ -92,7 +98,7 @@ def solve_ivp_step_response(
     # its own and start the free motion at the lift-off event.
     s1 = solve_ivp(rest_rhs, (t0, t1), [0.0, 0.0], events=lift_off, dense_output=True, **common)
     if not s1.success:
-        raise RuntimeError(f"solve_ivp ({method}) failed: {s1.message}")
+        raise SimulationError(f"solve_ivp ({method}) failed: {s1.message}")
     x = np.zeros_like(t_eval)
     nfev = s1.nfev
     if s1.t_events[0].size:
@@ -101,7 +107,7 @@ def solve_ivp_step_response(
         mask = t_eval > t_lift
         sol = solve_ivp(rhs, (t_lift, t1), [0.0, 0.0, z_l, w_l], t_eval=t_eval[mask], **common)
         if not sol.success:
-            raise RuntimeError(f"solve_ivp ({method}) failed: {sol.message}")
+            raise SimulationError(f"solve_ivp ({method}) failed: {sol.message}")
         x[mask] = sol.y[0]
         nfev += sol.nfev
     return x, nfev

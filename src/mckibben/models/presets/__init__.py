@@ -28,7 +28,7 @@ from numbers import Real
 from pathlib import Path
 
 from ..._validate import validate_interval, validate_nonnegative, validate_positive
-from ...errors import ParameterError
+from ...errors import ParameterError, PresetError
 from ..mckibben import MAGIC_ANGLE_DEG, TonduLopezMuscle
 from ..pneumatics import IPConverter, Orifice, PneumaticChain
 from ..rig import RigMechanics, SleeveFriction, TwinPlant
@@ -52,10 +52,6 @@ _KEYS = {
     "control": {"paper_k_i", "k_i_bar_per_m_s", "tuning_load_kg", "tuning_step_m"},
 }
 _REQUIRED = {"muscle": ("length_m", "radius_m", "braid_angle_deg"), "friction": ("fs_5bar_N", "vk_m_per_s")}
-
-
-class PresetError(ParameterError):
-    """A muscle or rig file is malformed or physically impossible."""
 
 
 @dataclass(frozen=True)
