@@ -42,6 +42,20 @@ def test_errors_all_lists_every_class_it_defines():
     assert defined == set(errors.__all__)
 
 
+def test_the_documented_tree_matches_the_classes():
+    lines = {ln.split("── ")[-1].split()[0]: ln for ln in errors.__doc__.splitlines() if "── " in ln}
+    assert set(lines) == set(errors.__all__) - {"MckibbenError"}
+    for name, line in lines.items():
+        (parent,) = [b for b in getattr(errors, name).__bases__ if b.__module__ == "mckibben.errors"]
+        if parent is errors.MckibbenError:
+            (builtin,) = [b for b in getattr(errors, name).__bases__ if b.__module__ == "builtins"]
+            assert line.startswith("    ├── ") or line.startswith("    └── "), line
+            assert f"{name} ({builtin.__name__})" in line
+        else:
+            assert line.startswith("    │   "), line  # drawn under ParameterError, its only subclassed child
+            assert parent is errors.ParameterError
+
+
 @pytest.mark.parametrize("name", [n for n in errors.__all__ if n != "MckibbenError"])
 def test_each_class_derives_from_the_base_and_a_builtin(name):
     cls = getattr(errors, name)

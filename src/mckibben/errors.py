@@ -2,9 +2,10 @@
 
 Every exception derives from :class:`MckibbenError`; each class also
 inherits the builtin it resembles, so ``except ValueError`` (or
-``except RuntimeError``, ``except ImportError``) keeps working. The
-warnings derive from :class:`MckibbenError` as well, so a caller can filter
-every warning of the library with one ``warnings.simplefilter(..., MckibbenError)``.
+``except RuntimeError``, ``except ImportError``) keeps working. The two
+warning classes derive from :class:`MckibbenError` as well, so where a caller
+turns warnings into errors (``warnings.simplefilter("error", SimulationWarning)``)
+one ``except MckibbenError`` still catches everything the library raises.
 
 The tree::
 
@@ -64,7 +65,7 @@ class RigError(MckibbenError, RuntimeError):
 
 
 class SimulationError(MckibbenError, RuntimeError):
-    """A run cannot give a trustworthy result (e.g. the ODE solver gave up).
+    """A run cannot give a trustworthy result (the ODE solver gave up, a sweep's chunks miss runs).
 
     Divergence of the closed loop is *not* an error: it is a result (an
     unstable gain), reported by :class:`SimulationWarning` and
