@@ -15,6 +15,7 @@ Tondu 2014, Eq. (3)-(7).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,7 +23,7 @@ from numba import njit, prange
 
 from ..analysis.metrics import SETTLING_BAND
 from ..control.integral import IntegralController
-from ..errors import ParameterError
+from ..errors import ParameterError, SimulationWarning
 from ..models.plant import MusclePlant
 from ..models.rig import TwinPlant
 from . import _kernels, _twin
@@ -42,8 +43,14 @@ METRICS = (
     "stick_slip_transitions",
     "diverged",
     "substeps",
+    "event_storms",
 )
-"""Columns of a batch result (t95_s is NaN where the run does not settle)."""
+"""Columns of a batch result (t95_s is NaN where the run does not settle).
+
+``event_storms`` counts the output steps where the event guard tripped
+(more than 200 stick/slip events inside one step; the rest of that step is
+skipped), as in ``SimulationResult.counters``.
+"""
 
 _NM = len(METRICS)
 
@@ -114,6 +121,7 @@ def _metrics(xs, zs, ki, x_target, x_start, dt, cnt, out):
     out[8] = cnt[0]
     out[9] = 1.0 if diverged else 0.0
     out[10] = cnt[6]
+    out[11] = cnt[7]
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
@@ -176,6 +184,13 @@ def simulate_batch(plants, controllers, x_d, *, t_end: float, dt: float = 1e-3, 
         Horizon and output step, s.
     x0 : float or sequence of float
         Start positions, m.
+
+    Warns
+    -----
+    SimulationWarning
+        Once, if the event guard tripped in any run (see the ``event_storms``
+        column). Divergence is reported by the ``diverged`` column only: a
+        sweep over gains meets it by design.
     """
     from ..control.pressure import PressureController
     from .engine import _grid
@@ -223,4 +238,11 @@ def simulate_batch(plants, controllers, x_d, *, t_end: float, dt: float = 1e-3, 
         _batch_twin(P, C, XD, X0, NSUB, dt, n, out)
     else:
         _batch_phen(P, C, XD, X0, NSUB, dt, n, out)
+    storms = out[:, METRICS.index("event_storms")]
+    if np.any(storms > 0):
+        warnings.warn(
+            f"event guard tripped in {int(np.count_nonzero(storms))} of {N} run(s): more than "
+            f"{_kernels._MAX_EVENTS_PER_INTERVAL} stick/slip events inside one output step (see `event_storms`)",
+            SimulationWarning, stacklevel=2,
+        )
     return BatchResult({name: out[:, j].copy() for j, name in enumerate(METRICS)})
