@@ -17,7 +17,7 @@ import pytest
 
 PROBE = textwrap.dedent(
     """
-    import importlib, json, logging, os, pkgutil, signal, sys, warnings
+    import importlib, json, logging, os, pkgutil, signal, sys, threading, warnings
     for name in json.loads(sys.argv[1]):
         try:
             importlib.import_module(name)
@@ -45,6 +45,8 @@ PROBE = textwrap.dedent(
             "numpy printoptions": {k: repr(v) for k, v in np.get_printoptions().items()},
             "numpy legacy random state": repr(np.random.get_state()[1][:8].tolist() + [np.random.get_state()[2]]),
             "signal handlers": [repr(signal.getsignal(s)) for s in (signal.SIGINT, signal.SIGTERM)],
+            "sys hooks": [repr(sys.excepthook), repr(sys.displayhook), sys.getrecursionlimit()],
+            "threads": sorted(t.name for t in threading.enumerate()),
             "environment": dict(os.environ),
         }
 
