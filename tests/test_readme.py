@@ -50,6 +50,25 @@ def test_each_python_snippet_runs_on_its_own(code, tmp_path):
     assert out.returncode == 0, out.stderr
 
 
+CLAIM = re.compile(r"^print\((?P<expr>.*)\)\s+# (?P<num>-?[0-9]+\.[0-9]+):", flags=re.M)
+CHECK = """
+def _claim(value, shown, decimals):
+    assert round(value, decimals) == shown, f"README shows {shown}, the code gives {value}"
+"""
+
+
+def test_numbers_shown_in_snippet_comments_are_what_the_code_prints(tmp_path):
+    blocks = [b for b in PYTHON_BLOCKS if CLAIM.search(b)]
+    assert blocks, "no snippet shows a number any more: drop this test"
+    for code in blocks:
+        checked = CHECK + CLAIM.sub(
+            lambda m: f"_claim({m['expr']}, {m['num']}, {len(m['num'].split('.')[1])})  #", code
+        )
+        out = subprocess.run([sys.executable, "-c", checked], cwd=tmp_path, capture_output=True, text=True,
+                             timeout=300)
+        assert out.returncode == 0, out.stderr
+
+
 @pytest.mark.parametrize("argv", COMMANDS, ids=[" ".join(c[:2]) for c in COMMANDS])
 def test_each_shell_command_parses(argv):
     try:
