@@ -2,7 +2,7 @@
 
 from . import identification
 from .identification import DataError, FrictionFit, StaticFit, fit_friction, fit_static, read_columns
-from .metrics import SETTLING_BAND, StepMetrics, step_metrics
+from .metrics import SETTLING_BAND, RunSegments, SegmentMetrics, SegmentSummary, StepMetrics, segment_metrics, step_metrics
 from .simbound import SettlingCriterion, SettlingRun, SimulatedBound, ki_max_simulated, settles
 from .stability import (
     Linearisation,
@@ -32,6 +32,10 @@ __all__ = [
     "read_columns",
     "StepMetrics",
     "step_metrics",
+    "SegmentMetrics",
+    "SegmentSummary",
+    "RunSegments",
+    "segment_metrics",
     "SETTLING_BAND",
     "Linearisation",
     "OptionalDependencyError",
