@@ -235,11 +235,9 @@ def _twin_setup(args):
 
 
 def _simulate(args) -> int:
-    from .analysis.metrics import step_metrics
+    from .analysis.metrics import segment_metrics
     from .control.reference import Step, parse_reference
     from .sim.engine import simulate
-
-    from .control.reference import StepSequence
 
     rig = None
     if args.plant == "twin":
@@ -257,12 +255,9 @@ def _simulate(args) -> int:
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("always")
         res = simulate(plant, ctl, ref, t_end=args.t_end, dt=args.dt, method=args.method)
-    target = float(ref.value(args.t_end))
-    x_start, t_step = None, 0.0
-    if isinstance(ref, StepSequence) and len(ref.levels) == 2:
-        x_start, t_step = ref.levels[0], ref.times[1]
-    start = res.x[0] if x_start is None else x_start
-    met = step_metrics(res, x_target=target, x_start=x_start, t_step=t_step) if target != start else None
+    segs = segment_metrics(res, reference=ref)
+    # The top-level step numbers are those of the last step, from its own change; `segments` has them all.
+    met = next((s for s in reversed(segs.segments) if not s.zero_size), None)
     out = {
         "final_x_m": float(res.x[-1]),
         "max_x_m": float(res.x.max()),
@@ -279,6 +274,9 @@ def _simulate(args) -> int:
         "counters": res.counters,
         "warnings": list(res.warnings),
         "method": res.method,
+        "step_segment": met.index if met else None,
+        "segments": segs.as_dicts(),
+        "segment_summary": segs.summary.as_dict(),
     }
     if rig is not None:
         p = res.extras["p_muscle_bar"]
@@ -300,8 +298,10 @@ def _simulate(args) -> int:
         print(json.dumps(out))
     else:
         for k, v in out.items():
-            if k != "counters":
+            if k not in ("counters", "segments"):
                 print(f"{k:24s} {v}")
+        for d in out["segments"]:
+            print("segment " + " ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in d.items()))
     for w in res.warnings:
         print(f"mckibben: warning: {w}", file=sys.stderr)
     return 0
