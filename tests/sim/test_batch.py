@@ -1,28 +1,41 @@
-"""The batch engine equals simulate() + step_metrics() run by run."""
+"""The batch engine equals simulate() + segment_metrics() (and step_metrics() for one step) run by run."""
 
 import numpy as np
 import pytest
 
 import mckibben as mk
-from mckibben.analysis import step_metrics
+from mckibben.analysis import segment_metrics, step_metrics
+from mckibben.control.reference import StepSequence
 from mckibben.models.presets import load_preset
 from mckibben.sim.batch import METRICS, simulate_batch
 from tests.helpers import FRICTIONS
+
+
+def _same_summary(b, i, r):
+    """Row i of a batch equals the segment summary of the single run r."""
+    segs = segment_metrics(r)
+    steps = [s for s in segs.segments if not s.zero_size]
+    t95 = None if any(s.t95_s is None for s in steps) else segs.summary.slowest_t95_s
+    assert b.table["final_x_m"][i] == r.x[-1]
+    assert b.table["max_x_m"][i] == r.x.max()
+    assert b.table["overshoot_pct"][i] == pytest.approx(segs.summary.worst_overshoot_pct, abs=1e-12)
+    assert (np.isnan(b.table["t95_s"][i]) and t95 is None) or b.table["t95_s"][i] == pytest.approx(t95)
+    assert bool(b.table["settled"][i]) == segs.summary.settled
+    assert b.table["steady_state_error_m"][i] == pytest.approx(segs[-1].steady_state_error_m, abs=1e-15)
+    assert bool(b.table["saturated"][i]) == r.saturated
+    assert bool(b.table["limit_contact"][i]) == r.limit_contact
+    assert b.table["stick_slip_transitions"][i] == r.stick_slip_transitions
+    return segs
 
 
 def _check(plants, ctls, xds, t_end):
     b = simulate_batch(plants, ctls, xds, t_end=t_end)
     for i, (p, c, xd) in enumerate(zip(plants, ctls, xds)):
         r = mk.simulate(p, c, mk.Step(xd), t_end=t_end)
+        segs = _same_summary(b, i, r)
         m = step_metrics(r, x_target=xd, x_start=0.0)
-        assert b.table["final_x_m"][i] == m.final_x_m
-        assert b.table["max_x_m"][i] == m.max_x_m
-        assert b.table["overshoot_pct"][i] == pytest.approx(m.overshoot_pct, abs=1e-12)
-        assert (np.isnan(b.table["t95_s"][i]) and m.t95_s is None) or b.table["t95_s"][i] == pytest.approx(m.t95_s)
-        assert bool(b.table["settled"][i]) == m.settled
-        assert bool(b.table["saturated"][i]) == m.saturated
-        assert bool(b.table["limit_contact"][i]) == m.limit_contact
-        assert b.table["stick_slip_transitions"][i] == m.stick_slip_transitions
+        assert len(segs) == 1 and segs[0].t95_s == m.t95_s and segs[0].settled == m.settled
+        assert segs[0].overshoot_pct == pytest.approx(m.overshoot_pct, abs=1e-12)
     return b
 
 
@@ -54,3 +67,31 @@ def test_batch_input_errors():
         simulate_batch([p], [mk.IntegralController(10.0)], 0.2, t_end=1.0)
     with pytest.raises(mk.ParameterError, match="not supported by the batch engine"):
         simulate_batch([p], [mk.IntegralController(10.0, lag_on="reference")], 0.07, t_end=1.0)
+    with pytest.raises(mk.ParameterError, match="exactly one of `x_d` and `reference`; got both"):
+        simulate_batch([p], [mk.IntegralController(10.0)], 0.07, reference=mk.Step(0.05), t_end=1.0)
+    with pytest.raises(mk.ParameterError, match="exactly one of `x_d` and `reference`; got neither"):
+        simulate_batch([p], [mk.IntegralController(10.0)], t_end=1.0)
+    with pytest.raises(mk.ParameterError, match=r"`levels\[1\]` must lie in"):
+        simulate_batch([p], [mk.IntegralController(10.0)], reference=StepSequence((0, 1), (0.02, 0.3)), t_end=2.0)
+
+
+def test_batch_measures_every_step_of_a_staircase_from_its_own_change():
+    ref = StepSequence((0.0, 3.0, 7.0), (0.02, 0.07, 0.03))
+    plants = [mk.MusclePlant.from_ratios(friction=f, load_ratio=0.1) for f in FRICTIONS]
+    ctls = [mk.IntegralController(k) for k in (10.0, 20.0, 40.0, 15.0)]
+    b = simulate_batch(plants, ctls, reference=ref, t_end=11.0)
+    for i, (p, c) in enumerate(zip(plants, ctls)):
+        segs = _same_summary(b, i, mk.simulate(p, c, ref, t_end=11.0))
+        assert len(segs) == 3 and segs[2].t_start_s == 7.0
+    # t95 now counts from each step's instant: a step at 7 s cannot need more than the 4 s left.
+    assert np.all(np.isnan(b.table["t95_s"]) | (b.table["t95_s"] < 4.0))
+
+
+def test_batch_twin_up_and_down_steps():
+    pre = load_preset("metal")
+    ref = StepSequence((0.0, 3.0, 7.0), (0.01, 0.05, 0.01))
+    plants = [pre.plant(m) for m in (0.2, 2.0)]
+    ctls = [pre.controller().normalised(p) for p in plants]
+    b = simulate_batch(plants, ctls, reference=ref, t_end=11.0)
+    for i, (p, c) in enumerate(zip(plants, ctls)):
+        _same_summary(b, i, mk.simulate(p, c, ref, t_end=11.0))

@@ -1,11 +1,12 @@
 """Batch simulation: many parameter sets of one model structure, in parallel, metrics only.
 
 Each run is a step response from rest at ``x0`` to ``x_d`` (the paper's
-experiment), simulated by the same compiled kernels as :func:`simulate`,
+experiment), or follows one reference shared by the batch (up and down
+steps), simulated by the same compiled kernels as :func:`simulate`,
 in a ``numba.prange`` loop over runs (one thread per core). Trajectories
 live only inside the loop; what comes back is one row of metrics per run,
-computed by a compiled twin of :func:`~mckibben.analysis.metrics.step_metrics`
-(a test holds the two equal).
+computed by a compiled twin of :func:`~mckibben.analysis.metrics.segment_metrics`
+with the same rules (a test holds the two equal).
 
 References
 ----------
@@ -20,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from ..analysis.metrics import SETTLING_BAND
+from ..analysis.metrics import _LATE, _TAIL, LEVEL_TOLERANCE_M, MIN_SEGMENT_SAMPLES, SETTLING_BAND
 from ..control.integral import IntegralController
 from ..errors import ParameterError
 from ..models.plant import MusclePlant
@@ -43,61 +44,109 @@ METRICS = (
     "diverged",
     "substeps",
 )
-"""Columns of a batch result (t95_s is NaN where the run does not settle)."""
+"""Columns of a batch result (t95_s is NaN where a step of the run has no t95; see :func:`simulate_batch`)."""
 
 _NM = len(METRICS)
 
 
 @njit(cache=True, error_model="numpy")
-def _metrics(xs, zs, ki, x_target, x_start, dt, cnt, out):
-    n = xs.shape[0]
-    step = x_target - x_start
+def _segment(xs, k0, k1, x_from, x_to, dt, res):
+    """Overshoot (m), t95 (s, NaN if none) and settled (0/1) of one step over samples k0..k1."""
+    step = x_to - x_from
     band = SETTLING_BAND * abs(step)
-    diverged = cnt[8] >= 0
-    for k in range(n):
-        if not math.isfinite(xs[k]):
-            diverged = True
-    last_out = -1
-    mx = -math.inf
-    over = 0.0
     sgn = 1.0 if step > 0 else -1.0
-    for k in range(n):
+    last_out = -1
+    over = 0.0
+    for k in range(k0, k1 + 1):
         x = xs[k]
         if not math.isfinite(x):
             last_out = k
             continue
-        if abs(x - x_target) > band:
+        if abs(x - x_to) > band:
             last_out = k
-        if x > mx:
-            mx = x
-        b = (x - x_target) * sgn
+        b = (x - x_to) * sgn
         if b > over:
             over = b
-    t_end = (n - 1) * dt
-    if diverged:
-        t95 = math.nan
-    elif last_out < 0:
+    if last_out < 0:
         t95 = 0.0
+    elif last_out == k1 or (last_out + 1) * dt > k1 * dt - _LATE * (k1 - k0) * dt:
+        t95 = math.nan
     else:
-        t_in = min(last_out + 1, n - 1) * dt
-        if last_out == n - 1 or t_in > t_end - 0.05 * t_end:
-            t95 = math.nan
-        else:
-            t95 = t_in
+        t95 = (last_out + 1 - k0) * dt
+    m = k1 - k0 + 1
     lo = math.inf
     hi = -math.inf
     tail_ok = True
-    for k in range(int(0.9 * n), n):
+    for k in range(k0 + min(int((1.0 - _TAIL) * m), m - 2), k1 + 1):
         x = xs[k]
         if not math.isfinite(x):
             tail_ok = False
             break
-        if x < lo:
-            lo = x
-        if x > hi:
-            hi = x
-    if tail_ok and hi - lo >= band:
-        tail_ok = False
+        lo = min(lo, x)
+        hi = max(hi, x)
+    res[0] = over
+    res[1] = t95
+    res[2] = 1.0 if (math.isfinite(t95) and tail_ok and hi - lo < band) else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _segments_summary(xs, xref, dt, out):
+    """Worst overshoot (%), slowest t95 (s; NaN if a step has none), all settled, last level (m).
+
+    Cuts ``xref`` as :func:`~mckibben.analysis.metrics.segment_bounds` does.
+    """
+    n = xref.shape[0]
+    res = np.empty(3)
+    worst = 0.0
+    slow = 0.0
+    settled = True
+    steps = 0
+    a = 0
+    prev_step = False
+    level = xref[n - 1]
+    for k in range(1, n + 1):
+        if k < n and abs(xref[k] - xref[k - 1]) <= LEVEL_TOLERANCE_M:
+            continue
+        b = k - 1
+        if b - a + 1 < MIN_SEGMENT_SAMPLES:
+            prev_step = False
+            a = k
+            continue
+        k1 = min(b + 1, n - 1)
+        x_to = xref[a]
+        level = x_to
+        if a == 0:
+            x_from = xs[0]
+        elif prev_step:
+            x_from = xref[a - 1]
+        else:
+            x_from = x_to
+        prev_step = True
+        if abs(x_to - x_from) > LEVEL_TOLERANCE_M:
+            _segment(xs, a, k1, x_from, x_to, dt, res)
+            steps += 1
+            worst = max(worst, res[0] / abs(x_to - x_from) * 100.0)
+            slow = math.nan if (math.isnan(slow) or math.isnan(res[1])) else max(slow, res[1])
+            settled = settled and res[2] > 0.0
+        a = k
+    out[0] = worst if steps else math.nan
+    out[1] = slow if steps else math.nan
+    out[2] = 1.0 if (settled and steps) else 0.0
+    out[3] = level
+
+
+@njit(cache=True, error_model="numpy")
+def _metrics(xs, zs, ki, xref, dt, cnt, out):
+    n = xs.shape[0]
+    diverged = cnt[8] >= 0
+    mx = -math.inf
+    for k in range(n):
+        if not math.isfinite(xs[k]):
+            diverged = True
+        elif xs[k] > mx:
+            mx = xs[k]
+    seg = np.empty(4)
+    _segments_summary(xs, xref, dt, seg)
     saturated = False
     for k in range(n):
         if ki * zs[k] >= 1.0:
@@ -105,10 +154,10 @@ def _metrics(xs, zs, ki, x_target, x_start, dt, cnt, out):
             break
     out[0] = xs[n - 1]
     out[1] = mx
-    out[2] = over / abs(step) * 100.0
-    out[3] = t95
-    out[4] = x_target - xs[n - 1]
-    out[5] = 1.0 if (math.isfinite(t95) and tail_ok and not diverged) else 0.0
+    out[2] = seg[0]
+    out[3] = math.nan if diverged else seg[1]
+    out[4] = seg[3] - xs[n - 1]
+    out[5] = 1.0 if (seg[2] > 0.0 and not diverged) else 0.0
     out[6] = 1.0 if saturated else 0.0
     out[7] = 1.0 if (cnt[1] > 0 or cnt[2] > 0) else 0.0
     out[8] = cnt[0]
@@ -116,10 +165,25 @@ def _metrics(xs, zs, ki, x_target, x_start, dt, cnt, out):
     out[10] = cnt[6]
 
 
-@njit(parallel=True, cache=True, error_model="numpy")
-def _batch_phen(P, C, XD, X0, NSUB, dt, n, out):
-    for i in prange(P.shape[0]):
+@njit(cache=True)
+def _reference(XD, RA, RB, i, n):
+    """Run i's reference at the left and right ends of the intervals, and at the samples (m)."""
+    if RA.shape[0] == 0:
         ra = np.full(n, XD[i])
+        rb = ra
+    else:
+        ra = RA[0]
+        rb = RB[0]
+    xref = np.empty(n + 1)
+    xref[:n] = ra
+    xref[n] = rb[n - 1]
+    return ra, rb, xref
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def _batch_phen(P, C, XD, RA, RB, X0, NSUB, dt, n, out):
+    for i in prange(P.shape[0]):
+        ra, rb, xref = _reference(XD, RA, RB, i, n)
         xs = np.empty(n + 1)
         vs = np.empty(n + 1)
         zs = np.empty(n + 1)
@@ -127,14 +191,15 @@ def _batch_phen(P, C, XD, X0, NSUB, dt, n, out):
         us = np.empty(n + 1)
         modes = np.empty(n + 1, dtype=np.int8)
         cnt = np.zeros(9, dtype=np.int64)
-        _kernels.simulate_hybrid(P[i], C[i], ra, ra, dt, NSUB[i], X0[i], 0.0, 0.0, xs, vs, zs, ws, us, modes, cnt)
-        _metrics(xs, zs, C[i, 0], XD[i], X0[i], dt, cnt, out[i])
+        _kernels.simulate_hybrid(P[i], C[i], ra, rb, dt, NSUB[i], X0[i], 0.0, 0.0, xs, vs, zs, ws, us, modes, cnt)
+        _metrics(xs, zs, C[i, 0], xref, dt, cnt, out[i])
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
-def _batch_twin(Q, C, XD, X0, NSUB, dt, n, out):
+def _batch_twin(Q, C, XD, RA, RB, X0, NSUB, dt, n, out):
     for i in prange(Q.shape[0]):
-        ra = np.full(n, XD[i])
+        ra, rb, xref = _reference(XD, RA, RB, i, n)
+        xref[n] = ra[n - 1]  # the twin holds the last interval's left value, as simulate() records it
         fe = np.zeros(n)
         xs = np.empty(n + 1)
         vs = np.empty(n + 1)
@@ -147,7 +212,7 @@ def _batch_twin(Q, C, XD, X0, NSUB, dt, n, out):
         cnt = np.zeros(9, dtype=np.int64)
         _twin.simulate_twin(Q[i], C[i], ra, fe, dt, NSUB[i], X0[i], 0.0, 0.0, 0.0, xs, vs, zs, ws, us, ps, pcs,
                             modes, cnt)
-        _metrics(xs, zs, C[i, 0], XD[i], X0[i], dt, cnt, out[i])
+        _metrics(xs, zs, C[i, 0], xref, dt, cnt, out[i])
 
 
 @dataclass(frozen=True)
@@ -160,8 +225,35 @@ class BatchResult:
         return len(next(iter(self.table.values())))
 
 
-def simulate_batch(plants, controllers, x_d, *, t_end: float, dt: float = 1e-3, x0=0.0) -> BatchResult:
-    """Simulate N step responses in parallel and return their metrics.
+def _reference_arrays(x_d, reference, t: np.ndarray, N: int, x_max: float):
+    """Per-run targets ``XD`` (m), or one shared reference at the left/right ends of the intervals (m)."""
+    from ..control.reference import as_reference
+    from .engine import _check_reference_range
+
+    if (x_d is None) == (reference is None):
+        raise ParameterError("give exactly one of `x_d` and `reference`; got "
+                             + ("both" if reference is not None else "neither"))
+    empty = np.empty((0, t.size - 1))
+    if reference is None:
+        return np.broadcast_to(np.asarray(x_d, dtype=float), (N,)).copy(), empty, empty
+    ref = as_reference(reference)
+    ra = np.asarray(ref.value(t[:-1]), dtype=float)
+    rb = np.asarray(ref.value(np.nextafter(t[1:], -np.inf)), dtype=float)
+    _check_reference_range(ref, np.concatenate([ra, rb]), x_max)
+    return np.full(N, np.nan), ra[None, :].copy(), rb[None, :].copy()
+
+
+def simulate_batch(plants, controllers, x_d=None, *, reference=None, t_end: float, dt: float = 1e-3,
+                   x0=0.0) -> BatchResult:
+    """Simulate N closed-loop runs in parallel and return their metrics.
+
+    Each row holds the run's summary over its step segments, by the rules
+    of :mod:`mckibben.analysis.metrics` (cut at every change of the
+    reference, each step measured from its own change and size):
+    ``overshoot_pct`` is the worst over the steps, ``t95_s`` the slowest
+    (NaN if any step has none), ``settled`` that every step settled, and
+    ``steady_state_error_m`` is the last level minus the final position.
+    ``final_x_m``, ``max_x_m`` and the flags cover the whole run.
 
     Parameters
     ----------
@@ -170,12 +262,19 @@ def simulate_batch(plants, controllers, x_d, *, t_end: float, dt: float = 1e-3, 
     controllers : sequence of IntegralController
         Same length (a PressureController is normalised for a TwinPlant).
         The lag on the reference is not supported here (use :func:`simulate`).
-    x_d : float or sequence of float
-        Step targets, m.
+    x_d : float or sequence of float, optional
+        Step targets from t = 0, m (one step per run from ``x0``).
+    reference : reference object, optional
+        Instead of ``x_d``: one reference for every run (e.g. a
+        ``StepSequence`` of up and down steps), m.
     t_end, dt : float
         Horizon and output step, s.
     x0 : float or sequence of float
         Start positions, m.
+
+    References
+    ----------
+    Tondu 2014, Eq. (3)-(7); Section 3.2 (up and down steps).
     """
     from ..control.pressure import PressureController
     from .engine import _grid
@@ -191,7 +290,7 @@ def simulate_batch(plants, controllers, x_d, *, t_end: float, dt: float = 1e-3, 
         if not isinstance(p, kind):
             raise ParameterError(f"`plants[{i}]` must be a {kind.__name__} like plants[0]; got {type(p).__name__}")
     t, n = _grid(t_end, dt)
-    XD = np.broadcast_to(np.asarray(x_d, dtype=float), (N,)).copy()
+    XD, RA, RB = _reference_arrays(x_d, reference, t, N, min(p.x_max for p in plants))
     X0 = np.broadcast_to(np.asarray(x0, dtype=float), (N,)).copy()
     C = np.empty((N, 7))
     NSUB = np.empty(N, dtype=np.int64)
@@ -208,7 +307,7 @@ def simulate_batch(plants, controllers, x_d, *, t_end: float, dt: float = 1e-3, 
         if c.lag_on == "reference" and c.lag > 0 and not c.sampled:
             raise ParameterError("`lag_on='reference'` with a continuous controller is not supported by the batch engine")
         per = _steps_per_period(c, dt, name=f"controllers[{i}]")
-        if not 0.0 < XD[i] < p.x_max:
+        if reference is None and not 0.0 < XD[i] < p.x_max:
             raise ParameterError(f"`x_d[{i}]` must lie in (0, {p.x_max:g}) m; got {XD[i]:g}")
         if not 0.0 <= X0[i] <= p.x_max:
             raise ParameterError(f"`x0[{i}]` must lie in [0, {p.x_max:g}] m; got {X0[i]:g}")
@@ -220,7 +319,7 @@ def simulate_batch(plants, controllers, x_d, *, t_end: float, dt: float = 1e-3, 
         NSUB[i] = _twin_substeps(p, dt) if twin else _substeps(p, c, dt)
     out = np.full((N, _NM), np.nan)
     if twin:
-        _batch_twin(P, C, XD, X0, NSUB, dt, n, out)
+        _batch_twin(P, C, XD, RA, RB, X0, NSUB, dt, n, out)
     else:
-        _batch_phen(P, C, XD, X0, NSUB, dt, n, out)
+        _batch_phen(P, C, XD, RA, RB, X0, NSUB, dt, n, out)
     return BatchResult({name: out[:, j].copy() for j, name in enumerate(METRICS)})
