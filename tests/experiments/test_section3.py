@@ -88,3 +88,43 @@ def test_perturbation_is_rejected(preset, load, freq, rng):
     assert run.recovery_s is not None and run.recovery_s < 5.0
     before = run.disturbed.t < run.catch[0]
     np.testing.assert_array_equal(run.deviation[before], 0.0)
+
+
+def test_every_step_run_is_cut_into_approach_rise_and_fall(steps):
+    for ex in steps.values():
+        t_up, t_down, _ = ex.times
+        lo, hi = ex.step
+        for r in ex.runs:
+            segs = r.segments
+            assert [s.t_start_s for s in segs] == pytest.approx([0.0, t_up, t_down])
+            assert [s.x_to_m for s in segs] == pytest.approx([lo, hi, lo])
+            # The rising step's numbers are segment 1's, the descent's are segment 2's.
+            assert r.rise.t95_s == segs[1].t95_s and r.rise.settled == segs[1].settled
+            assert r.rise.overshoot_pct == pytest.approx(segs[1].overshoot_pct)
+            after = r.result.t >= t_down
+            assert r.undershoot_m == pytest.approx(max(0.0, lo - r.result.x[after].min()))
+            assert r.recapture_s == r.fall.t95_s
+
+
+def test_recapture_after_the_descent_is_measured_for_ringing(steps):
+    light = steps["long"].runs[0]
+    lo = steps["long"].step[0]
+    x = light.result.x[light.result.t >= steps["long"].times[1]]
+    first_below = np.argmax(x <= lo)
+    assert light.fall.rebound_m == pytest.approx(x[first_below:].max() - lo)
+    # Whatever the numbers, the worst segment of the run is found and reported with its index.
+    worst = max(light.segments.segments, key=lambda s: s.overshoot_pct)
+    assert light.segments.summary.worst_overshoot_segment == worst.index
+
+
+def test_sine_run_has_only_the_hold_as_a_step_segment():
+    ex = s3.sine_experiment("metal", frequency=0.2, range_m=(0.01, 0.05), loads=(1.0,), k_i=46.7, periods=2)
+    segs = ex.runs[0].segments
+    assert len(segs) == 1 and segs[0].x_to_m == 0.01 and segs[0].t_end_s == pytest.approx(8.0, abs=2e-3)
+    assert segs.summary.varying_s == pytest.approx(2 / 0.2, abs=2e-3)
+
+
+def test_perturbation_counts_extra_rest_landings():
+    run = s3.perturbation_experiment("metal", load_kg=1.0, frequency=0.2, range_m=(0.01, 0.05))
+    c_d, c_n = run.disturbed.counters, run.nominal.counters
+    assert run.extra_rest_landings == c_d["rest_landings"] - c_n["rest_landings"]

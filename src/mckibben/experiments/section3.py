@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis.metrics import StepMetrics, step_metrics
+from ..analysis.metrics import RunSegments, SegmentMetrics, StepMetrics, segment_metrics, step_metrics
 from ..control.reference import CallableReference, StepSequence
 from ..models.presets import RigPreset, load_preset
 from ..sim.engine import SimulationResult
@@ -95,10 +95,14 @@ class StepRun:
     open_loop_s : float
         Time the command stays clipped at 0 after the falling edge, s.
     undershoot_m : float
-        How far below the lower level the open-loop descent goes, m.
+        How far below the lower level the open-loop descent goes, m
+        (the falling segment's overshoot).
     recapture_s : float or None
-        Time after the falling edge until ``x`` stays within 5 % of the
-        step around the lower level, s.
+        The falling segment's t95: time after the falling edge until ``x``
+        stays within 5 % of the step around the lower level, s.
+    segments : RunSegments
+        The three step segments: approach from rest to the lower level,
+        rise, fall and recapture (Tondu 2014, Section 3.2).
     """
 
     load_kg: float
@@ -108,6 +112,17 @@ class StepRun:
     open_loop_s: float
     undershoot_m: float
     recapture_s: float | None
+    segments: RunSegments
+
+    @property
+    def approach(self) -> SegmentMetrics:
+        """Segment 0: from rest up to the lower level."""
+        return self.segments[0]
+
+    @property
+    def fall(self) -> SegmentMetrics:
+        """Segment 2: the single-effect descent and the recapture of the lower level."""
+        return self.segments[2]
 
 
 @dataclass(frozen=True)
@@ -145,25 +160,16 @@ def step_experiment(
     t_end = t_down + t_fall
     ref = StepSequence((0.0, t_up, t_down), (lo, hi, lo))
     k = pre.k_i if k_i is None else k_i
-    band = 0.05 * abs(hi - lo)
     runs = []
     for load in loads:
         res = run_twin(pre, load, k, ref, t_end)
+        segs = segment_metrics(res, reference=ref)
         rise = step_metrics(window(res, 0.0, t_down), x_target=hi, x_start=lo, t_step=t_up)
         last = (res.t > t_down - 1.0) & (res.t <= t_down)
         acc = float(np.mean(np.abs(res.x[last] - hi)))
-        after = res.t > t_down
-        zero = after & (res.u <= 0.0)
-        open_loop = float(np.sum(zero) * res.dt)
-        undershoot = float(max(0.0, lo - np.min(res.x[after])))
-        outside = np.where(after & (np.abs(res.x - lo) > band))[0]
-        if outside.size == 0:
-            recapture = 0.0
-        elif outside[-1] + 1 < res.t.size and res.t[-1] - res.t[outside[-1]] > 1.0:
-            recapture = float(res.t[outside[-1] + 1] - t_down)
-        else:
-            recapture = None
-        runs.append(StepRun(float(load), res, rise, acc, open_loop, undershoot, recapture))
+        open_loop = float(np.sum((res.t > t_down) & (res.u <= 0.0)) * res.dt)
+        fall = segs[2]
+        runs.append(StepRun(float(load), res, rise, acc, open_loop, fall.overshoot_m, fall.t95_s, segs))
     return StepExperiment(name or pre.name, pre.name, (lo, hi), k, (t_up, t_down, t_end), tuple(runs))
 
 
@@ -212,6 +218,11 @@ class SineRun:
     peak_at_reversal : bool
         The largest ``|error|`` lies within 1/8 period after a change of
         direction of the reference.
+    peak_lag_periods : float
+        Time from the last reversal to the largest ``|error|``, periods.
+    segments : RunSegments
+        Step segments of the run: the hold at the bottom before tracking
+        (approach from rest) only; the sinusoid itself has none.
     """
 
     load_kg: float
@@ -222,6 +233,7 @@ class SineRun:
     error_max_m: float
     peak_at_reversal: bool
     peak_lag_periods: float
+    segments: RunSegments
 
     @property
     def max_abs_error_m(self) -> float:
@@ -292,9 +304,8 @@ def sine_experiment(
         i = int(np.argmax(np.abs(e)))
         # Reversals of x_d = off - amp cos(...): every half period after t_hold.
         phase = ((t[i] - t_hold) % (0.5 * T)) / T  # time since the last reversal, in periods
-        runs.append(
-            SineRun(float(load), res, t, e, float(e.min()), float(e.max()), bool(phase <= 0.125), float(phase))
-        )
+        runs.append(SineRun(float(load), res, t, e, float(e.min()), float(e.max()), bool(phase <= 0.125),
+                            float(phase), segment_metrics(res, reference=ref)))
     return SineExperiment(name or pre.name, pre.name, frequency, (lo, hi), k, tuple(runs), factor)
 
 
@@ -337,6 +348,10 @@ class PerturbationRun:
         (fewer is better damped).
     stable : bool
         The deviation has died out (< 1 mm) by the end of the run.
+    extra_rest_landings : int
+        Landings on the rest stop of the disturbed run beyond those of the
+        nominal one (from the engine's event counters): hunting on the stop
+        while the load is held.
     """
 
     preset: str
@@ -350,6 +365,7 @@ class PerturbationRun:
     decay_ratio: float
     swings: int
     stable: bool
+    extra_rest_landings: int
 
 
 def _extrema(d: np.ndarray) -> list[float]:
@@ -410,5 +426,6 @@ def perturbation_experiment(
         decay = abs(ext[j + 1] / ext[j]) if j + 1 < len(ext) else 0.0
     swings = sum(1 for e in _extrema(d[disturbed.t >= t0]) if abs(e) > 2e-3)
     stable = bool(np.max(np.abs(d[-int(1.0 / disturbed.dt):])) < 1e-3) and not disturbed.diverged
+    landings = int(disturbed.counters["rest_landings"] - nominal.counters["rest_landings"])
     return PerturbationRun(pre.name, float(load_kg), (t0, t1), disturbed, nominal, d, peak, rec,
-                           float(decay) if math.isfinite(decay) else math.inf, swings, stable)
+                           float(decay) if math.isfinite(decay) else math.inf, swings, stable, landings)
