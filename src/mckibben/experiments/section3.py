@@ -29,6 +29,7 @@ import numpy as np
 
 from ..analysis.metrics import RunSegments, SegmentMetrics, StepMetrics, segment_metrics, step_metrics
 from ..control.reference import CallableReference, StepSequence
+from ..errors import ParameterError
 from ..models.presets import RigPreset, load_preset
 from ..sim.engine import SimulationResult
 from .twin import run_twin
@@ -39,6 +40,7 @@ __all__ = [
     "SINE_GAIN_FACTORS",
     "StepRun",
     "StepExperiment",
+    "step_run",
     "step_experiment",
     "fig6",
     "fig7",
@@ -142,6 +144,39 @@ class StepExperiment:
         return all(r.rise.settled and not r.rise.diverged for r in self.runs)
 
 
+def step_run(res: SimulationResult, *, load_kg: float, step: tuple[float, float],
+             times: tuple[float, float]) -> StepRun:
+    """Measure one low-high-low run: its three segments, the rise, accuracy and descent.
+
+    Parameters
+    ----------
+    res : SimulationResult
+        A run of the reference ``lo`` from 0 s, ``hi`` from ``times[0]``,
+        ``lo`` from ``times[1]`` (m, s).
+    load_kg : float
+    step : (lo, hi)
+        Levels, m.
+    times : (t_up, t_down)
+        Rising and falling edges, s.
+
+    References
+    ----------
+    Tondu 2014, Section 3.2 (Figs. 6-8).
+    """
+    lo, hi = step
+    t_up, t_down = times
+    ref = StepSequence((0.0, t_up, t_down), (lo, hi, lo))
+    segs = segment_metrics(res, reference=ref)
+    if len(segs) != 3:
+        raise ParameterError(f"`res` must hold three step segments (low, high, low); got {len(segs)}")
+    rise = step_metrics(window(res, 0.0, t_down), x_target=hi, x_start=lo, t_step=t_up)
+    last = (res.t > t_down - 1.0) & (res.t <= t_down)
+    acc = float(np.mean(np.abs(res.x[last] - hi)))
+    open_loop = float(np.sum((res.t > t_down) & (res.u <= 0.0)) * res.dt)
+    fall = segs[2]
+    return StepRun(float(load_kg), res, rise, acc, open_loop, fall.overshoot_m, fall.t95_s, segs)
+
+
 def step_experiment(
     preset: str | RigPreset,
     *,
@@ -160,16 +195,8 @@ def step_experiment(
     t_end = t_down + t_fall
     ref = StepSequence((0.0, t_up, t_down), (lo, hi, lo))
     k = pre.k_i if k_i is None else k_i
-    runs = []
-    for load in loads:
-        res = run_twin(pre, load, k, ref, t_end)
-        segs = segment_metrics(res, reference=ref)
-        rise = step_metrics(window(res, 0.0, t_down), x_target=hi, x_start=lo, t_step=t_up)
-        last = (res.t > t_down - 1.0) & (res.t <= t_down)
-        acc = float(np.mean(np.abs(res.x[last] - hi)))
-        open_loop = float(np.sum((res.t > t_down) & (res.u <= 0.0)) * res.dt)
-        fall = segs[2]
-        runs.append(StepRun(float(load), res, rise, acc, open_loop, fall.overshoot_m, fall.t95_s, segs))
+    runs = [step_run(run_twin(pre, load, k, ref, t_end), load_kg=load, step=(lo, hi), times=(t_up, t_down))
+            for load in loads]
     return StepExperiment(name or pre.name, pre.name, (lo, hi), k, (t_up, t_down, t_end), tuple(runs))
 
 
