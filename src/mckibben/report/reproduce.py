@@ -13,7 +13,7 @@ from ..experiments import stability as stab
 from ..experiments import twin as etwin
 from ..models.presets import load_preset
 from .figures import plot_near_bound, plot_panel, plot_stability_map, plot_twin_steps
-from .paper import experiments_section, static_verdicts, verdict_table, write_html
+from .paper import experiments_section, fig1_verdicts, static_verdicts, verdict_table, write_html
 
 __all__ = ["reproduce"]
 
@@ -304,7 +304,7 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
     stability_lines, claims_hold, numbers = _stability_section(out, bar)
     twin_lines = _twin_section(out, bar)
     exp_lines, verdicts = experiments_section(out, bar)
-    verdicts = static_verdicts(numbers, claims_hold) + verdicts
+    verdicts = fig1_verdicts(panels) + static_verdicts(numbers, claims_hold) + verdicts
     bar.close()
     elapsed = time.perf_counter() - start
 

@@ -1,0 +1,95 @@
+"""The paper-vs-ours verdicts are computed from measured numbers."""
+
+import numpy as np
+import pytest
+
+import mckibben as mk
+from mckibben.control.reference import StepSequence
+from mckibben.experiments import section3 as s3
+from mckibben.report import paper
+from mckibben.sim.engine import SimulationResult
+
+LO, HI, T_UP, T_DOWN, T_END = 0.02, 0.09, 2.0, 6.0, 14.0
+
+
+def _result(x, t):
+    n = t.size
+    ref = StepSequence((0.0, T_UP, T_DOWN), (LO, HI, LO))
+    return SimulationResult(
+        t=t, x=x, v=np.gradient(x, t), u=np.zeros(n), z=np.zeros(n), x_ref=ref.value(t),
+        mode=np.zeros(n, dtype=np.int8),
+        counters={"stick_slip_transitions": 0, "hard_stop_contacts": 0, "rest_landings": 0},
+        plant=mk.MusclePlant.from_ratios(), controller=mk.IntegralController(k_i=10.0), method="hybrid",
+        dt=float(t[1] - t[0]),
+    )
+
+
+def _experiment(ringing: bool):
+    """Starts at the lower level, rises as a first-order lag, falls and is recaptured."""
+    t = np.arange(0, int(T_END / 1e-3) + 1) * 1e-3
+    x = np.full(t.size, LO)
+    up = (t >= T_UP) & (t < T_DOWN)
+    x[up] = HI + (LO - HI) * np.exp(-(t[up] - T_UP) / 0.3)
+    down = t >= T_DOWN
+    tau = t[down] - T_DOWN
+    x_fall = x[up][-1]
+    if ringing:  # dips below 2 cm, then comes back up to about 2.9 cm before settling
+        x[down] = LO + (x_fall - LO) * np.exp(-0.8 * tau) * np.cos(2.2 * tau)
+    else:
+        x[down] = LO + (x_fall - LO) * np.exp(-tau / 0.3)
+    run = s3.step_run(_result(x, t), load_kg=1.0, step=(LO, HI), times=(T_UP, T_DOWN))
+    return s3.StepExperiment("synthetic", "rayon", (LO, HI), 10.0, (T_UP, T_DOWN, T_END), (run,)), x
+
+
+def _row(rows, claim):
+    return next(v for v in rows if v.claim.startswith(claim))
+
+
+def test_ringing_recapture_is_not_reproduced():
+    ex, x = _experiment(ringing=True)
+    fall = ex.runs[0].fall
+    peak = x[np.argmax(x[ex.runs[0].result.t >= T_DOWN] <= LO) + int(T_DOWN / 1e-3):].max()
+    assert fall.rebound_m == pytest.approx(peak - LO)
+    row = _row(paper.step_verdicts(ex, ex, ex, ex), "No or almost no overshoot")
+    assert row.verdict != paper.REPRODUCED
+    assert "recapture after the descent" in row.why
+    assert f"peak {peak * 100:.2f} cm for a 2 cm target" in row.why
+    assert "recapture after the descent: largest rebound" in row.ours
+
+
+def test_clean_steps_are_reproduced():
+    ex, _ = _experiment(ringing=False)
+    rows = paper.step_verdicts(ex, ex, ex, ex)
+    assert _row(rows, "No or almost no overshoot").verdict == paper.REPRODUCED
+    assert _row(rows, "Stable at every load").verdict == paper.REPRODUCED
+    # The same first-order rise everywhere: its t95 (0.3 ln 20 = 0.9 s) against "about 1 s" and "about 2 s".
+    t95 = _row(rows, "Rayon 95 % response time")
+    assert t95.verdict == paper.DIFFERS and "ours 0.899 s vs paper 2 s" in t95.why
+
+
+def test_judge_value_names_both_numbers():
+    assert paper.judge_value(2.1, 2.0) == (paper.REPRODUCED, "")
+    v, why = paper.judge_value(4.15, 2.0, unit=" s", cause="slower twin")
+    assert v == paper.DIFFERS and why == "ours 4.15 s vs paper 2 s: slower twin"
+    v, why = paper.judge_value(None, 2.0, unit=" s", cause="c")
+    assert v == paper.DIFFERS and "not measured" in why
+
+
+def test_judge_values_trend():
+    pairs = [("light", 1.1, 1.0), ("heavy", 4.1, 2.0)]
+    v, why = paper.judge_values(pairs, unit=" s", cause="c", increasing=True)
+    assert v == paper.TREND and "heavy: ours 4.1 s vs paper 2 s" in why and "light" not in why
+    assert paper.judge_values(pairs[::-1], unit=" s", cause="c", increasing=True)[0] == paper.DIFFERS
+
+
+def test_judge_range():
+    assert paper.judge_range(-0.6, 0.35, -0.7, 0.4, tol=0.1, unit=" cm", cause="c")[0] == paper.REPRODUCED
+    v, why = paper.judge_range(-1.4, 0.8, -0.7, 0.4, tol=0.1, unit=" cm", cause="lag")
+    assert v == paper.DIFFERS and "[-1.40, +0.80] cm vs paper [-0.70, +0.40] cm (2.0x as wide): lag" == why[5:]
+
+
+def test_every_verdict_row_has_a_reason_when_it_differs():
+    ex, _ = _experiment(ringing=True)
+    for row in paper.step_verdicts(ex, ex, ex, ex):
+        assert row.verdict in (paper.REPRODUCED, paper.DIFFERS, paper.PARTLY, paper.TREND)
+        assert (row.verdict == paper.REPRODUCED) == (row.why == "")
