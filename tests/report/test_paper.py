@@ -77,9 +77,10 @@ def test_judge_value_names_both_numbers():
 
 def test_judge_values_trend():
     pairs = [("light", 1.1, 1.0), ("heavy", 4.1, 2.0)]
-    v, why = paper.judge_values(pairs, unit=" s", cause="c", increasing=True)
-    assert v == paper.TREND and "heavy: ours 4.1 s vs paper 2 s" in why and "light" not in why
-    assert paper.judge_values(pairs[::-1], unit=" s", cause="c", increasing=True)[0] == paper.DIFFERS
+    v, why = paper.judge_values(pairs, unit=" s", cause="c", trend_holds=True)
+    assert v == paper.TREND and why == "heavy: ours 4.1 s vs paper 2 s: c"
+    assert paper.judge_values(pairs, unit=" s", cause="c")[0] == paper.DIFFERS
+    assert paper._rises([1.0, 2.0]) and not paper._rises([2.0, 1.0]) and not paper._rises([1.0, None]) and not paper._rises([1.0])
 
 
 def test_judge_range():

@@ -117,22 +117,26 @@ def judge_value(ours: float | None, paper: float, *, rel_tol: float = ABOUT, uni
 
 
 def judge_values(pairs, *, rel_tol: float = ABOUT, unit: str = "", cause: str = "",
-                 increasing: bool = False) -> Judgement:
-    """Several (label, ours, paper) values; with ``increasing``, the paper's trend alone gives :data:`TREND`.
+                 trend_holds: bool = False) -> Judgement:
+    """Several (label, ours, paper) values, judged together.
 
     Reproduced when every value is within ``rel_tol`` of the paper's; else
-    :data:`TREND` if ``increasing`` and ours increase along ``pairs``;
-    else :data:`DIFFERS`. The reason lists both numbers of each value off.
+    :data:`TREND` if ``trend_holds`` (the caller measured the paper's trend
+    in ours), else :data:`DIFFERS`. The reason lists both numbers of each
+    value that is off, then the cause.
     """
-    pairs = list(pairs)
     off = [(lab, o, p) for lab, o, p in pairs
            if o is None or not math.isfinite(o) or abs(o - p) > rel_tol * abs(p)]
     if not off:
         return REPRODUCED, ""
     both = "; ".join(f"{lab}: ours {_g(o, unit)} vs paper {p:g}{unit}" for lab, o, p in off)
-    ours = [o for _, o, _ in pairs]
-    rising = all(o is not None and math.isfinite(o) for o in ours) and all(b > a for a, b in zip(ours, ours[1:]))
-    return (TREND if increasing and rising else DIFFERS), f"{both}: {cause}"
+    return (TREND if trend_holds else DIFFERS), f"{both}: {cause}"
+
+
+def _rises(values) -> bool:
+    """At least two values, every one measured, strictly increasing."""
+    values = list(values)
+    return len(values) >= 2 and all(v is not None and math.isfinite(v) for v in values) and all(b > a for a, b in zip(values, values[1:]))
 
 
 def judge_claim(holds: bool, *, ours: str, cause: str) -> Judgement:
@@ -442,6 +446,8 @@ def _step_time_verdicts(long_, short, plastic, metal) -> list[Verdict]:
     tl, ts = _t95(long_), _t95(short)
     slow_cause = ("the twin's heavy loads are slower: its sleeve friction grows with pressure, and the bladder "
                   "spring, converter flow and friction levels are fitted assumptions")
+    fast_cause = ("the twin's light loads rise faster than the rig's: its converter flow, muscle volume and "
+                  "friction levels are fitted assumptions")
     rows = [Verdict(
         "Rayon 95 % response time about 1 s at weak load rising to about 2 s at high load", "Fig. 6",
         "1 s -> 2 s", f"long step {_g(tl[0], ' s')} -> {_g(tl[-1], ' s')}; short step "
@@ -450,7 +456,7 @@ def _step_time_verdicts(long_, short, plastic, metal) -> list[Verdict]:
                        (f"long {long_.runs[-1].load_kg:g} kg", tl[-1], 2.0),
                        (f"short {short.runs[0].load_kg:g} kg", ts[0], 1.0),
                        (f"short {short.runs[-1].load_kg:g} kg", ts[-1], 2.0)],
-                      unit=" s", cause=slow_cause, increasing=True),
+                      unit=" s", cause=slow_cause, trend_holds=_rises(tl) and _rises(ts)),
     )]
     pairs = [(f"{ex.preset} {r.load_kg:g} kg", r.rise.t95_s, 1.0) for ex in (plastic, metal) for r in ex.runs]
     rows.append(Verdict(
@@ -458,7 +464,8 @@ def _step_time_verdicts(long_, short, plastic, metal) -> list[Verdict]:
         f"plastic {_g(_t95(plastic)[0], ' s')} -> {_g(_t95(plastic)[-1], ' s')}, metal "
         f"{_g(_t95(metal)[0], ' s')} -> {_g(_t95(metal)[-1], ' s')} "
         f"({plastic.runs[0].load_kg:g} -> {plastic.runs[-1].load_kg:g} kg)",
-        *judge_values(pairs, unit=" s", cause=slow_cause),
+        *judge_values(pairs, unit=" s", cause=slow_cause if any(
+            o is not None and o > p for _, o, p in pairs) else fast_cause),
     ))
     acc_r = [r.accuracy_m for ex in (long_, short) for r in ex.runs]
     acc_m = [r.accuracy_m for r in metal.runs]
@@ -467,10 +474,10 @@ def _step_time_verdicts(long_, short, plastic, metal) -> list[Verdict]:
     rows.append(Verdict(
         "Rayon steady-state accuracy about 0.5 mm, independent of load and step", "Fig. 6b, 6d", "about 0.5 mm",
         f"{min(acc_r) * 1e6:.0f} to {max(acc_r) * 1e6:.0f} um",
-        *judge_values([("worst rayon run", max(acc_r) * 1e3, 0.5)], unit=" mm", cause=fine)))
-    v, why = judge_values([("worst metal run", max(acc_m) * 1e3, 0.1)], unit=" mm", cause=fine)
-    if max(acc_m) < max(acc_r) and v == DIFFERS:
-        v = TREND  # the ordering (metal the finest) holds even where the values do not
+        *judge_values([("worst rayon run", max(acc_r) * 1e6, 500.0)], unit=" um", cause=fine)))
+    # The ordering (metal the finest) is the trend; the value may still differ.
+    v, why = judge_values([("worst metal run", max(acc_m) * 1e6, 100.0)], unit=" um", cause=fine,
+                          trend_holds=max(acc_m) < max(acc_r))
     rows.append(Verdict(
         "Metal accuracy about 0.1 mm, the best of the three", "Fig. 8b", "about 0.1 mm",
         f"{min(acc_m) * 1e6:.1f} to {max(acc_m) * 1e6:.1f} um; rayon up to {max(acc_r) * 1e6:.0f} um", v, why))
@@ -545,8 +552,8 @@ def sine_verdicts(f9, f10p, f10m) -> list[Verdict]:
     e9 = [r.max_abs_error_m for r in f9.runs]
     lag9 = [r.peak_lag_periods for r in f9.runs]
     spread = (max(e9) - min(e9)) / max(e9)
-    v, why = judge_values([(f"{f9.runs[0].load_kg:g} kg", e9[0] * 100, 1.0), (f"{f9.runs[-1].load_kg:g} kg",
-                           e9[-1] * 100, 1.0)], rel_tol=0.1, unit=" cm", cause=_LAG_CAUSE)
+    v, why = judge_values([(f"{r.load_kg:g} kg", r.max_abs_error_m * 100, 1.0) for r in f9.runs], rel_tol=0.1,
+                          unit=" cm", cause=_LAG_CAUSE)
     if v == REPRODUCED and spread > 0.25:
         v, why = DIFFERS, f"ours grows {spread * 100:.0f} % over the loads vs paper independent of load: {_LAG_CAUSE}"
     rows = [Verdict(
@@ -611,9 +618,9 @@ def perturbation_verdicts(perts) -> list[Verdict]:
         v = (DIFFERS, f"{', '.join(unstable)} not stable vs paper stable")
     elif hunting:
         v = (PARTLY, "; ".join(f"{p.preset} {p.load_kg:g} kg lands {p.extra_rest_landings} more times on its rest "
-                               "stop than undisturbed" for p in hunting) + " vs paper a smooth return: holding the "
-             "light load drives the command to 0, the muscle vents, and at release the load drops onto the rest "
-             "stop before the loop lifts it again")
+                               "stop than undisturbed" for p in hunting) + " vs paper no hunting: while the hand "
+             "carries the load's weight the muscle is nearly unloaded (r_M ~ 0), lightly damped as in Fig. 1b, "
+             "and bounces on its rest stop until the release")
     else:
         v = (REPRODUCED, "")
     rows = [Verdict("Manual perturbation rejected, loop stays stable, trajectory converges again",
