@@ -94,3 +94,27 @@ def test_every_verdict_row_has_a_reason_when_it_differs():
     for row in paper.step_verdicts(ex, ex, ex, ex):
         assert row.verdict in (paper.REPRODUCED, paper.DIFFERS, paper.PARTLY, paper.TREND)
         assert (row.verdict == paper.REPRODUCED) == (row.why == "")
+
+
+def _curve(label, *, settled, diverged=False, overshoot=1.0):
+    from mckibben.analysis.metrics import StepMetrics
+    from mckibben.experiments.fig1 import Curve
+
+    t = np.linspace(0, 10, 11)
+    m = StepMetrics(0.07, 0.07, overshoot, 1.0 if settled else None, -4e-3, 0.0, 0.07, False, False, settled, 0,
+                    diverged)
+    return Curve(label, "load_ratio", 0.0, _result(np.full(t.size, 0.07), t), m)
+
+
+def test_fig1b_verdict_follows_the_measured_settling():
+    from mckibben.experiments.fig1 import Figure1Panel
+
+    ok = Figure1Panel("fig1b", "b", (_curve("r_M = 0.1", settled=True),))
+    assert paper._fig1b_row(ok).verdict == paper.REPRODUCED
+    ringing = Figure1Panel("fig1b", "b", (_curve("r_M = 0.01", settled=False, overshoot=32.0),
+                                          _curve("r_M = 0.1", settled=True)))
+    row = paper._fig1b_row(ringing)
+    assert row.verdict == paper.PARTLY and row.why.startswith("r_M = 0.01: overshoot 32.0 %, error at the end -4.00 mm")
+    assert "not settled in 10 s: r_M = 0.01" in row.ours
+    bad = Figure1Panel("fig1b", "b", (_curve("r_M = 0.01", settled=False, diverged=True),))
+    assert paper._fig1b_row(bad).verdict == paper.DIFFERS

@@ -232,61 +232,72 @@ def fig1_verdicts(panels) -> list[Verdict]:
     Tondu 2014, Section 2.2, Fig. 1.
     """
     a, b, c, d = panels
+    return [_fig1a_row(a), _fig1b_row(b), _fig1c_row(c), _fig1d_row(d)]
+
+
+def _fig1a_row(a) -> Verdict:
     k10 = next(cv for cv in a.curves if cv.value == 10.0)
-    stable_a = all(not cv.metrics.diverged for cv in a.curves)
-    rows = [Verdict(
+    m = k10.metrics
+    stable = all(not cv.metrics.diverged for cv in a.curves)
+    return Verdict(
         "Viscous law: stable for every k_I; k_I = 10 combines no overshoot with quickness", "Fig. 1a",
         "stable; k_I = 10 without overshoot",
-        f"{'none' if stable_a else 'some'} of {len(a.curves)} gains diverge; k_I = 10: overshoot "
-        f"{k10.metrics.overshoot_pct:.2f} %, t95 {_g(k10.metrics.t95_s, ' s')}",
-        *judge_claim(stable_a and k10.metrics.overshoot_pct <= QUASI_NONE_PCT and k10.metrics.settled,
-                     ours=(f"ours: k_I = 10 overshoots {k10.metrics.overshoot_pct:.2f} % "
-                           f"({k10.metrics.overshoot_pct / 100 * SECTION22_XD * 1e3:.1f} mm) vs paper none "
+        f"{'none' if stable else 'some'} of {len(a.curves)} gains diverge; k_I = 10: overshoot "
+        f"{m.overshoot_pct:.2f} %, t95 {_g(m.t95_s, ' s')}",
+        *judge_claim(stable and m.overshoot_pct <= QUASI_NONE_PCT and m.settled,
+                     ours=(f"ours: k_I = 10 overshoots {m.overshoot_pct:.2f} % "
+                           f"({m.overshoot_pct / 100 * SECTION22_XD * 1e3:.1f} mm) vs paper none "
                            f"(<= {QUASI_NONE_PCT:g} %)"),
                      cause="a millimetre on the 7 cm step, below what the paper's plot resolves; the lag T = 0.05 s "
                            "on the control adds a little overshoot"),
-    )]
+    )
+
+
+def _fig1b_row(b) -> Verdict:
     unsettled = [cv for cv in b.curves if not cv.metrics.settled]
     diverged = [cv for cv in b.curves if cv.metrics.diverged]
-    ours_b = (f"no run diverges; overshoot {min(cv.metrics.overshoot_pct for cv in b.curves):.1f} to "
-              f"{max(cv.metrics.overshoot_pct for cv in b.curves):.1f} %; not settled in {b.curves[0].result.t[-1]:g} s: "
-              + (", ".join(cv.label for cv in unsettled) or "none"))
+    ours = (f"no run diverges; overshoot {min(cv.metrics.overshoot_pct for cv in b.curves):.1f} to "
+            f"{max(cv.metrics.overshoot_pct for cv in b.curves):.1f} %; not settled in {b.curves[0].result.t[-1]:g} s: "
+            + (", ".join(cv.label for cv in unsettled) or "none"))
     if diverged:
-        vb = (DIFFERS, f"{', '.join(cv.label for cv in diverged)} diverge(s) vs paper no instability")
+        v = (DIFFERS, f"{', '.join(cv.label for cv in diverged)} diverge(s) vs paper no instability")
     elif unsettled:
-        vb = (PARTLY, "; ".join(f"{cv.label}: overshoot {cv.metrics.overshoot_pct:.1f} %, error at the end "
-                                f"{cv.metrics.steady_state_error_m * 1e3:+.2f} mm, not settled vs paper converged"
-                                for cv in unsettled) + ": " + _FIG1_CAUSE_1B)
+        v = (PARTLY, "; ".join(f"{cv.label}: overshoot {cv.metrics.overshoot_pct:.1f} %, error at the end "
+                               f"{cv.metrics.steady_state_error_m * 1e3:+.2f} mm, not settled vs paper converged"
+                               for cv in unsettled) + ": " + _FIG1_CAUSE_1B)
     else:
-        vb = (REPRODUCED, "")
-    rows.append(Verdict("Viscous law, k_I = 10: response time and overshoot depend on the load, no instability",
-                        "Fig. 1b", "no instability, converges at every load", ours_b, *vb))
-    v_hi = float(c.speed[-1])
-    f0 = float(c.friction_ratio[np.searchsorted(c.speed, 0.0, side="right")])
-    f_hi = float(c.friction_ratio[-1])
+        v = (REPRODUCED, "")
+    return Verdict("Viscous law, k_I = 10: response time and overshoot depend on the load, no instability",
+                   "Fig. 1b", "no instability, converges at every load", ours, *v)
+
+
+def _fig1c_row(c) -> Verdict:
     fs, fk = c.extra["static_ratio"], c.extra["kinetic_ratio"]
-    v0 = float(c.speed[np.searchsorted(c.speed, 0.0, side="right")])
+    i0 = int(np.searchsorted(c.speed, 0.0, side="right"))
+    v0, f0 = float(c.speed[i0]), float(c.friction_ratio[i0])
+    v_hi, f_hi = float(c.speed[-1]), float(c.friction_ratio[-1])
 
     def eq6(v):
         return (fs - fk) * math.exp(-v / c.extra["vk"]) + fk
 
-    rows.append(Verdict(
+    return Verdict(
         "Textile friction rises from F_s at rest towards F_k > F_s with speed (Eq. (6), u = 1)", "Fig. 1c",
         f"F_s/F_max = {fs:g} -> F_k/F_max = {fk:g}; Eq. (6) gives {eq6(v0):.3f} at {v0:.3g} m/s",
         f"{f0:.3f} at {v0:.3g} m/s -> {f_hi:.3f} at {v_hi:g} m/s",
         *judge_values([(f"at {v0:.3g} m/s", f0, eq6(v0)), (f"at {v_hi:g} m/s", f_hi, eq6(v_hi))], rel_tol=0.01,
                       cause="the sampled law does not follow Eq. (6)"),
-    ))
-    md = d.curves[0].metrics
-    rows.append(Verdict(
-        "Textile law, k_I = 10: MATLAB's ODE solvers did not converge", "Fig. 1d", "no converged simulation",
-        f"converges: t95 {_g(md.t95_s, ' s')}, overshoot {md.overshoot_pct:.2f} %, "
-        f"{md.stick_slip_transitions} stick-slip switches" if md.settled else "not settled either",
-        *((DIFFERS, "ours settles where the paper's solvers failed: the stick and slip phases are integrated as "
-                    "separate events (hybrid method), which MATLAB's ODE solvers could not do") if md.settled
-          else (REPRODUCED, "")),
-    ))
-    return rows
+    )
+
+
+def _fig1d_row(d) -> Verdict:
+    m = d.curves[0].metrics
+    ours = (f"converges: t95 {_g(m.t95_s, ' s')}, overshoot {m.overshoot_pct:.2f} %, "
+            f"{m.stick_slip_transitions} stick-slip switches" if m.settled else "not settled either")
+    v = ((DIFFERS, "ours settles where the paper's solvers failed: the stick and slip phases are integrated as "
+                   "separate events (hybrid method), which MATLAB's ODE solvers could not do")
+         if m.settled else (REPRODUCED, ""))
+    return Verdict("Textile law, k_I = 10: MATLAB's ODE solvers did not converge", "Fig. 1d",
+                   "no converged simulation", ours, *v)
 
 
 def _fig4_part(out: Path, bar) -> tuple[list[str], list[Verdict]]:
