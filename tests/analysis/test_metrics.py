@@ -194,3 +194,24 @@ def test_segment_input_errors():
         segment_metrics(r, reference=mk.CallableReference(lambda s: np.full_like(s, np.nan)))
     with pytest.raises(mk.ParameterError, match="`t_step` must leave at least 2 samples"):
         step_metrics(r, x_target=0.05, t_step=5.0)
+
+
+def test_rig_like_result_gets_pressure_saturation_per_segment():
+    from dataclasses import dataclass
+
+    @dataclass
+    class RigRun:  # the fields a rig RunResult has: no mode, a pressure command and its ceiling
+        t: np.ndarray
+        x: np.ndarray
+        x_ref: np.ndarray
+        p_cmd: np.ndarray
+        p_max_bar: float
+
+    t = np.cumsum(np.full(2001, 0.005)) - 0.005 + np.random.default_rng(0).uniform(0, 1e-4, 2001)  # jittery clock
+    ref = StepSequence((0.0, 5.0), (0.02, 0.05))
+    x = _first_order(t, ref.levels, ref.times, 0.3)
+    p = np.where(t < 5.0, 1.0, np.where(t < 5.5, 3.0, 2.0))
+    segs = segment_metrics(RigRun(t, x, ref.value(t), p, 3.0))
+    assert len(segs) == 2 and not segs[0].saturated and segs[1].saturated
+    assert segs[1].limit_contact is False and segs[1].stick_slip_transitions == 0
+    assert segs[1].t95_s == pytest.approx(-0.3 * np.log(0.05), abs=0.01)

@@ -50,6 +50,7 @@ __all__ = [
     "SegmentSummary",
     "RunSegments",
     "segment_metrics",
+    "segment_bounds",
     "SETTLING_BAND",
     "LEVEL_TOLERANCE_M",
     "MIN_SEGMENT_SAMPLES",
@@ -238,12 +239,15 @@ class SegmentMetrics:
     settled : bool or None
         None for a zero-size segment.
     saturated : bool
-        The command reached its upper bound within the segment.
+        The command reached its upper bound within the segment (u = 1, or
+        the pressure ceiling of a rig run).
     limit_contact : bool
         The hard stop was touched, or the muscle landed on its rest stop,
-        within the segment (read from the sampled mode).
+        within the segment (read from the sampled mode, so a contact shorter
+        than one output step can be missed; False for a rig run).
     stick_slip_transitions : int
-        Slip <-> stick switches between output samples within the segment.
+        Slip <-> stick switches between output samples within the segment
+        (the engine's own counters, which see every switch, are whole-run).
     diverged : bool
     """
 
@@ -394,9 +398,9 @@ def _sample_flags(result, k0: int, k1: int) -> tuple[bool, bool, int]:
     mode = getattr(result, "mode", None)
     if mode is None:
         return sat, False, 0
-    m = np.asarray(mode)[sl]
+    m = np.asarray(mode)[max(k0 - 1, 0):k1 + 1]  # with the sample before, to see a switch at k0
     landed = np.any((m[1:] == 2) & (m[:-1] != 2))
-    limit = bool(np.any(m == 3) or landed)
+    limit = bool(np.any(m[1:] == 3) or landed) if k0 > 0 else bool(np.any(m == 3) or landed)
     switches = int(np.count_nonzero((m[1:] + m[:-1] == 1) & (m[1:] != m[:-1])))
     return sat, limit, switches
 
@@ -406,7 +410,8 @@ def _one_segment(result, r: np.ndarray, index: int, k0: int, k1: int, x_from: fl
     x = np.asarray(result.x)[k0:k1 + 1]
     x_to = float(r[k0])
     step = x_to - x_from
-    sat, limit, switches = _sample_flags(result, k0, k1)
+    # The sample at the next change is shared with the next segment; its flags go there.
+    sat, limit, switches = _sample_flags(result, k0, k1 if k1 == r.size - 1 else k1 - 1)
     zero = abs(step) <= LEVEL_TOLERANCE_M
     if zero:
         dev = np.abs(x - x_to)
