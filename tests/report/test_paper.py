@@ -118,3 +118,12 @@ def test_fig1b_verdict_follows_the_measured_settling():
     assert "not settled in 10 s: r_M = 0.01" in row.ours
     bad = Figure1Panel("fig1b", "b", (_curve("r_M = 0.01", settled=False, diverged=True),))
     assert paper._fig1b_row(bad).verdict == paper.DIFFERS
+
+
+def test_step_table_row_of_a_run_that_starts_at_its_lower_level():
+    ex, x = _experiment(ringing=True)
+    line, row = paper._step_row(ex, "fig6a", ex.runs[0])
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[4] == "-"  # no approach from rest: zero-size segment, no number invented
+    assert float(cells[-1]) == pytest.approx(ex.runs[0].fall.rebound_m * 1e3, abs=0.05)
+    assert np.isnan(row["approach_overshoot_pct"])

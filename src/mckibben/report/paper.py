@@ -347,13 +347,15 @@ def _fig4_part(out: Path, bar) -> tuple[list[str], list[Verdict]]:
 def _step_row(ex, fig: str, r) -> tuple[str, dict]:
     rec = "-" if r.recapture_s is None else f"{r.recapture_s:.2f}"
     t95 = "not settled" if r.rise.t95_s is None else f"{r.rise.t95_s:.2f}"
-    line = (f"| {ex.name} | {r.load_kg:g} | {t95} | {r.rise.overshoot_pct:.2f} | {r.approach.overshoot_pct:.1f} | "
+    approach = "-" if r.approach.zero_size else f"{r.approach.overshoot_pct:.1f}"
+    line = (f"| {ex.name} | {r.load_kg:g} | {t95} | {r.rise.overshoot_pct:.2f} | {approach} | "
             f"{r.accuracy_m * 1e3:.3f} | {r.open_loop_s:.2f} | {r.undershoot_m * 1e3:.1f} | {rec} | "
             f"{r.fall.rebound_m * 1e3:.1f} |")
     row = dict(experiment=fig, load_kg=r.load_kg, t95_s=r.rise.t95_s or float("nan"),
                overshoot_pct=r.rise.overshoot_pct, accuracy_mm=r.accuracy_m * 1e3,
                open_loop_s=r.open_loop_s, undershoot_mm=r.undershoot_m * 1e3,
-               approach_overshoot_pct=r.approach.overshoot_pct, recapture_rebound_mm=r.fall.rebound_m * 1e3,
+               approach_overshoot_pct=float("nan") if r.approach.zero_size else r.approach.overshoot_pct,
+               recapture_rebound_mm=r.fall.rebound_m * 1e3,
                worst_overshoot_pct=r.segments.summary.worst_overshoot_pct)
     return line, row
 
