@@ -373,16 +373,11 @@ def segment_bounds(r: np.ndarray) -> tuple[list[tuple[int, int, bool]], np.ndarr
     change = np.abs(np.diff(r)) > LEVEL_TOLERANCE_M
     starts = np.concatenate(([0], np.nonzero(change)[0] + 1))
     ends = np.concatenate((starts[1:] - 1, [n - 1]))
-    varying = np.zeros(n, dtype=bool)
-    bounds = []
-    prev_step = False
-    for a, b in zip(starts, ends):
-        if b - a + 1 < MIN_SEGMENT_SAMPLES:
-            varying[a:b + 1] = True
-            prev_step = False
-            continue
-        bounds.append((int(a), int(min(b + 1, n - 1)), a == 0 or prev_step))
-        prev_step = True
+    long_ = ends - starts + 1 >= MIN_SEGMENT_SAMPLES
+    varying = np.repeat(~long_, ends - starts + 1)
+    after_step = np.concatenate(([True], long_[:-1]))  # a jump only from a level, or at the start
+    bounds = [(int(a), int(min(b + 1, n - 1)), bool(j))
+              for a, b, j in zip(starts[long_], ends[long_], after_step[long_])]
     return bounds, varying
 
 
