@@ -478,7 +478,7 @@ def _step_time_verdicts(long_, short, plastic, metal) -> list[Verdict]:
         f"{_g(_t95(metal)[0], ' s')} -> {_g(_t95(metal)[-1], ' s')} "
         f"({plastic.runs[0].load_kg:g} -> {plastic.runs[-1].load_kg:g} kg)",
         *judge_values(pairs, unit=" s", cause=slow_cause if any(
-            o is not None and o > p for _, o, p in pairs) else fast_cause),
+            o is None or o > (1 + ABOUT) * p for _, o, p in pairs) else fast_cause),
     ))
     acc_r = [r.accuracy_m for ex in (long_, short) for r in ex.runs]
     acc_m = [r.accuracy_m for r in metal.runs]
