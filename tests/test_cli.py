@@ -70,9 +70,13 @@ def test_reproduce_writes_figures_and_report(tmp_path, capsys):
     assert report.count("| curve |") == 3
     assert "k_I = 10" in report
     assert "stability_map.png" in report and "Section 2.3" in report
-    for name in ("stability_map", "stability_near_363", "fig4a", "fig6a", "fig6b", "fig6c", "fig6d", "fig7",
-                 "fig8", "fig9a", "fig9b", "fig10a", "fig10b", "fig10d", "twin_rayon_steps"):
-        assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
+    from mckibben.report.figures import PAPER_FIGURES
+
+    # every figure is one of the table's, named after the paper's figure, with its data beside it
+    assert sorted(p.stem for p in tmp_path.glob("*.png")) == sorted(f.stem for f in PAPER_FIGURES)
+    for f in PAPER_FIGURES:
+        assert (tmp_path / f"{f.stem}.png").read_bytes()[:4] == b"\x89PNG"
+        assert (tmp_path / f"{f.stem}.csv").stat().st_size > 100
     assert "## Paper vs ours" in report and report.count("| reproduced |") >= 8
     html = (tmp_path / "report.html").read_text()
     assert html.startswith("<!DOCTYPE html>") and "<table>" in html

@@ -11,7 +11,7 @@ __all__ = ["write_csv", "write_parquet"]
 
 
 def write_csv(columns: dict, path, *, float_format: str = ".9g") -> Path:
-    """Columns (name -> sequence, equal lengths) as CSV with a header row; integers are written as such."""
+    """Columns (name -> sequence, equal lengths) as CSV with a header row; integers (and strings) as such."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     names = list(columns)
@@ -19,7 +19,7 @@ def write_csv(columns: dict, path, *, float_format: str = ".9g") -> Path:
         wr = csv.writer(fh)
         wr.writerow(names)
         for row in zip(*(columns[n] for n in names)):
-            wr.writerow([str(v) if isinstance(v, Integral) else format(v, float_format) for v in row])
+            wr.writerow([str(v) if isinstance(v, (Integral, str)) else format(v, float_format) for v in row])
     return path
 
 

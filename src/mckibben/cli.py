@@ -344,7 +344,9 @@ def _sweep(args) -> int:
     n = len(res.table["run"])
     print(f"{n} runs ({res.computed_chunks} chunks computed, {res.reused_chunks} reused) in {res.elapsed_s:.1f} s; "
           f"settled {np.nanmean(res.table['settled']) * 100:.1f} %")
-    for f in res.files:
+    from .report.figures import sweep_figures
+
+    for f in [*res.files, *sweep_figures(res.table, spec, res.out_dir)]:
         print(f"wrote {f}")
     return 0
 

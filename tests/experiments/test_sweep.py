@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ import pytest
 import mckibben as mk
 from mckibben.cli import main
 from mckibben.experiments.sweep import SweepSpec, parse_dist, parse_grid, run_sweep
+from mckibben.report.figures import sweep_figures
 
 BASE = {"ki": 10.0, "lag": 0.05, "period": None, "xd": 0.07, "xmax": 0.1, "load-ratio": 0.1, "mass-ratio": 0.05,
         "viscous-ratio": 0.5, "fs-ratio": 0.1, "fk-ratio": 0.7, "vk": 0.15, "friction": "viscous",
@@ -61,8 +63,32 @@ def test_sweep_results_and_heatmaps(tmp_path):
     lo = np.mean(t["settled"][t["load-ratio"] == 0.02])
     hi = np.mean(t["settled"][t["load-ratio"] == 0.2])
     assert hi > lo
+    assert res.files == (tmp_path / "results.csv",)  # data only: the sweep draws nothing
+    assert not (tmp_path / "heatmaps.png").exists()
+    assert sweep_figures(t, _spec(), tmp_path) == [tmp_path / "heatmaps.png"]
     assert (tmp_path / "heatmaps.png").read_bytes()[:4] == b"\x89PNG"
     assert (tmp_path / "results.csv").read_text().startswith("run,ki,load-ratio,final_x_m")
+
+
+def test_cli_sweep_still_writes_the_heat_maps(tmp_path, capsys):
+    assert main(["sweep", "--grid", "ki=2:20:3", "--t-end", "2", "--out", str(tmp_path), "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert f"wrote {tmp_path / 'results.csv'}" in out and f"wrote {tmp_path / 'heatmaps.png'}" in out
+    assert (tmp_path / "heatmaps.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_experiments_never_import_report():
+    """Experiments return data; drawing lives in mckibben.report (which may import experiments, not back)."""
+    import ast
+
+    root = Path(mk.__file__).parent / "experiments"
+    for path in sorted(root.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                target = ("." * node.level) + (node.module or "")
+                assert not target.startswith("..report") and "mckibben.report" not in target, (path.name, target)
+            elif isinstance(node, ast.Import):
+                assert not any(a.name.startswith("mckibben.report") for a in node.names), path.name
 
 
 def test_monte_carlo_is_seeded(tmp_path):

@@ -311,7 +311,6 @@ def run_sweep(spec: SweepSpec, out_dir, *, executor: str = "local", scheduler: s
     if cols["run"].size != n_runs or np.any(np.diff(cols["run"]) != 1):
         raise MckibbenError(f"{out}: chunks do not cover runs 0..{n_runs - 1} exactly once")
     files = [_write_table(cols, out / f"results.{fmt}", fmt)]
-    files += _heatmaps(cols, spec, out)
     return SweepResult(cols, out, len(todo), reused, time.perf_counter() - t0, tuple(files))
 
 
@@ -346,12 +345,3 @@ def _write_table(cols, path: Path, fmt: str) -> Path:
         return write_parquet(cols, path)
     return write_csv(cols, path, float_format=".10g")
 
-
-def _heatmaps(cols, spec: SweepSpec, out: Path) -> list[Path]:
-    """settled, overshoot, t95, stable over the first two grid parameters (means over the rest)."""
-    gnames = list(spec.grids)
-    if len(gnames) < 1:
-        return []
-    from ..report.figures import plot_sweep_maps
-
-    return [plot_sweep_maps(cols, gnames[:2], out / "heatmaps.png")]

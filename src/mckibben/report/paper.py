@@ -15,8 +15,10 @@ from ..experiments import section3 as s3
 from ..experiments import stability as stab
 from ..experiments import twin as etwin
 from .figures import (
+    paper_figure,
     plot_friction_fit,
     plot_perturbation,
+    plot_sine_errors,
     plot_sine_experiment,
     plot_step_experiment,
 )
@@ -59,7 +61,7 @@ def experiments_section(out: Path, bar) -> tuple[list[str], list[Verdict]]:
     bar.set_postfix_str("Fig. 4")
     f4 = eid.fig4()
     plot_friction_fit(f4.fit, out / "fig4a.png", normal_force_N=f4.normal_force_N,
-                      title="Fig. 4a (method, on synthetic data): rayon sleeve sliding over itself, 40 kg")
+                      title=paper_figure("fig4a").title + "\n(the method, on synthetic data, 40 kg)", data_csv=True)
     eid.write_csv(f4.record.columns(), out / "fig4_record.csv")
     fit, truth = f4.fit, f4.record.truth
     ratio = fit.fk_N / fit.fs_N
@@ -99,9 +101,9 @@ def experiments_section(out: Path, bar) -> tuple[list[str], list[Verdict]]:
         "undershoot below the lower level (mm) | recaptured after (s) |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for ex, fig in ((long_, "fig6a"), (short, "fig6c"), (plastic, "fig7"), (metal, "fig8")):
+    for ex, fig in ((long_, "fig6a"), (short, "fig6c"), (plastic, "fig7a"), (metal, "fig8a")):
         plot_step_experiment(ex, out / f"{fig}.png")
-        closeup = {"fig6a": "fig6b", "fig6c": "fig6d", "fig7": "fig7b", "fig8": "fig8b"}[fig]
+        closeup = {"fig6a": "fig6b", "fig6c": "fig6d", "fig7a": "fig7b", "fig8a": "fig8b"}[fig]
         plot_step_experiment(ex, out / f"{closeup}.png", closeup=True)
         for r in ex.runs:
             rec = "-" if r.recapture_s is None else f"{r.recapture_s:.2f}"
@@ -114,7 +116,7 @@ def experiments_section(out: Path, bar) -> tuple[list[str], list[Verdict]]:
                                 overshoot_pct=r.rise.overshoot_pct, accuracy_mm=r.accuracy_m * 1e3,
                                 open_loop_s=r.open_loop_s, undershoot_mm=r.undershoot_m * 1e3))
     lines += [""]
-    for fig in ("fig6a", "fig6b", "fig6c", "fig6d", "fig7", "fig7b", "fig8", "fig8b"):
+    for fig in ("fig6a", "fig6b", "fig6c", "fig6d", "fig7a", "fig7b", "fig8a", "fig8b"):
         lines += [f"![{fig}]({fig}.png)", ""]
 
     def t95s(ex):
@@ -164,10 +166,9 @@ def experiments_section(out: Path, bar) -> tuple[list[str], list[Verdict]]:
     f9 = s3.fig9a()
     f10p, f10m = s3.fig10()
     plot_sine_experiment(f9, out / "fig9a.png")
-    plot_sine_experiment(f10p, out / "fig10a.png")
-    plot_sine_experiment(f10m, out / "fig10b.png")
-    plot_sine_experiment(f10p, out / "fig10c_plastic.png", errors=True)
-    plot_sine_experiment(f10m, out / "fig10c_metal.png", errors=True)
+    plot_sine_experiment(f10p, out / "fig10a.png", load_kg=1.0)
+    plot_sine_experiment(f10m, out / "fig10b.png", load_kg=1.0)
+    plot_sine_errors((f10p, f10m), out / "fig10c.png")
     lines += [
         "### Figs. 9a, 10a-c: sinusoid tracking",
         "",
@@ -188,7 +189,7 @@ def experiments_section(out: Path, bar) -> tuple[list[str], list[Verdict]]:
                                 overshoot_pct=float("nan"), accuracy_mm=r.max_abs_error_m * 1e3,
                                 open_loop_s=float("nan"), undershoot_mm=float("nan")))
     lines += [""]
-    for fig in ("fig9a", "fig10a", "fig10b", "fig10c_plastic", "fig10c_metal"):
+    for fig in ("fig9a", "fig10a", "fig10b", "fig10c"):
         lines += [f"![{fig}]({fig}.png)", ""]
     e9 = [r.max_abs_error_m for r in f9.runs]
     lag9 = [r.peak_lag_periods for r in f9.runs]
@@ -233,12 +234,12 @@ def experiments_section(out: Path, bar) -> tuple[list[str], list[Verdict]]:
         "swings > 2 mm | decay ratio | stable |",
         "|---|---|---|---|---|---|---|",
     ]
-    for p, fig in zip(perts, ("fig9b", "fig10d_plastic", "fig10d")):
+    for p, fig in zip(perts, ("fig9b", "perturbation_plastic", "fig10d")):
         plot_perturbation(p, out / f"{fig}.png")
         rec = "-" if p.recovery_s is None else f"{p.recovery_s:.2f}"
         lines.append(f"| {p.preset} | {p.load_kg:g} | {p.peak_after_release_m * 1e3:.1f} | {rec} | "
                      f"{p.swings} | {p.decay_ratio:.2f} | {'yes' if p.stable else 'no'} |")
-    lines += ["", "![fig9b](fig9b.png)", "", "![fig10d](fig10d.png)", "", "![fig10d_plastic](fig10d_plastic.png)", ""]
+    lines += ["", "![fig9b](fig9b.png)", "", "![fig10d](fig10d.png)", "", "![plastic](perturbation_plastic.png)", ""]
     sw = {p.preset: p.swings for p in perts}
     dr = {p.preset: p.decay_ratio for p in perts}
     fewest = min(sw, key=sw.get) == "rayon"

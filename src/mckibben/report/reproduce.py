@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 from tqdm import tqdm
@@ -113,7 +114,7 @@ def _stability_section(out: Path, bar) -> list[str]:
     bar.set_postfix_str("k_I = 363 runs")
     near = stab.near_paper_bound()
     plot_near_bound(near, out / "stability_near_363.png", x_max=fig1.SECTION22["x_max"],
-                    title=f"viscous, r_M = 0.1, k_I = Eq. (17) = {nums.eq17:.1f} 1/(m s)")
+                    detail=f"viscous, r_M = 0.1, k_I = Eq. (17) = {nums.eq17:.1f} 1/(m s)")
     bar.update()
     crit = tab_v[0].simulated.criterion
     lines = [
@@ -264,9 +265,9 @@ def _twin_section(out: Path, bar) -> list[str]:
                 f"{m.steady_state_error_m * 1e3:.3f} | {_fmt(ts.acceptable)} | {m.stick_slip_transitions} |"
             )
     plot_twin_steps(robust["rayon"], out / "twin_rayon_steps.png",
-                    title=f"rayon twin, 2 -> 9 cm, k_I = {tuned['rayon'].k_i:.1f} bar/(m s) for every load")
+                    detail=f"2 -> 9 cm, k_I = {tuned['rayon'].k_i:.1f} bar/(m s) for every load")
     plot_twin_steps(robust["metal"], out / "twin_metal_steps.png",
-                    title=f"metal twin, 1 -> 5 cm, k_I = {tuned['metal'].k_i:.1f} bar/(m s) for every load")
+                    detail=f"1 -> 5 cm, k_I = {tuned['metal'].k_i:.1f} bar/(m s) for every load")
     bar.update()
     lines += [
         "",
@@ -281,6 +282,41 @@ def _twin_section(out: Path, bar) -> list[str]:
     return lines
 
 
+class _Progress:
+    """The bar of ``reproduce``: every section owns a fixed share of the steps, so the bar ends at its total.
+
+    A section that reports fewer steps than its share is completed when it
+    ends; one that reports more does not run into the next section's share.
+    """
+
+    SECTIONS = {"fig1": 4, "stability": 3, "twin": 2, "experiments": 4}
+
+    def __init__(self, *, enabled: bool) -> None:
+        self.total = sum(self.SECTIONS.values())
+        self.n = 0
+        self._end = 0
+        self._bar = tqdm(total=self.total, desc="reproduce", unit="step", disable=not enabled)
+
+    @contextmanager
+    def section(self, name: str):
+        """Run one section; on leaving it, the bar stands at the end of its share."""
+        self._end = min(self.total, self._end + self.SECTIONS[name])
+        yield self
+        self.update(self._end - self.n)
+
+    def update(self, n: int = 1) -> None:
+        n = min(n, self._end - self.n)
+        if n > 0:
+            self.n += n
+            self._bar.update(n)
+
+    def set_postfix_str(self, text: str) -> None:
+        self._bar.set_postfix_str(text)
+
+    def close(self) -> None:
+        self._bar.close()
+
+
 def reproduce(out_dir, *, progress: bool = True) -> Path:
     """Compute every reproduced figure into ``out_dir``; returns the path of ``report.md``."""
     out = Path(out_dir)
@@ -293,17 +329,21 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
         ("fig1d", fig1.fig1d),
     ]
     panels = []
-    bar = tqdm(total=len(jobs) + 10, desc="reproduce", unit="step", disable=not progress)
-    for name, fn in jobs:
-        bar.set_postfix_str(name)
-        panel = fn()
-        plot_panel(panel, out / f"{name}.png")
-        _write_panel_csv(panel, out / f"{name}.csv")
-        panels.append(panel)
-        bar.update()
-    stability_lines, claims_hold, numbers = _stability_section(out, bar)
-    twin_lines = _twin_section(out, bar)
-    exp_lines, verdicts = experiments_section(out, bar)
+    bar = _Progress(enabled=progress)
+    with bar.section("fig1"):
+        for name, fn in jobs:
+            bar.set_postfix_str(name)
+            panel = fn()
+            plot_panel(panel, out / f"{name}.png")
+            _write_panel_csv(panel, out / f"{name}.csv")
+            panels.append(panel)
+            bar.update()
+    with bar.section("stability"):
+        stability_lines, claims_hold, numbers = _stability_section(out, bar)
+    with bar.section("twin"):
+        twin_lines = _twin_section(out, bar)
+    with bar.section("experiments"):
+        exp_lines, verdicts = experiments_section(out, bar)
     verdicts = static_verdicts(numbers, claims_hold) + verdicts
     bar.close()
     elapsed = time.perf_counter() - start
