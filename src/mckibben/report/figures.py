@@ -683,18 +683,19 @@ def plot_sweep_maps(cols, names, path, *, plant: str = "phenomenological") -> Pa
     fig, axes = _subplots(2, 2, figsize=(10.5, 7.5))
     for ax, (metric, label, cmap) in zip(axes.ravel(), _SWEEP_PANELS):
         v = np.asarray(cols[metric], dtype=float)
+        gaps = False
         if not np.any(np.isfinite(v)):
             ax.text(0.5, 0.5, f"{metric}: not computed for this plant", ha="center", va="center",
                     transform=ax.transAxes)
         elif len(names) == 1:
-            _sweep_curve(ax, cols, names[0], v, label, plant)
+            gaps = _sweep_curve(ax, cols, names[0], v, label, plant)
         else:
-            _sweep_heatmap(fig, ax, cols, names, v, label, cmap, plant)
-        ax.set_title(label, fontsize=10)
+            gaps = _sweep_heatmap(fig, ax, cols, names, v, label, cmap, plant)
+        ax.set_title(label + ("\n(left blank where no run gives a value)" if gaps else ""), fontsize=10)
     return _save(fig, path)
 
 
-def _sweep_curve(ax, cols, name, v, label, plant) -> None:
+def _sweep_curve(ax, cols, name, v, label, plant) -> bool:
     p = np.asarray(cols[name], dtype=float)
     xs = np.unique(p)
     means = [np.nanmean(v[p == x]) if np.any(np.isfinite(v[p == x])) else np.nan for x in xs]
@@ -702,9 +703,10 @@ def _sweep_curve(ax, cols, name, v, label, plant) -> None:
     ax.set_xlabel(_sweep_label(name, plant))
     ax.set_ylabel(label)
     ax.grid(alpha=0.3)
+    return bool(np.any(np.isnan(means)))
 
 
-def _sweep_heatmap(fig, ax, cols, names, v, label, cmap, plant) -> None:
+def _sweep_heatmap(fig, ax, cols, names, v, label, cmap, plant) -> bool:
     px, py = (np.asarray(cols[n], dtype=float) for n in names)
     xs, ys = np.unique(px), np.unique(py)
     grid = np.full((ys.size, xs.size), np.nan)
@@ -717,6 +719,7 @@ def _sweep_heatmap(fig, ax, cols, names, v, label, cmap, plant) -> None:
     fig.colorbar(im, ax=ax, label=label)
     ax.set_xlabel(_sweep_label(names[0], plant))
     ax.set_ylabel(_sweep_label(names[1], plant))
+    return bool(np.any(np.isnan(grid)))
 
 
 def sweep_figures(table, spec, out_dir) -> list[Path]:

@@ -66,8 +66,9 @@ def _num(v, digits=1):
 def _write_map_csv(maps, path: Path) -> None:
     with path.open("w", newline="") as fh:
         wr = csv.writer(fh)
-        wr.writerow(["friction", "sweep", "load_ratio", "x_d_m", "lag_s", "ki_paper", "ki_linear_no_lag",
-                     "ki_linear", "ki_simulated", "simulated_non_monotone"])
+        wr.writerow(["friction", "sweep", "load_ratio", "x_d_m", "lag_s", "ki_paper_per_m_s",
+                     "ki_linear_no_lag_per_m_s", "ki_linear_per_m_s", "ki_simulated_per_m_s",
+                     "simulated_non_monotone"])
         for m in maps:
             for sweep, rows in (("load", m.versus_load), ("x_d", m.versus_xd)):
                 for r in rows:
@@ -358,6 +359,11 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
         "",
         "t95: time after which |x - x_d| stays within 5 % of the step. "
         "Overshoot: % of the step.",
+        "",
+        "Each figure is named after the paper's figure it reproduces (`fig6b.png` is Fig. 6b; the paper's "
+        "text calls the error comparison Fig. 10b, its caption 10c, which we follow) and its data lie beside "
+        "it in the CSV of the same name, the unit in every column name. Figures the paper does not have say "
+        "so in their title.",
         "",
         "## Paper vs ours",
         "",
