@@ -141,6 +141,10 @@ def _title(fig) -> str:
     return fig.axes[0].get_title()
 
 
+def test_public_names_exist():
+    assert [n for n in figures.__all__ if not hasattr(figures, n)] == []
+
+
 def test_table_follows_the_papers_numbering():
     table = {f.stem: f.number for f in figures.PAPER_FIGURES}
     assert {s: n for s, n in table.items() if n} == PAPER_NUMBERING

@@ -37,7 +37,6 @@ __all__ = [
     "plot_friction_fit",
     "plot_static_fit",
     "plot_step_experiment",
-    "plot_step_closeup",
     "plot_sine_experiment",
     "plot_sine_errors",
     "plot_perturbation",
@@ -80,10 +79,11 @@ _ACCURACY_RAYON = "paper: mean absolute accuracy about 0.5 mm, independent of lo
 _PERTURBATION = "paper: the perturbation is rejected and the loop stays stable; best damped on rayon"
 
 PAPER_FIGURES = (
-    PaperFigure("fig1a", "Fig. 1a", "viscous friction, effect of k_I (r_M = 0.1)"),
-    PaperFigure("fig1b", "Fig. 1b", "viscous friction, effect of the load (k_I = 10 1/(m s))"),
-    PaperFigure("fig1c", "Fig. 1c", "textile-physics kinetic friction law (u = 1)"),
-    PaperFigure("fig1d", "Fig. 1d", "textile friction in the loop (k_I = 10 1/(m s))"),
+    PaperFigure("fig1a", "Fig. 1a", "7 cm step, viscous friction: effect of k_I (r_M = 0.1)"),
+    PaperFigure("fig1b", "Fig. 1b", "7 cm step, viscous friction: effect of the load (k_I = 10 1/(m s))"),
+    PaperFigure("fig1c", "Fig. 1c", "kinetic friction law inspired by textile physics (u = 1)"),
+    PaperFigure("fig1d", "Fig. 1d", "7 cm step, textile friction (k_I = 10 1/(m s))\n"
+                "(the paper's Matlab run did not fully converge)"),
     PaperFigure("fig4a", "Fig. 4a", "kinetic friction of the rayon sleeve sliding over itself",
                 "paper: F_k/F_s about 3.7, v_k a little above 0.1 m/s"),
     PaperFigure("fig6a", "Fig. 6a", "rayon muscle, long step 2 -> 9 cm",
@@ -105,7 +105,8 @@ PAPER_FIGURES = (
     PaperFigure("fig10c", "Fig. 10c", "tracking errors for 0.5, 1 and 2 kg",
                 "paper: error in [-0.7, +0.4] cm (plastic) and [-0.4, +0.3] cm (metal)"),
     PaperFigure("fig10d", "Fig. 10d", "metal muscle, manual perturbation during tracking", _PERTURBATION),
-    PaperFigure("perturbation_plastic", "", "plastic muscle, manual perturbation during tracking"),
+    PaperFigure("perturbation_plastic", "", "plastic muscle, manual perturbation during tracking",
+                "paper: not shown for the plastic muscle, 'but similar results were obtained'"),
     PaperFigure("stability_map", "", "Section 2.3: largest stable k_I versus load and target"),
     PaperFigure("stability_near_363", "", "Section 2.3: step responses at the paper's bound"),
     PaperFigure("twin_rayon_steps", "", "Section 3 twin, rayon: one gain for every load"),
