@@ -183,8 +183,12 @@ def test_every_axis_of_the_reproduced_figures_is_labelled(tmp_path, drawn):
 
 
 def test_a_stem_outside_the_table_is_refused(tmp_path):
-    with pytest.raises(mk.ParameterError, match=r"`figure` must be one of fig1a, .*; got 'fig7'"):
+    with pytest.raises(mk.ParameterError, match=r"`path` must name a figure of the report, its stem one of "
+                                                r"fig1a, .*; got '.*fig7.png'"):
         figures.plot_step_experiment(_step_experiment(), tmp_path / "fig7.png")
+    with pytest.raises(mk.ParameterError, match=r"`stem` must be one of fig1a, .*; got 'fig6'"):
+        figures.paper_figure("fig6")
+    assert not list(tmp_path.iterdir())
     with pytest.raises(mk.ParameterError, match=r"`load_kg` must be one of the experiment's loads \(0.5, 1, 2\) kg"):
         figures.plot_sine_experiment(_sine_experiment(), tmp_path / "fig10a.png", load_kg=3.0)
 

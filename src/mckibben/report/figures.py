@@ -120,13 +120,36 @@ _BY_STEM = {f.stem: f for f in PAPER_FIGURES}
 
 
 def paper_figure(stem: str) -> PaperFigure:
-    """The entry of :data:`PAPER_FIGURES` with this file stem (``"fig6b"``)."""
+    """The entry of :data:`PAPER_FIGURES` with this file stem.
+
+    Parameters
+    ----------
+    stem : str
+        A file stem, e.g. ``"fig6b"`` (Tondu 2014, Fig. 6b).
+
+    Returns
+    -------
+    PaperFigure
+
+    Raises
+    ------
+    ParameterError
+        If no figure of the report has this stem.
+    """
     try:
         return _BY_STEM[stem]
     except KeyError:
+        raise ParameterError(f"`stem` must be one of {', '.join(_BY_STEM)}; got {stem!r}") from None
+
+
+def _figure_of(path) -> PaperFigure:
+    """The figure a PNG path names: its stem must be one of :data:`PAPER_FIGURES`."""
+    stem = Path(path).stem
+    if stem not in _BY_STEM:
         raise ParameterError(
-            f"`figure` must be one of {', '.join(_BY_STEM)}; got {stem!r}"
-        ) from None
+            f"`path` must name a figure of the report, its stem one of {', '.join(_BY_STEM)}; got {str(path)!r}"
+        )
+    return _BY_STEM[stem]
 
 
 def _subplots(nrows: int = 1, ncols: int = 1, *, figsize, sharex: bool = False, squeeze: bool = True,
@@ -297,7 +320,7 @@ def plot_near_bound(results, path, *, x_max: float, detail: str) -> Path:
     ----------
     Tondu 2014, Section 2.3, Eq. (17).
     """
-    pf = paper_figure(Path(path).stem)
+    pf = _figure_of(path)
     fig, (ax1, ax2) = _subplots(2, 1, figsize=(7.5, 5), sharex=True, height_ratios=(3, 1.4))
     parts = []
     for i, (label, res) in enumerate(results.items()):
@@ -324,7 +347,7 @@ def plot_twin_steps(steps, path, *, detail: str) -> Path:
     detail : str
         Appended to the title (step, gain).
     """
-    pf = paper_figure(Path(path).stem)
+    pf = _figure_of(path)
     fig, (ax1, ax2) = _subplots(2, 1, figsize=(7.5, 5.5), sharex=True, height_ratios=(3, 1.6))
     parts = []
     for i, ts in enumerate(steps):
@@ -445,7 +468,7 @@ def plot_step_experiment(ex, path, *, closeup: bool = False) -> Path:
     ----------
     Tondu 2014, Figs. 6-8.
     """
-    pf = paper_figure(Path(path).stem)
+    pf = _figure_of(path)
     fig, ax = _subplots(figsize=(8, 4.4))
     if closeup:
         cols = _draw_closeup(ax, ex)
@@ -520,7 +543,7 @@ def plot_sine_experiment(ex, path, *, load_kg: float | None = None) -> Path:
     ----------
     Tondu 2014, Figs. 9a, 10a, 10b.
     """
-    pf = paper_figure(Path(path).stem)
+    pf = _figure_of(path)
     runs = [r for r in ex.runs if load_kg is None or r.load_kg == load_kg]
     if not runs:
         loads = ", ".join(f"{r.load_kg:g}" for r in ex.runs)
@@ -560,7 +583,7 @@ def plot_sine_errors(experiments, path) -> Path:
     ----------
     Tondu 2014, Fig. 10c.
     """
-    pf = paper_figure(Path(path).stem)
+    pf = _figure_of(path)
     experiments = list(experiments)
     fig, axes = _subplots(1, len(experiments), figsize=(5.2 * len(experiments) + 1.5, 4.4), squeeze=False)
     parts = []
@@ -598,7 +621,7 @@ def plot_perturbation(run, path) -> Path:
     ----------
     Tondu 2014, Figs. 9b, 10d.
     """
-    pf = paper_figure(Path(path).stem)
+    pf = _figure_of(path)
     fig, (ax1, ax2) = _subplots(2, 1, figsize=(8, 5.4), sharex=True, height_ratios=(3, 1.6))
     d, n = run.disturbed, run.nominal
     ax1.plot(d.t, d.x * 100, label="caught and released")
