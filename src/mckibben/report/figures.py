@@ -440,7 +440,7 @@ def plot_static_fit(fit, columns, path) -> Path:
         ax.plot(e[sel], f[sel], "o", ms=3, color=f"C{i % 10}", label=f"{pb:g} bar")
         ee = np.linspace(0.0, e[sel].max() * 1.05, 100)
         ax.plot(ee, fit.force(pb, ee), "-", color=f"C{i % 10}")
-    ax.set_xlabel("contraction ratio")
+    ax.set_xlabel("contraction ratio (-)")
     ax.set_ylabel("force (N)")
     ax.set_title(f"Tondu-Lopez fit: r0 = {fit.r0_m * 1e3:.2f} mm, alpha0 = {fit.alpha0_deg:.2f} deg, "
                  f"k = {fit.k:.3f}", fontsize=10)
