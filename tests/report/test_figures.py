@@ -226,7 +226,7 @@ def _sweep_table(names_values):
 
 def test_one_dimensional_sweep_draws_curves(tmp_path, drawn):
     table = _sweep_table({"ki": [1.0, 2.0, 3.0, 4.0], "xd": [0.07]})
-    spec = SimpleNamespace(grids={"ki": [1.0, 2.0, 3.0, 4.0], "xd": [0.07]}, plant="phenomenological")
+    spec = SimpleNamespace(grids={"ki": [1.0, 2.0, 3.0, 4.0], "xd": [0.07]}, plant="phenomenological", dists={})
     assert figures.sweep_figures(table, spec, tmp_path) == [tmp_path / "heatmaps.png"]
     axes = drawn[-1].axes
     assert len(axes) == 4  # no colour bars
@@ -235,13 +235,16 @@ def test_one_dimensional_sweep_draws_curves(tmp_path, drawn):
         assert ax.get_lines()[0].get_xdata().size == 4
         assert ax.get_xlabel() == "k_I (1/(m s))"
     assert "not computed" in axes[3].texts[0].get_text()  # the twin-less 'stable' column is all NaN
+    assert drawn[-1]._suptitle.get_text() == "sweep of 4 runs over ki"
 
 
 def test_two_dimensional_sweep_heat_maps_carry_units(tmp_path, drawn):
     table = _sweep_table({"ki": [1.0, 2.0, 3.0], "load-kg": [1.0, 5.0]})
-    spec = SimpleNamespace(grids={"ki": [1.0, 2.0, 3.0], "load-kg": [1.0, 5.0]}, plant="twin")
+    spec = SimpleNamespace(grids={"ki": [1.0, 2.0, 3.0], "load-kg": [1.0, 5.0]}, plant="twin",
+                           dists={"xd": ("uniform", 0.04, 0.05)})
     figures.sweep_figures(table, spec, tmp_path)
     fig = drawn[-1]
+    assert fig._suptitle.get_text() == "sweep of 6 runs over ki and load-kg, means over random xd"
     maps = [ax for ax in fig.axes if ax.collections and ax.get_label() != "<colorbar>"]
     assert len(maps) == 3
     for ax in maps:
@@ -253,7 +256,7 @@ def test_two_dimensional_sweep_heat_maps_carry_units(tmp_path, drawn):
 
 
 def test_a_sweep_of_random_parameters_only_draws_nothing(tmp_path):
-    spec = SimpleNamespace(grids={"ki": [5.0]}, plant="phenomenological")
+    spec = SimpleNamespace(grids={"ki": [5.0]}, plant="phenomenological", dists={})
     assert figures.sweep_figures(_sweep_table({"ki": [5.0]}), spec, tmp_path) == []
     assert not (tmp_path / "heatmaps.png").exists()
 

@@ -687,7 +687,7 @@ def _sweep_label(name: str, plant: str) -> str:
     return _SWEEP_AXIS.get(name, name)
 
 
-def plot_sweep_maps(cols, names, path, *, plant: str = "phenomenological") -> Path:
+def plot_sweep_maps(cols, names, path, *, plant: str = "phenomenological", averaged_over=()) -> Path:
     """A sweep's metrics over one swept parameter (curves) or two (heat maps), averaged over the rest.
 
     Parameters
@@ -700,6 +700,8 @@ def plot_sweep_maps(cols, names, path, *, plant: str = "phenomenological") -> Pa
         The PNG to write.
     plant : {"phenomenological", "twin"}
         Sets the unit of ``ki`` (1/(m s) or bar/(m s)).
+    averaged_over : sequence of str
+        The other varying parameters, named in the title.
     """
     names = list(names)
     if not 1 <= len(names) <= 2:
@@ -716,6 +718,9 @@ def plot_sweep_maps(cols, names, path, *, plant: str = "phenomenological") -> Pa
         else:
             gaps = _sweep_heatmap(fig, ax, cols, names, v, label, cmap, plant)
         ax.set_title(label + ("\n(left blank where no run gives a value)" if gaps else ""), fontsize=10)
+    n = np.asarray(cols[names[0]]).size
+    rest = f", means over {', '.join(averaged_over)}" if averaged_over else ""
+    fig.suptitle(f"sweep of {n} runs over {' and '.join(names)}{rest}", fontsize=11)
     return _save(fig, path)
 
 
@@ -769,4 +774,6 @@ def sweep_figures(table, spec, out_dir) -> list[Path]:
     varying = [n for n, vals in spec.grids.items() if np.unique(np.asarray(vals, dtype=float)).size > 1]
     if not varying:
         return []
-    return [plot_sweep_maps(table, varying[:2], Path(out_dir) / "heatmaps.png", plant=spec.plant)]
+    rest = varying[2:] + [f"random {n}" for n in spec.dists]
+    return [plot_sweep_maps(table, varying[:2], Path(out_dir) / "heatmaps.png", plant=spec.plant,
+                            averaged_over=rest)]
