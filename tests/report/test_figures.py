@@ -226,6 +226,7 @@ def _sweep_table(names_values):
 
 def test_one_dimensional_sweep_draws_curves(tmp_path, drawn):
     table = _sweep_table({"ki": [1.0, 2.0, 3.0, 4.0], "xd": [0.07]})
+    table["t95_s"][:3] = np.nan  # only the last gain settles
     spec = SimpleNamespace(grids={"ki": [1.0, 2.0, 3.0, 4.0], "xd": [0.07]}, plant="phenomenological", dists={})
     assert figures.sweep_figures(table, spec, tmp_path) == [tmp_path / "heatmaps.png"]
     axes = drawn[-1].axes
@@ -236,6 +237,7 @@ def test_one_dimensional_sweep_draws_curves(tmp_path, drawn):
         assert ax.get_xlabel() == "k_I (1/(m s))"
     assert "not computed" in axes[3].texts[0].get_text()  # the twin-less 'stable' column is all NaN
     assert drawn[-1]._suptitle.get_text() == "sweep of 4 runs over ki"
+    assert len({ax.get_xlim() for ax in axes[:3]}) == 1  # one span, even for a metric with gaps
 
 
 def test_two_dimensional_sweep_heat_maps_carry_units(tmp_path, drawn):

@@ -713,6 +713,8 @@ def plot_sweep_maps(cols, names, path, *, plant: str = "phenomenological", avera
         if not np.any(np.isfinite(v)):
             ax.text(0.5, 0.5, f"{metric}: not computed for this plant", ha="center", va="center",
                     transform=ax.transAxes)
+            ax.set_xticks([])
+            ax.set_yticks([])
         elif len(names) == 1:
             gaps = _sweep_curve(ax, cols, names[0], v, label, plant)
         else:
@@ -729,6 +731,8 @@ def _sweep_curve(ax, cols, name, v, label, plant) -> bool:
     xs = np.unique(p)
     means = [np.nanmean(v[p == x]) if np.any(np.isfinite(v[p == x])) else np.nan for x in xs]
     ax.plot(xs, means, "o-")
+    pad = 0.05 * (xs[-1] - xs[0]) or 0.5 * abs(xs[0]) or 1.0
+    ax.set_xlim(xs[0] - pad, xs[-1] + pad)  # the same span on every panel, even where values are missing
     ax.set_xlabel(_sweep_label(name, plant))
     ax.set_ylabel(label)
     ax.grid(alpha=0.3)
