@@ -103,7 +103,8 @@ PAPER_FIGURES = (
     PaperFigure("fig10a", "Fig. 10a", "plastic muscle, sinus tracking at 0.2 Hz, 1 kg"),
     PaperFigure("fig10b", "Fig. 10b", "metal muscle, sinus tracking at 0.2 Hz, 1 kg"),
     PaperFigure("fig10c", "Fig. 10c", "tracking errors for 0.5, 1 and 2 kg",
-                "paper: error in [-0.7, +0.4] cm (plastic) and [-0.4, +0.3] cm (metal)"),
+                "paper: error in [-0.7, +0.4] cm (plastic) and [-0.4, +0.3] cm (metal), sign convention "
+                "not stated; ours is x_d - x"),
     PaperFigure("fig10d", "Fig. 10d", "metal muscle, manual perturbation during tracking", _PERTURBATION),
     PaperFigure("perturbation_plastic", "", "plastic muscle, manual perturbation during tracking",
                 "paper: not shown for the plastic muscle, 'but similar results were obtained'"),
