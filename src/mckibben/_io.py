@@ -11,7 +11,7 @@ __all__ = ["write_csv", "write_parquet"]
 
 
 def write_csv(columns: dict, path, *, float_format: str = ".9g") -> Path:
-    """Columns (name -> sequence, equal lengths) as CSV with a header row; integers (and strings) as such."""
+    """Columns (name -> sequence, equal lengths) as CSV with a header row; integers are written as such."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     names = list(columns)

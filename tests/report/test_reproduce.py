@@ -12,16 +12,18 @@ rep = importlib.import_module("mckibben.report.reproduce")  # the module (the pa
 def test_progress_ends_at_the_total_when_sections_under_and_over_report():
     bar = rep._Progress(enabled=False)
     seen = []
-    for name, reported in zip(bar.SECTIONS, (0, 7, 1, 4)):  # none, too many, too few, exact
-        with bar.section(name):
-            for _ in range(reported):
-                bar.update()
-                seen.append(bar.n)
+    for name, reported in zip(bar.SECTIONS, (0, 7, 1, 2)):  # none, too many, too few, too few at the end
+        bar.section(name)
         seen.append(bar.n)
+        for _ in range(reported):
+            bar.update()
+            seen.append(bar.n)
+    bar.close()
+    seen.append(bar.n)
     assert bar.n == bar.total == sum(bar.SECTIONS.values())
     assert seen == sorted(seen)  # never backwards
     # a section never runs into the next one's share
-    assert max(seen[:8]) == bar.SECTIONS["fig1"] + bar.SECTIONS["stability"]
+    assert max(seen[:9]) == bar.SECTIONS["fig1"] + bar.SECTIONS["stability"]
 
 
 def test_reproduce_bar_reaches_100_percent(tmp_path, monkeypatch, capsys):

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 from tqdm import tqdm
@@ -17,6 +16,42 @@ from .figures import plot_near_bound, plot_panel, plot_stability_map, plot_twin_
 from .paper import experiments_section, static_verdicts, verdict_table, write_html
 
 __all__ = ["reproduce"]
+
+
+class _Progress:
+    """The bar of ``reproduce``: every section owns a fixed share of the steps, so the bar ends at its total.
+
+    A section that reports fewer steps than its share is completed when the
+    next one starts (or at ``close``); one that reports more does not run
+    into the next section's share.
+    """
+
+    SECTIONS = {"fig1": 4, "stability": 3, "twin": 2, "experiments": 4}
+
+    def __init__(self, *, enabled: bool) -> None:
+        self.total = sum(self.SECTIONS.values())
+        self.n = 0
+        self._end = 0
+        self._bar = tqdm(total=self.total, desc="reproduce", unit="step", disable=not enabled)
+
+    def section(self, name: str) -> None:
+        """Start section ``name``: the bar first moves to the end of the previous section's share."""
+        self.update(self._end - self.n)
+        self._end = min(self.total, self._end + self.SECTIONS[name])
+
+    def update(self, n: int = 1) -> None:
+        n = min(n, self._end - self.n)
+        if n > 0:
+            self.n += n
+            self._bar.update(n)
+
+    def set_postfix_str(self, text: str) -> None:
+        self._bar.set_postfix_str(text)
+
+    def close(self) -> None:
+        """Complete the last section and close the bar."""
+        self.update(self._end - self.n)
+        self._bar.close()
 
 
 def _fmt(v, unit_scale=1.0, digits=3):
@@ -283,41 +318,6 @@ def _twin_section(out: Path, bar) -> list[str]:
     return lines
 
 
-class _Progress:
-    """The bar of ``reproduce``: every section owns a fixed share of the steps, so the bar ends at its total.
-
-    A section that reports fewer steps than its share is completed when it
-    ends; one that reports more does not run into the next section's share.
-    """
-
-    SECTIONS = {"fig1": 4, "stability": 3, "twin": 2, "experiments": 4}
-
-    def __init__(self, *, enabled: bool) -> None:
-        self.total = sum(self.SECTIONS.values())
-        self.n = 0
-        self._end = 0
-        self._bar = tqdm(total=self.total, desc="reproduce", unit="step", disable=not enabled)
-
-    @contextmanager
-    def section(self, name: str):
-        """Run one section; on leaving it, the bar stands at the end of its share."""
-        self._end = min(self.total, self._end + self.SECTIONS[name])
-        yield self
-        self.update(self._end - self.n)
-
-    def update(self, n: int = 1) -> None:
-        n = min(n, self._end - self.n)
-        if n > 0:
-            self.n += n
-            self._bar.update(n)
-
-    def set_postfix_str(self, text: str) -> None:
-        self._bar.set_postfix_str(text)
-
-    def close(self) -> None:
-        self._bar.close()
-
-
 def reproduce(out_dir, *, progress: bool = True) -> Path:
     """Compute every reproduced figure into ``out_dir``; returns the path of ``report.md``."""
     out = Path(out_dir)
@@ -331,20 +331,20 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
     ]
     panels = []
     bar = _Progress(enabled=progress)
-    with bar.section("fig1"):
-        for name, fn in jobs:
-            bar.set_postfix_str(name)
-            panel = fn()
-            plot_panel(panel, out / f"{name}.png")
-            _write_panel_csv(panel, out / f"{name}.csv")
-            panels.append(panel)
-            bar.update()
-    with bar.section("stability"):
-        stability_lines, claims_hold, numbers = _stability_section(out, bar)
-    with bar.section("twin"):
-        twin_lines = _twin_section(out, bar)
-    with bar.section("experiments"):
-        exp_lines, verdicts = experiments_section(out, bar)
+    bar.section("fig1")
+    for name, fn in jobs:
+        bar.set_postfix_str(name)
+        panel = fn()
+        plot_panel(panel, out / f"{name}.png")
+        _write_panel_csv(panel, out / f"{name}.csv")
+        panels.append(panel)
+        bar.update()
+    bar.section("stability")
+    stability_lines, claims_hold, numbers = _stability_section(out, bar)
+    bar.section("twin")
+    twin_lines = _twin_section(out, bar)
+    bar.section("experiments")
+    exp_lines, verdicts = experiments_section(out, bar)
     verdicts = static_verdicts(numbers, claims_hold) + verdicts
     bar.close()
     elapsed = time.perf_counter() - start
