@@ -19,7 +19,7 @@ def write_csv(columns: dict, path, *, float_format: str = ".9g") -> Path:
         wr = csv.writer(fh)
         wr.writerow(names)
         for row in zip(*(columns[n] for n in names)):
-            wr.writerow([str(v) if isinstance(v, Integral) else format(v, float_format) for v in row])
+            wr.writerow([str(v) if isinstance(v, (Integral, str)) else format(v, float_format) for v in row])
     return path
 
 

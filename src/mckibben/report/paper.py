@@ -23,8 +23,10 @@ from ..experiments import section3 as s3
 from ..experiments import stability as stab
 from ..experiments import twin as etwin
 from .figures import (
+    paper_figure,
     plot_friction_fit,
     plot_perturbation,
+    plot_sine_errors,
     plot_sine_experiment,
     plot_step_experiment,
 )
@@ -304,7 +306,7 @@ def _fig4_part(out: Path, bar) -> tuple[list[str], list[Verdict]]:
     bar.set_postfix_str("Fig. 4")
     f4 = eid.fig4()
     plot_friction_fit(f4.fit, out / "fig4a.png", normal_force_N=f4.normal_force_N,
-                      title="Fig. 4a (method, on synthetic data): rayon sleeve sliding over itself, 40 kg")
+                      title=paper_figure("fig4a").title + "\n(the method, on synthetic data, 40 kg)", data_csv=True)
     eid.write_csv(f4.record.columns(), out / "fig4_record.csv")
     fit, truth = f4.fit, f4.record.truth
     lines = [
@@ -374,16 +376,16 @@ def _steps_part(out: Path, bar, summary: list[dict]):
         "rebound on recapture (mm) |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for ex, fig in ((long_, "fig6a"), (short, "fig6c"), (plastic, "fig7"), (metal, "fig8")):
+    for ex, fig in ((long_, "fig6a"), (short, "fig6c"), (plastic, "fig7a"), (metal, "fig8a")):
         plot_step_experiment(ex, out / f"{fig}.png")
-        closeup = {"fig6a": "fig6b", "fig6c": "fig6d", "fig7": "fig7b", "fig8": "fig8b"}[fig]
+        closeup = {"fig6a": "fig6b", "fig6c": "fig6d", "fig7a": "fig7b", "fig8a": "fig8b"}[fig]
         plot_step_experiment(ex, out / f"{closeup}.png", closeup=True)
         for r in ex.runs:
             line, row = _step_row(ex, fig, r)
             lines.append(line)
             summary.append(row)
     lines += [""]
-    for fig in ("fig6a", "fig6b", "fig6c", "fig6d", "fig7", "fig7b", "fig8", "fig8b"):
+    for fig in ("fig6a", "fig6b", "fig6c", "fig6d", "fig7a", "fig7b", "fig8a", "fig8b"):
         lines += [f"![{fig}]({fig}.png)", ""]
     bar.update()
     return lines, step_verdicts(long_, short, plastic, metal)
@@ -514,10 +516,9 @@ def _sine_part(out: Path, bar, summary: list[dict]):
     f9 = s3.fig9a()
     f10p, f10m = s3.fig10()
     plot_sine_experiment(f9, out / "fig9a.png")
-    plot_sine_experiment(f10p, out / "fig10a.png")
-    plot_sine_experiment(f10m, out / "fig10b.png")
-    plot_sine_experiment(f10p, out / "fig10c_plastic.png", errors=True)
-    plot_sine_experiment(f10m, out / "fig10c_metal.png", errors=True)
+    plot_sine_experiment(f10p, out / "fig10a.png", load_kg=1.0)
+    plot_sine_experiment(f10m, out / "fig10b.png", load_kg=1.0)
+    plot_sine_errors((f10p, f10m), out / "fig10c.png")
     lines = [
         "### Figs. 9a, 10a-c: sinusoid tracking",
         "",
@@ -545,7 +546,7 @@ def _sine_part(out: Path, bar, summary: list[dict]):
                                 else float("nan"), recapture_rebound_mm=float("nan"),
                                 worst_overshoot_pct=r.segments.summary.worst_overshoot_pct))
     lines += [""]
-    for fig in ("fig9a", "fig10a", "fig10b", "fig10c_plastic", "fig10c_metal"):
+    for fig in ("fig9a", "fig10a", "fig10b", "fig10c"):
         lines += [f"![{fig}]({fig}.png)", ""]
     bar.update()
     return lines, sine_verdicts(f9, f10p, f10m), (f9, f10p, f10m)
@@ -605,12 +606,12 @@ def _perturbation_part(out: Path, bar, sines):
         "swings > 2 mm | decay ratio | extra landings on the rest stop | stable |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for p, fig in zip(perts, ("fig9b", "fig10d_plastic", "fig10d")):
+    for p, fig in zip(perts, ("fig9b", "perturbation_plastic", "fig10d")):
         plot_perturbation(p, out / f"{fig}.png")
         rec = "-" if p.recovery_s is None else f"{p.recovery_s:.2f}"
         lines.append(f"| {p.preset} | {p.load_kg:g} | {p.peak_after_release_m * 1e3:.1f} | {rec} | "
                      f"{p.swings} | {p.decay_ratio:.2f} | {p.extra_rest_landings} | {'yes' if p.stable else 'no'} |")
-    lines += ["", "![fig9b](fig9b.png)", "", "![fig10d](fig10d.png)", "", "![fig10d_plastic](fig10d_plastic.png)", ""]
+    lines += ["", "![fig9b](fig9b.png)", "", "![fig10d](fig10d.png)", "", "![plastic](perturbation_plastic.png)", ""]
     bar.update()
     return lines, perturbation_verdicts(perts)
 

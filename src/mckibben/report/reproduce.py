@@ -18,6 +18,42 @@ from .paper import experiments_section, fig1_verdicts, static_verdicts, verdict_
 __all__ = ["reproduce"]
 
 
+class _Progress:
+    """The bar of ``reproduce``: every section owns a fixed share of the steps, so the bar ends at its total.
+
+    A section that reports fewer steps than its share is completed when the
+    next one starts (or at ``close``); one that reports more does not run
+    into the next section's share.
+    """
+
+    SECTIONS = {"fig1": 4, "stability": 3, "twin": 2, "experiments": 4}
+
+    def __init__(self, *, enabled: bool) -> None:
+        self.total = sum(self.SECTIONS.values())
+        self.n = 0
+        self._end = 0
+        self._bar = tqdm(total=self.total, desc="reproduce", unit="step", disable=not enabled)
+
+    def section(self, name: str) -> None:
+        """Start section ``name``: the bar first moves to the end of the previous section's share."""
+        self.update(self._end - self.n)
+        self._end = min(self.total, self._end + self.SECTIONS[name])
+
+    def update(self, n: int = 1) -> None:
+        n = min(n, self._end - self.n)
+        if n > 0:
+            self.n += n
+            self._bar.update(n)
+
+    def set_postfix_str(self, text: str) -> None:
+        self._bar.set_postfix_str(text)
+
+    def close(self) -> None:
+        """Complete the last section and close the bar."""
+        self.update(self._end - self.n)
+        self._bar.close()
+
+
 def _fmt(v, unit_scale=1.0, digits=3):
     if v is None:
         return "not settled"
@@ -65,8 +101,9 @@ def _num(v, digits=1):
 def _write_map_csv(maps, path: Path) -> None:
     with path.open("w", newline="") as fh:
         wr = csv.writer(fh)
-        wr.writerow(["friction", "sweep", "load_ratio", "x_d_m", "lag_s", "ki_paper", "ki_linear_no_lag",
-                     "ki_linear", "ki_simulated", "simulated_non_monotone"])
+        wr.writerow(["friction", "sweep", "load_ratio", "x_d_m", "lag_s", "ki_paper_per_m_s",
+                     "ki_linear_no_lag_per_m_s", "ki_linear_per_m_s", "ki_simulated_per_m_s",
+                     "simulated_non_monotone"])
         for m in maps:
             for sweep, rows in (("load", m.versus_load), ("x_d", m.versus_xd)):
                 for r in rows:
@@ -113,7 +150,7 @@ def _stability_section(out: Path, bar) -> list[str]:
     bar.set_postfix_str("k_I = 363 runs")
     near = stab.near_paper_bound()
     plot_near_bound(near, out / "stability_near_363.png", x_max=fig1.SECTION22["x_max"],
-                    title=f"viscous, r_M = 0.1, k_I = Eq. (17) = {nums.eq17:.1f} 1/(m s)")
+                    detail=f"viscous, r_M = 0.1, k_I = Eq. (17) = {nums.eq17:.1f} 1/(m s)")
     bar.update()
     crit = tab_v[0].simulated.criterion
     lines = [
@@ -264,9 +301,9 @@ def _twin_section(out: Path, bar) -> list[str]:
                 f"{m.steady_state_error_m * 1e3:.3f} | {_fmt(ts.acceptable)} | {m.stick_slip_transitions} |"
             )
     plot_twin_steps(robust["rayon"], out / "twin_rayon_steps.png",
-                    title=f"rayon twin, 2 -> 9 cm, k_I = {tuned['rayon'].k_i:.1f} bar/(m s) for every load")
+                    detail=f"2 -> 9 cm, k_I = {tuned['rayon'].k_i:.1f} bar/(m s) for every load")
     plot_twin_steps(robust["metal"], out / "twin_metal_steps.png",
-                    title=f"metal twin, 1 -> 5 cm, k_I = {tuned['metal'].k_i:.1f} bar/(m s) for every load")
+                    detail=f"1 -> 5 cm, k_I = {tuned['metal'].k_i:.1f} bar/(m s) for every load")
     bar.update()
     lines += [
         "",
@@ -293,7 +330,8 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
         ("fig1d", fig1.fig1d),
     ]
     panels = []
-    bar = tqdm(total=len(jobs) + 10, desc="reproduce", unit="step", disable=not progress)
+    bar = _Progress(enabled=progress)
+    bar.section("fig1")
     for name, fn in jobs:
         bar.set_postfix_str(name)
         panel = fn()
@@ -301,8 +339,11 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
         _write_panel_csv(panel, out / f"{name}.csv")
         panels.append(panel)
         bar.update()
+    bar.section("stability")
     stability_lines, claims_hold, numbers = _stability_section(out, bar)
+    bar.section("twin")
     twin_lines = _twin_section(out, bar)
+    bar.section("experiments")
     exp_lines, verdicts = experiments_section(out, bar)
     verdicts = fig1_verdicts(panels) + static_verdicts(numbers, claims_hold) + verdicts
     bar.close()
@@ -318,6 +359,11 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
         "",
         "t95: time after which |x - x_d| stays within 5 % of the step. "
         "Overshoot: % of the step.",
+        "",
+        "Each figure is named after the paper's figure it reproduces (`fig6b.png` is Fig. 6b; the paper's "
+        "text calls the error comparison Fig. 10b, its caption 10c, which we follow) and its data lie beside "
+        "it in the CSV of the same name, the unit in every column name. Figures the paper does not have say "
+        "so in their title.",
         "",
         "## Paper vs ours",
         "",
