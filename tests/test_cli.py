@@ -17,8 +17,8 @@ def test_simulate_json(capsys):
 
 
 def test_simulate_every_flag(tmp_path, capsys):
-    argv = ["simulate", "--friction", "coulomb", "--ki", "8", "--xd", "0.06", "--xmax", "0.1",
-            "--load-ratio", "0.12", "--mass-ratio", "0.04", "--viscous-ratio", "0.4",
+    argv = ["simulate", "--friction", "textile", "--ki", "8", "--xd", "0.06", "--xmax", "0.1",
+            "--load-ratio", "0.12", "--mass-ratio", "0.04",
             "--fs-ratio", "0.05", "--fk-ratio", "0.5", "--vk", "0.1", "--lag", "0.02",
             "--lag-on", "reference", "--t-end", "4", "--dt", "0.002", "--json",
             "--csv", str(tmp_path / "r.csv"), "--plot", str(tmp_path / "r.png")]
@@ -55,10 +55,8 @@ def test_bad_input_is_one_line_exit_2(argv, msg, capsys):
     _one_line_exit_2(["simulate", *argv], msg, capsys)
 
 
-def test_argparse_rejects_non_numbers_with_exit_2():
-    with pytest.raises(SystemExit) as exc:
-        main(["simulate", "--ki", "abc"])
-    assert exc.value.code == 2
+def test_argparse_rejects_non_numbers_with_exit_2(capsys):
+    _one_line_exit_2(["simulate", "--ki", "abc"], "argument --ki: invalid float value: 'abc'", capsys)
 
 
 def test_reproduce_writes_figures_and_report(tmp_path, capsys):
@@ -82,8 +80,7 @@ def test_reproduce_writes_figures_and_report(tmp_path, capsys):
     assert len(rows) > 40
 
 
-STABILITY_KEYS = {"ki_max_eq17", "ki_lim_eq18", "ki_max_eq21", "ki_lim_eq22", "ki_max_linear",
-                  "ki_max_simulated", "poles"}
+STABILITY_KEYS = {"ki_max_eq17", "ki_lim_eq18", "ki_max_linear", "ki_max_simulated", "poles"}
 
 
 def test_stability_json(capsys):
@@ -91,7 +88,7 @@ def test_stability_json(capsys):
     out = json.loads(capsys.readouterr().out)
     assert STABILITY_KEYS <= set(out)
     assert round(out["ki_max_eq17"]) == 363 and round(out["ki_lim_eq18"], 1) == 24.5
-    assert round(out["ki_lim_eq22"], 1) == 9.8
+    assert "ki_max_eq21" not in out and "ki_lim_eq22" not in out  # textile bounds: not for viscous damping
     assert out["ki_max_simulated"] is None
     assert out["ki_max_linear_no_lag"] == pytest.approx(out["ki_max_eq17"], rel=1e-9)
     assert out["ki_max_linear"] < 0.7 * out["ki_max_eq17"]  # the lag T = 0.05 s
@@ -119,7 +116,7 @@ def test_stability_text_output(capsys):
     "argv, msg",
     BAD_MODEL_INPUT + [
         (["--xd", "0.095"], "cannot be held with 0 < u < 1"),
-        (["--reference", "step:0.05"], "`--reference` is not used by `stability`"),
+        (["--reference", "step:0.05"], "unrecognized arguments: --reference step:0.05"),
         (["--simulate", "--band", "0"], "`band` must be > 0; got 0"),
     ],
 )
@@ -199,3 +196,44 @@ def test_identify_bad_csv_is_one_line(tmp_path, capsys):
     f = tmp_path / "bad.csv"
     f.write_text("t,x\n1,2\n")
     _one_line_exit_2(["identify", "friction", str(f)], "missing column(s) 'force_N'", capsys)
+
+
+@pytest.mark.parametrize(
+    "friction, present, absent",
+    [
+        ("viscous", {"ki_max_eq17", "ki_lim_eq18"}, {"ki_max_eq21", "ki_lim_eq22"}),
+        ("textile", {"ki_max_eq21", "ki_lim_eq22"}, {"ki_max_eq17", "ki_lim_eq18"}),
+        ("coulomb", {"ki_max_eq21", "ki_lim_eq22"}, {"ki_max_eq17", "ki_lim_eq18"}),
+        ("none", set(), {"ki_max_eq17", "ki_lim_eq18", "ki_max_eq21", "ki_lim_eq22"}),
+    ],
+)
+def test_stability_reports_only_the_bounds_of_its_law(friction, present, absent, capsys):
+    assert main(["stability", "--friction", friction, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert present <= set(out) and not absent & set(out)
+    assert "Eq. (" in out["paper_bounds"]
+    if friction == "textile":
+        assert round(out["ki_lim_eq22"], 2) == 9.81  # Section 2.3: 9.81 for the textile defaults
+
+
+def test_stability_help_offers_only_what_applies(capsys):
+    assert main(["stability", "--help"]) == 0
+    text = capsys.readouterr().out
+    assert "--reference" not in text and "--plant" not in text and "twin" not in text
+    assert "--simulate" in text and "--band" in text
+
+
+def test_version_comes_from_the_package_metadata(capsys):
+    from importlib.metadata import version
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"mckibben {version('mckibben')}"
+
+
+def test_simulate_plot_without_ki_uses_the_default_gain(tmp_path, capsys):
+    png = tmp_path / "run.png"
+    assert main(["simulate", "--t-end", "1", "--plot", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    png2 = tmp_path / "twin.png"
+    assert main(["simulate", "--plant", "twin", "--t-end", "1", "--plot", str(png2)]) == 0
+    assert png2.read_bytes()[:4] == b"\x89PNG"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 
@@ -15,36 +16,74 @@ from .errors import MckibbenError
 __all__ = ["main", "build_parser"]
 
 
-def _model_flags(p: argparse.ArgumentParser, *, t_end: float = 10.0) -> None:
+_MODEL_DEFAULTS = {"xmax": 0.1, "load_ratio": 0.1, "mass_ratio": 0.05, "viscous_ratio": 0.5,
+                   "fs_ratio": 0.1, "fk_ratio": 0.7, "vk": 0.15}
+"""Defaults of the phenomenological model flags (Section 2.2); the flags default to None so that a flag
+that does not apply can be refused instead of ignored."""
+_LAW_FLAGS = {"viscous_ratio": ("viscous",), "fs_ratio": ("textile", "coulomb"), "fk_ratio": ("textile",),
+              "vk": ("textile",)}
+"""The friction laws each law-specific flag applies to (see MusclePlant.from_ratios)."""
+
+
+def _model_flags(p: argparse.ArgumentParser, *, t_end: float = 10.0, reference: bool = True,
+                 twin: bool = True, horizon_of: str | None = None) -> None:
+    """Model, controller and reference flags; ``horizon_of`` names the option the horizon flags serve."""
     g = p.add_argument_group("model (Section 2.2 defaults)")
     g.add_argument("--friction", choices=("none", "viscous", "textile", "coulomb"), default="viscous",
                    help="damping law (default: viscous)")
-    g.add_argument("--xmax", type=float, default=0.1, help="maximum contraction x_max, m (0.1)")
-    g.add_argument("--load-ratio", type=float, default=0.1, help="r_M = M g / F_max (0.1)")
-    g.add_argument("--mass-ratio", type=float, default=0.05, help="r_m = m g / F_max (0.05)")
-    g.add_argument("--viscous-ratio", type=float, default=0.5, help="f_v / F_max, s/m (0.5)")
-    g.add_argument("--fs-ratio", type=float, default=0.1, help="F_s / F_max, textile/coulomb (0.1)")
-    g.add_argument("--fk-ratio", type=float, default=0.7, help="F_k / F_max, textile (0.7)")
-    g.add_argument("--vk", type=float, default=0.15, help="speed constant v_k, m/s (0.15)")
+    g.add_argument("--xmax", type=float, default=None, help="maximum contraction x_max, m (0.1)")
+    g.add_argument("--load-ratio", type=float, default=None, help="r_M = M g / F_max (0.1)")
+    g.add_argument("--mass-ratio", type=float, default=None, help="r_m = m g / F_max (0.05)")
+    g.add_argument("--viscous-ratio", type=float, default=None, help="f_v / F_max, s/m, viscous (0.5)")
+    g.add_argument("--fs-ratio", type=float, default=None, help="F_s / F_max, textile/coulomb (0.1)")
+    g.add_argument("--fk-ratio", type=float, default=None, help="F_k / F_max, textile (0.7)")
+    g.add_argument("--vk", type=float, default=None, help="speed constant v_k, m/s, textile (0.15)")
     c = p.add_argument_group("controller")
     c.add_argument("--ki", type=float, default=None,
                    help="integral gain k_I: 1/(m s) for the phenomenological plant (10); "
-                        "bar/(m s) for --plant twin (default: the preset's tuned gain)")
+                        "bar/(m s) for --plant twin (default: the preset's tuned gain)" if twin else
+                        "integral gain k_I, 1/(m s) (10)")
     c.add_argument("--lag", type=float, default=None,
                    help="first-order lag T, s (0.05; 0 = none; the twin's default is 0: "
-                        "its converter has its own dynamics)")
-    c.add_argument("--lag-on", choices=("control", "reference"), default="control",
+                        "its converter has its own dynamics)" if twin else
+                        "first-order lag T, s (0.05; 0 = none)")
+    c.add_argument("--lag-on", choices=("control", "reference"), default=None,
                    help="where the lag acts (default: control)")
     c.add_argument("--anti-windup", action="store_true", help="conditional integration")
     c.add_argument("--period", type=float, default=None,
                    help="sampled controller period, s (default: continuous)")
     r = p.add_argument_group("reference and horizon")
     r.add_argument("--xd", type=float, default=0.07, help="step target x_d, m (0.07)")
-    r.add_argument("--reference", default=None,
-                   help="instead of --xd: step:X | step:X0:X1[:T] | steps:T0=X0,T1=X1,... | "
-                        "sine:OFFSET:AMP:FREQ (m, s, Hz)")
-    r.add_argument("--t-end", type=float, default=t_end, help=f"horizon, s ({t_end:g})")
-    r.add_argument("--dt", type=float, default=1e-3, help="output step, s (0.001)")
+    if reference:
+        r.add_argument("--reference", default=None,
+                       help="instead of --xd: step:X | step:X0:X1[:T] | steps:T0=X0,T1=X1,... | "
+                            "sine:OFFSET:AMP:FREQ (m, s, Hz)")
+    if horizon_of is None:
+        r.add_argument("--t-end", type=float, default=t_end, help=f"horizon, s ({t_end:g})")
+        r.add_argument("--dt", type=float, default=1e-3, help="output step, s (0.001)")
+    else:
+        r.add_argument("--t-end", type=float, default=None, help=f"horizon of {horizon_of}, s ({t_end:g})")
+        r.add_argument("--dt", type=float, default=None, help=f"output step of {horizon_of}, s (0.001)")
+
+
+def _model_values(args, *, twin: bool) -> None:
+    """Refuse model flags that do not apply to the chosen plant or friction law; fill in the defaults."""
+    from .errors import ParameterError
+
+    for name, default in _MODEL_DEFAULTS.items():
+        flag = "--" + name.replace("_", "-")
+        given = getattr(args, name) is not None
+        if given and twin:
+            raise ParameterError(f"`{flag}` does not apply to --plant twin: the preset or --file sets the muscle")
+        laws = _LAW_FLAGS.get(name)
+        if given and laws and args.friction not in laws:
+            raise ParameterError(f"`{flag}` applies to the {'/'.join(laws)} law only; got --friction {args.friction}")
+        if not given:
+            setattr(args, name, default)
+    if twin and args.lag_on is not None:
+        raise ParameterError("`--lag-on` does not apply to --plant twin: its lag acts on the control")
+    if args.lag_on is None:
+        args.lag_on = "control"
 
 
 def _twin_flags(p: argparse.ArgumentParser) -> None:
@@ -58,12 +97,30 @@ def _twin_flags(p: argparse.ArgumentParser) -> None:
     t.add_argument("--load-kg", type=float, default=1.0, help="load on the chain, kg (1)")
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line (the usage is one ``--help`` away)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
+def _version() -> str:
+    """The installed package's version (its metadata), or a note when it is not installed."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("mckibben")
+    except PackageNotFoundError:
+        return "(not installed: no package metadata)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``mckibben`` command."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="mckibben",
         description="Single-integral-action control of McKibben muscles (Tondu 2014).",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     sim = sub.add_parser("simulate", help="simulate one closed-loop run")
@@ -77,14 +134,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     stab = sub.add_parser(
         "stability",
-        help="gain bounds: the paper's Eq. (17), (18), (21), (22), the exact linearisation, "
-             "and (--simulate) the simulated bound",
+        help="gain bounds: the paper's Eq. (17)-(18) (viscous) or (21)-(22) (textile, coulomb), the exact "
+             "linearisation, and (--simulate) the simulated bound",
     )
-    _model_flags(stab, t_end=60.0)
+    _model_flags(stab, t_end=60.0, reference=False, twin=False, horizon_of="--simulate")
     stab.add_argument("--simulate", action="store_true",
                       help="also find the largest k_I whose simulated step settles (bisection)")
-    stab.add_argument("--band", type=float, default=0.02,
-                      help="settling band, fraction of the step (0.02), over the last 25 %% of --t-end")
+    stab.add_argument("--band", type=float, default=None,
+                      help="settling band of --simulate, fraction of the step (0.02), over the last 25 %% of --t-end")
     stab.add_argument("--json", action="store_true", help="print one JSON object")
 
     swp = sub.add_parser("sweep", help="grid or Monte Carlo sweep of step responses: metrics table + heat maps")
@@ -208,7 +265,7 @@ def _controller(args):
 def _rig(args):
     from .models.presets import load_file, load_preset
 
-    if args.file:
+    if args.file is not None:
         return load_file(args.file)
     return load_preset(args.preset or "rayon")
 
@@ -236,26 +293,28 @@ def _twin_setup(args):
 
 def _simulate(args) -> int:
     from .analysis.metrics import step_metrics
-    from .control.reference import Step, parse_reference
+    from .control.reference import AliasingWarning, Step, check_sampling, parse_reference
     from .sim.engine import simulate
 
     from .control.reference import StepSequence
 
     rig = None
+    _model_values(args, twin=args.plant == "twin")
     if args.plant == "twin":
         rig, plant, ctl = _twin_setup(args)
     else:
-        if args.preset or args.file:
+        if args.preset is not None or args.file is not None:
             from .errors import ParameterError
 
             raise ParameterError("`--preset`/`--file` need --plant twin")
         plant = _plant(args)
         ctl = _controller(args)
-    ref = parse_reference(args.reference) if args.reference else Step(args.xd)
+    ref = parse_reference(args.reference) if args.reference is not None else Step(args.xd)
     import warnings
 
-    with warnings.catch_warnings(record=True):
+    with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
+        check_sampling(ref, dt=args.dt, period=ctl.period)
         res = simulate(plant, ctl, ref, t_end=args.t_end, dt=args.dt, method=args.method)
     target = float(ref.value(args.t_end))
     x_start, t_step = None, 0.0
@@ -295,7 +354,8 @@ def _simulate(args) -> int:
     if args.plot:
         from .report.figures import plot_result
 
-        plot_result(res, args.plot, title=f"{args.friction}, k_I = {args.ki:g}")
+        label = f"twin {rig.name}, k_I = {ctl.k_i:g} bar/(m s)" if rig else f"{args.friction}, k_I = {ctl.k_i:g}"
+        plot_result(res, args.plot, title=label)
     if args.json:
         print(json.dumps(out))
     else:
@@ -304,6 +364,9 @@ def _simulate(args) -> int:
                 print(f"{k:24s} {v}")
     for w in res.warnings:
         print(f"mckibben: warning: {w}", file=sys.stderr)
+    for w in caught:
+        if issubclass(w.category, AliasingWarning):
+            print(f"mckibben: warning: {w.message}", file=sys.stderr)
     return 0
 
 
@@ -311,8 +374,11 @@ def _sweep(args) -> int:
     from .errors import ParameterError
     from .experiments.sweep import SweepSpec, parse_dist, parse_grid, run_sweep
 
-    if args.reference:
+    if args.reference is not None:
         raise ParameterError("`--reference` is not used by `sweep`: every run is a step to --xd")
+    _model_values(args, twin=args.plant == "twin")
+    if args.plant == "twin" and (args.lag is not None or args.anti_windup):
+        raise ParameterError("`--lag`/`--anti-windup` do not apply to a twin sweep: it runs the preset's controller")
     if args.chunk < 1:
         raise ParameterError(f"`--chunk` must be >= 1; got {args.chunk}")
     grids = {}
@@ -338,9 +404,10 @@ def _sweep(args) -> int:
                 "anti-windup": args.anti_windup}
     spec = SweepSpec(plant=args.plant, base=base, grids=grids, dists=dists, samples=args.samples, seed=args.seed,
                      t_end=args.t_end, dt=args.dt, chunk=args.chunk)
-    executor = "dask" if (args.scheduler or args.dask_local) else "local"
+    executor = "dask" if (args.scheduler is not None or args.dask_local is not None) else "local"
     res = run_sweep(spec, args.out, executor=executor, scheduler=args.scheduler,
-                    dask_workers=args.dask_local or 2, progress=not args.no_progress, fmt=args.format)
+                    dask_workers=2 if args.dask_local is None else args.dask_local,
+                    progress=not args.no_progress, fmt=args.format)
     n = len(res.table["run"])
     print(f"{n} runs ({res.computed_chunks} chunks computed, {res.reused_chunks} reused) in {res.elapsed_s:.1f} s; "
           f"settled {np.nanmean(res.table['settled']) * 100:.1f} %")
@@ -426,10 +493,14 @@ def _stability(args) -> int:
 
     from .analysis import simbound, stability as st
 
-    if args.reference:
-        from .errors import ParameterError
+    from .errors import ParameterError
 
-        raise ParameterError("`--reference` is not used by `stability`: the bounds are about a step to --xd")
+    _model_values(args, twin=False)
+    for name, default in (("t_end", 60.0), ("band", 0.02), ("dt", 1e-3)):
+        if getattr(args, name) is not None and not args.simulate:
+            raise ParameterError(f"`--{name.replace('_', '-')}` applies only with --simulate (the simulated bound)")
+        if getattr(args, name) is None:
+            setattr(args, name, default)
     plant = _plant(args)
     ctl = _controller(args)
     x_d = args.xd
@@ -442,10 +513,7 @@ def _stability(args) -> int:
         "lag_on": ctl.lag_on,
         "period_s": ctl.period,
         "u_d": lin.u_d,
-        "ki_max_eq17": st.ki_max_eq17(_plant(args, "viscous"), x_d),
-        "ki_lim_eq18": st.ki_lim_eq18(_plant(args, "viscous")),
-        "ki_max_eq21": st.ki_max_eq21(_plant(args, "textile"), x_d),
-        "ki_lim_eq22": st.ki_lim_eq22(_plant(args, "textile")),
+        **_paper_bounds(st, plant, x_d),
         "ki_max_linear": st.ki_max_linear(plant, ctl, x_d),
         "ki_max_linear_no_lag": st.ki_max_linear(plant, dataclasses.replace(ctl, lag=0.0), x_d),
         "ki_max_simulated": None,
@@ -477,6 +545,26 @@ def _stability(args) -> int:
                 print(f"{k:28s} {v}")
         print(f"{'poles':28s} " + ", ".join(f"{p:.6g}" for p in lin.poles))
     return 0
+
+
+def _paper_bounds(st, plant, x_d: float) -> dict:
+    """The paper's closed-form bounds that apply to the plant's friction law, 1/(m s) (Section 2.3).
+
+    Eq. (17)-(18) are derived for viscous damping, Eq. (21)-(22) for the textile (stiction) law, which
+    the Coulomb law is with F_k = F_s; no closed form covers the undamped plant.
+
+    References
+    ----------
+    Tondu 2014, Eq. (17), (18), (21), (22).
+    """
+    law = plant.damping.name
+    if law == "viscous":
+        return {"paper_bounds": "Eq. (17)-(18), viscous damping",
+                "ki_max_eq17": st.ki_max_eq17(plant, x_d), "ki_lim_eq18": st.ki_lim_eq18(plant)}
+    if law in ("textile", "coulomb"):
+        return {"paper_bounds": f"Eq. (21)-(22), textile friction{' with F_k = F_s' if law == 'coulomb' else ''}",
+                "ki_max_eq21": st.ki_max_eq21(plant, x_d), "ki_lim_eq22": st.ki_lim_eq22(plant)}
+    return {"paper_bounds": "none: Eq. (17)-(18) need viscous damping, Eq. (21)-(22) textile friction"}
 
 
 def _finite(o):
@@ -637,9 +725,48 @@ def _reproduce(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the exit status (2 for invalid input)."""
+    """Entry point; returns the exit status.
+
+    0 on success (and for ``--help``/``--version``), 2 for invalid input (one line on stderr), 3 for a
+    rig run stopped by a fault, 130 when interrupted (Ctrl-C), 141 when the reader of stdout went away
+    (``| head``): the output is dropped quietly, as Unix tools do.
+    """
+    try:
+        return _main(argv)
+    except BrokenPipeError:
+        _drop_stdout()
+        return 128 + 13  # SIGPIPE
+
+
+def _drop_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's final flush cannot fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # stdout without a file descriptor (captured in process)
+        pass
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error already printed on one line
+        return exc.code if isinstance(exc.code, int) else 0
+    try:
+        return _dispatch(args)
+    except KeyboardInterrupt as exc:
+        print(f"mckibben: {str(exc) or 'interrupted'}", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        raise
+    except OSError as exc:  # an output path the library did not check first
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"mckibben: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+
+
+def _dispatch(args) -> int:
     try:
         if args.command == "simulate":
             return _simulate(args)

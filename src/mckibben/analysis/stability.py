@@ -160,6 +160,8 @@ def paper_polynomial(plant: MusclePlant, k_i: float, x_d: float) -> np.ndarray:
     integral = u_d / k_i
     b = k_i * integral * f_max / (mass * plant.x_max)
     c = k_i * f_max / mass * (1.0 - x_d / plant.x_max)
+    if not math.isfinite(c):
+        raise ParameterError(f"`k_i` = {k_i:g} 1/(m s) is too large: Eq. (13)'s constant term overflows")
     return np.array([1.0, a, b, c])
 
 
@@ -442,6 +444,14 @@ class Linearisation:
     x_d: float
     u_d: float
     period: float | None = None
+
+    def __post_init__(self) -> None:
+        # A finite but extreme gain (k_I ~ 1e308) makes the finite differences overflow.
+        if not (np.all(np.isfinite(self.a)) and np.all(np.isfinite(self.b))):
+            raise ParameterError(
+                f"`k_i` = {self.k_i:g} is too large to linearise the loop at x_d = {self.x_d:g} m "
+                "(the Jacobian overflows); use a gain within a few decades of the bounds"
+            )
 
     @property
     def sampled(self) -> bool:

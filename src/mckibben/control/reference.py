@@ -9,12 +9,13 @@ Every reference is a frozen object with a vectorised, right-continuous
 from __future__ import annotations
 
 from dataclasses import dataclass
+import warnings
 from typing import Callable
 
 import numpy as np
 
 from .._validate import validate_finite, validate_nonnegative, validate_positive
-from ..errors import ParameterError
+from ..errors import MckibbenError, ParameterError
 
 __all__ = [
     "Step",
@@ -24,7 +25,13 @@ __all__ = [
     "CallableReference",
     "as_reference",
     "parse_reference",
+    "AliasingWarning",
+    "check_sampling",
 ]
+
+
+class AliasingWarning(MckibbenError, UserWarning):
+    """A reference changes faster than the output or the controller samples it."""
 
 
 @dataclass(frozen=True)
@@ -212,3 +219,38 @@ def parse_reference(text: str) -> Reference:
         f"`reference` must look like step:X, step:X0:X1[:T], steps:T0=X0,T1=X1,... "
         f"or sine:OFFSET:AMPLITUDE:FREQ; got {text!r}"
     )
+
+
+def check_sampling(ref, *, dt: float, period: float | None = None) -> None:
+    """Warn when a sinusoidal reference lies at or above the Nyquist frequency of its sampling.
+
+    The output is recorded every ``dt`` (s) and a sampled controller reads
+    the reference every ``period`` (s); a sine of frequency ``f >= 1/(2 h)``
+    (``h`` the coarser of the two) is aliased: the recorded or the
+    controlled reference is a slower, false sine.
+
+    Raises
+    ------
+    ParameterError
+        ``dt`` or ``period`` not a finite positive number.
+
+    Warns
+    -----
+    AliasingWarning
+        Naming the frequency, the Nyquist frequency and the step to use.
+    """
+    dt = validate_positive("dt", dt, "s")
+    steps = {"`dt`": dt}
+    if period is not None:
+        steps["`period`"] = validate_positive("period", period, "s")
+    if not isinstance(ref, Sinusoid):
+        return
+    name, h = max(steps.items(), key=lambda kv: kv[1])
+    nyquist = 0.5 / h
+    if ref.frequency >= nyquist:
+        warnings.warn(
+            f"reference frequency {ref.frequency:g} Hz is at or above the Nyquist frequency {nyquist:g} Hz of "
+            f"{name} = {h:g} s: the sampled reference is aliased; use a step below {0.5 / ref.frequency:g} s",
+            AliasingWarning,
+            stacklevel=2,
+        )
