@@ -7,15 +7,16 @@ import json
 from numbers import Integral
 from pathlib import Path
 
-__all__ = ["write_csv", "write_parquet"]
+from .errors import MckibbenError
+
+__all__ = ["write_csv", "write_parquet", "OutputError", "output_file", "output_dir"]
 
 
 def write_csv(columns: dict, path, *, float_format: str = ".9g") -> Path:
     """Columns (name -> sequence, equal lengths) as CSV with a header row; integers are written as such."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = output_file(path)
     names = list(columns)
-    with path.open("w", newline="") as fh:
+    with _open_output(path) as fh:
         wr = csv.writer(fh)
         wr.writerow(names)
         for row in zip(*(columns[n] for n in names)):
@@ -37,6 +38,63 @@ def write_parquet(columns: dict, path, *, metadata: dict | None = None) -> Path:
     table = pa.table({k: pa.array(v) for k, v in columns.items()})
     if metadata:
         table = table.replace_schema_metadata({k: json.dumps(v) for k, v in metadata.items()})
-    path = Path(path)
-    pq.write_table(table, path)
+    path = output_file(path)
+    try:
+        pq.write_table(table, path)
+    except OSError as exc:
+        raise OutputError(f"`path` cannot be written: {str(path)!r} ({exc.strerror or exc})") from None
     return path
+
+
+class OutputError(MckibbenError, OSError):
+    """An output path cannot be used: a folder where a file is wanted, a file where a folder is, unwritable."""
+
+
+def _path(path, name: str) -> Path:
+    if isinstance(path, str) and not path.strip():
+        raise OutputError(f"`{name}` must be a non-empty path; got {path!r}")
+    return Path(path)
+
+
+def output_file(path, *, name: str = "path") -> Path:
+    """Check that ``path`` can be written as a file and create its parent folders; returns it as a Path.
+
+    Raises
+    ------
+    OutputError
+        ``path`` is empty or a folder, or its parent cannot be created (a file in the way, no permission).
+    """
+    p = _path(path, name)
+    if p.is_dir():
+        raise OutputError(f"`{name}` must be a file path, not a folder; got {str(p)!r}")
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"`{name}` cannot be written: folder {str(p.parent)!r} cannot be created "
+                          f"({exc.strerror or exc})") from None
+    return p
+
+
+def output_dir(path, *, name: str = "out_dir") -> Path:
+    """Create the folder ``path`` (and its parents) if needed; returns it as a Path.
+
+    Raises
+    ------
+    OutputError
+        ``path`` is empty or an existing file, or the folder cannot be created.
+    """
+    p = _path(path, name)
+    if p.exists() and not p.is_dir():
+        raise OutputError(f"`{name}` must be a folder; got {str(p)!r}, an existing file")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"`{name}` cannot be created: {str(p)!r} ({exc.strerror or exc})") from None
+    return p
+
+
+def _open_output(path: Path):
+    try:
+        return path.open("w", newline="")
+    except OSError as exc:
+        raise OutputError(f"`path` cannot be written: {str(path)!r} ({exc.strerror or exc})") from None

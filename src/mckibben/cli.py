@@ -349,9 +349,9 @@ def _simulate(args) -> int:
             final_pressure_bar=float(p[-1]),
             max_pressure_bar=float(p.max()),
         )
-    if args.csv:
+    if args.csv is not None:
         res.to_csv(args.csv)
-    if args.plot:
+    if args.plot is not None:
         from .report.figures import plot_result
 
         label = f"twin {rig.name}, k_I = {ctl.k_i:g} bar/(m s)" if rig else f"{args.friction}, k_I = {ctl.k_i:g}"
@@ -409,6 +409,8 @@ def _sweep(args) -> int:
                     dask_workers=2 if args.dask_local is None else args.dask_local,
                     progress=not args.no_progress, fmt=args.format)
     n = len(res.table["run"])
+    if res.damaged_chunks:
+        print(f"mckibben: warning: {res.damaged_chunks} damaged chunk(s) in {args.out} computed again", file=sys.stderr)
     print(f"{n} runs ({res.computed_chunks} chunks computed, {res.reused_chunks} reused) in {res.elapsed_s:.1f} s; "
           f"settled {np.nanmean(res.table['settled']) * 100:.1f} %")
     for f in res.files:
@@ -464,7 +466,7 @@ def _identify(args) -> int:
             cols = idf.read_columns(args.data, ("t", "x", "force_N"), time_column="t")
             fit = idf.fit_friction(cols["t"], cols["x"], cols["force_N"], mass_kg=args.mass_kg,
                                    accel_tol=args.accel_tol, min_duration=args.min_duration)
-            if args.plot:
+            if args.plot is not None:
                 from .report.figures import plot_friction_fit
 
                 plot_friction_fit(fit, args.plot)
@@ -472,7 +474,7 @@ def _identify(args) -> int:
             cols = idf.read_columns(args.data, ("pressure_bar", "contraction", "force_N"))
             fit = idf.fit_static(cols["pressure_bar"], cols["contraction"], cols["force_N"],
                                  length_m=args.length, fix=args.fix)
-            if args.plot:
+            if args.plot is not None:
                 from .report.figures import plot_static_fit
 
                 plot_static_fit(fit, cols, args.plot)

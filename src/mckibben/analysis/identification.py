@@ -31,7 +31,7 @@ import numpy as np
 from scipy.special import stdtrit
 from scipy.optimize import least_squares
 
-from .._validate import validate_positive
+from .._validate import validate_interval, validate_nonnegative, validate_positive
 from ..errors import MckibbenError, ParameterError
 from ..models.mckibben import BAR, MAGIC_ANGLE_DEG
 
@@ -69,16 +69,27 @@ def read_columns(path, required: tuple[str, ...], *, time_column: str | None = N
     Raises
     ------
     DataError
-        Naming the file and the problem: unreadable, missing column, a
-        non-numeric or non-finite cell (row and column), fewer than
+        Naming the file and the problem: unreadable, not UTF-8 text, a last
+        row without its line end (a file cut while written), missing column,
+        a non-numeric or non-finite cell (row and column), fewer than
         :data:`MIN_POINTS` rows, or a time column that does not increase.
     """
+    if isinstance(path, str) and not path.strip():
+        raise DataError(f"`path` of a data file must be non-empty; got {path!r}")
     p = Path(path)
     try:
-        with p.open(newline="") as fh:
-            rows = list(csv.reader(fh))
+        text = p.read_text(encoding="utf-8-sig")
     except OSError as exc:
         raise DataError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise DataError(f"{p}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); expected a CSV") from None
+    if text and not text.endswith(("\n", "\r")):
+        n = text.count("\n") + 1
+        raise DataError(
+            f"{p}: row {n} has no line end, so the file may have been cut while written; "
+            "end the file with a newline if that row is complete"
+        )
+    rows = list(csv.reader(text.splitlines()))
     if not rows:
         raise DataError(f"{p}: empty file; expected a header row with {', '.join(required)}")
     header = [h.strip() for h in rows[0]]
@@ -238,6 +249,13 @@ def friction_segments(
     from scipy.signal import savgol_filter  # scipy.signal costs ~0.4 s to import: only when used
 
     t, x, force = _as_arrays(("t", "x", "force_N"), t, x, force)
+    if mass_kg is not None:
+        mass_kg = validate_nonnegative("mass_kg", mass_kg, "kg")
+    smooth_s = validate_positive("smooth_s", smooth_s, "s")
+    accel_tol = validate_positive("accel_tol", accel_tol, "m/s^2")
+    min_speed = validate_nonnegative("min_speed", min_speed, "m/s")
+    min_duration = validate_nonnegative("min_duration", min_duration, "s")
+    trim = validate_interval("trim", trim, 0.0, 0.5, open_hi=True)
     if np.any(np.diff(t) <= 0):
         raise DataError("`t` must increase strictly")
     dt = float(np.median(np.diff(t)))
@@ -402,7 +420,11 @@ def _parse_fix(fix) -> dict[str, float]:
         if name not in STATIC_PARAMETERS:
             allowed = ", ".join(STATIC_PARAMETERS)
             raise ParameterError(f"`fix` parameter must be one of {allowed}; got {name!r}")
-        out[name] = float(val)
+        if name == "alpha0_deg":
+            out[name] = validate_interval(f"fix {name}", val, 0.0, MAGIC_ANGLE_DEG, unit="deg",
+                                          open_lo=True, open_hi=True)
+        else:
+            out[name] = validate_positive(f"fix {name}", val, "m" if name == "r0_m" else "")
     if len(out) == len(STATIC_PARAMETERS):
         raise ParameterError("`fix` leaves nothing to fit; fix at most two of r0_m, alpha0_deg, k")
     return out

@@ -469,7 +469,7 @@ class Linearisation:
         p = self.poles
         if not self.sampled:
             return p
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore"):  # a z-pole at 0 (deadbeat) maps to -inf
             return np.log(p.astype(complex)) / self.period
 
     @property

@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io import write_csv, write_parquet
+from .._io import output_dir, write_csv, write_parquet
+from .._validate import validate_choice, validate_positive
 from ..errors import MckibbenError, ParameterError
 from ..sim.batch import METRICS, simulate_batch
 
@@ -37,11 +38,22 @@ __all__ = [
     "build_runs",
     "run_sweep",
     "SweepResult",
+    "SweepInterrupted",
+    "SCHEDULER_TIMEOUT_S",
 ]
+
+SCHEDULER_TIMEOUT_S = 10.0
+"""How long :func:`run_sweep` waits for a Dask scheduler to answer, s."""
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a sweep; the message says how many chunks were saved and how to resume."""
 
 PHENOMENOLOGICAL_PARAMS = ("ki", "lag", "period", "xd", "xmax", "load-ratio", "mass-ratio", "viscous-ratio",
                            "fs-ratio", "fk-ratio", "vk")
 TWIN_PARAMS = ("ki", "period", "xd", "load-kg")
+MAX_RUNS = 10_000_000
+"""Most runs one sweep may hold (its table of swept values is built in memory up front)."""
 
 
 def parse_grid(spec: str) -> tuple[str, np.ndarray]:
@@ -56,6 +68,8 @@ def parse_grid(spec: str) -> tuple[str, np.ndarray]:
         raise ParameterError(f"`--grid {spec}`: a and b must be numbers and n a whole number") from None
     if n < 1:
         raise ParameterError(f"`--grid {spec}`: empty range (n must be >= 1; got {n})")
+    if n > MAX_RUNS:
+        raise ParameterError(f"`--grid {spec}`: n must be <= {MAX_RUNS:.0e} values; got {n}")
     if n == 1 and a != b:
         raise ParameterError(f"`--grid {spec}`: n = 1 needs a == b")
     if not (math.isfinite(a) and math.isfinite(b)):
@@ -111,6 +125,24 @@ class SweepSpec:
     t_end: float = 10.0
     dt: float = 1e-3
     chunk: int = 500
+
+    def __post_init__(self) -> None:
+        validate_choice("plant", self.plant, ("phenomenological", "twin"))
+        for name in ("samples", "seed", "chunk"):
+            v = getattr(self, name)
+            low = 1 if name == "chunk" else 0
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ParameterError(f"`{name}` must be a whole number >= {low}; got {v!r}")
+        if self.samples and not self.dists:
+            raise ParameterError(f"`samples` = {self.samples} needs at least one distribution (--dist)")
+        t_end = validate_positive("t_end", self.t_end, "s")
+        if validate_positive("dt", self.dt, "s") > t_end:
+            raise ParameterError(f"`dt` must be <= t_end = {t_end:g} s; got {self.dt:g}")
+        n = max(1, self.samples)
+        for values in self.grids.values():
+            n *= len(values)
+        if n > MAX_RUNS:
+            raise ParameterError(f"a sweep must have <= {MAX_RUNS:.0e} runs; this one has {n}")
 
     def allowed(self) -> tuple[str, ...]:
         return TWIN_PARAMS if self.plant == "twin" else PHENOMENOLOGICAL_PARAMS
@@ -248,6 +280,41 @@ def _read_chunk(path: Path) -> dict[str, np.ndarray]:
     return {n: data[:, j] for j, n in enumerate(names)}
 
 
+def _chunk_ok(path: Path, columns: list[str], start: int, stop: int) -> bool:
+    """Whether a chunk on disk is whole: the expected header, one row per run, runs start..stop-1."""
+    try:
+        text = path.read_text(encoding="utf-8")
+        if not text.endswith("\n") or text.splitlines()[0].split(",") != columns:
+            return False
+        got = _read_chunk(path)
+    except (OSError, UnicodeDecodeError, ValueError, IndexError):
+        return False
+    return got["run"].shape == (stop - start,) and bool(np.all(got["run"] == np.arange(start, stop)))
+
+
+def _check_manifest(out: Path, chunks_dir: Path, spec: SweepSpec, n_runs: int) -> None:
+    """Refuse an ``out`` folder that holds another sweep, or chunks whose sweep cannot be told."""
+    manifest = out / "manifest.json"
+    key = spec.key()
+    if manifest.exists():
+        try:
+            old = json.loads(manifest.read_text(encoding="utf-8"))
+            if not isinstance(old, dict):
+                raise ValueError("not a JSON object")
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise ParameterError(f"{manifest}: unreadable sweep manifest ({exc}); use another --out") from None
+        if old.get("key") != key:
+            raise ParameterError(f"{out} holds a different sweep (key {old.get('key')}, this one {key}); use another --out")
+        return
+    stray = sorted(chunks_dir.glob("chunk-*.csv"))
+    if stray:
+        raise ParameterError(
+            f"{out} has {len(stray)} chunk(s) but no manifest.json, so which sweep they belong to cannot be "
+            "checked; use another --out, or delete the chunks folder to start again"
+        )
+    manifest.write_text(json.dumps({"key": key, "spec": asdict(spec), "runs": n_runs}, default=float, indent=1))
+
+
 @dataclass(frozen=True)
 class SweepResult:
     """The assembled table (one row per run, in run order) and where it was written."""
@@ -258,61 +325,86 @@ class SweepResult:
     reused_chunks: int
     elapsed_s: float
     files: tuple[Path, ...]
+    damaged_chunks: int = 0
+    """Chunks found damaged on resume (cut, garbled) and computed again; counted in ``computed_chunks``."""
+
+
+def _check_executor(executor: str, scheduler, dask_workers) -> None:
+    if executor not in ("local", "dask"):
+        raise ParameterError(f"`executor` must be 'local' or 'dask'; got {executor!r}")
+    if scheduler is not None:
+        host, sep, port = str(scheduler).removeprefix("tcp://").rpartition(":")
+        if not str(scheduler).startswith("tcp://") or not sep or not host or not port.isdigit() \
+                or not 0 < int(port) < 65536:
+            raise ParameterError(f"`scheduler` must look like tcp://HOST:PORT (port 1-65535); got {scheduler!r}")
+    if isinstance(dask_workers, bool) or not isinstance(dask_workers, int) or dask_workers < 1:
+        raise ParameterError(f"`dask_workers` (--dask-local) must be a whole number >= 1; got {dask_workers!r}")
 
 
 def run_sweep(spec: SweepSpec, out_dir, *, executor: str = "local", scheduler: str | None = None,
               dask_workers: int = 2, progress: bool = True, fmt: str = "csv") -> SweepResult:
     """Run (or resume) a sweep into ``out_dir``.
 
+    A chunk already in ``out_dir/chunks`` is reused only if it is whole
+    (header, one row per run, the right run numbers); a damaged one is
+    recomputed. A folder with chunks but no ``manifest.json`` is refused:
+    its chunks could belong to another sweep.
+
     Parameters
     ----------
     executor : {"local", "dask"}
-        ``"dask"`` with ``scheduler`` (``tcp://HOST:PORT``) or a local
-        cluster of ``dask_workers`` processes.
+        ``"dask"`` with ``scheduler`` (``tcp://HOST:PORT``, which must
+        answer within :data:`SCHEDULER_TIMEOUT_S` s) or a local cluster of
+        ``dask_workers`` (>= 1) processes.
     fmt : {"csv", "parquet"}
         Format of the assembled table (chunks are always CSV).
+
+    Raises
+    ------
+    SweepInterrupted
+        On Ctrl-C; the chunks finished so far are kept, and the same call resumes.
     """
     if fmt not in ("csv", "parquet"):
         raise ParameterError(f"`format` must be 'csv' or 'parquet'; got {fmt!r}")
+    _check_executor(executor, scheduler, dask_workers)
     t0 = time.perf_counter()
     names, table, _objs = build_runs(spec)  # validate everything before any work
     n_runs = table.shape[0]
-    out = Path(out_dir)
-    chunks_dir = out / "chunks"
-    chunks_dir.mkdir(parents=True, exist_ok=True)
-    manifest = out / "manifest.json"
-    key = spec.key()
-    if manifest.exists():
-        old = json.loads(manifest.read_text())
-        if old.get("key") != key:
-            raise ParameterError(f"{out} holds a different sweep (key {old.get('key')}, this one {key}); use another --out")
-    else:
-        manifest.write_text(json.dumps({"key": key, "spec": asdict(spec), "runs": n_runs}, default=float, indent=1))
+    out = output_dir(out_dir)
+    chunks_dir = output_dir(out / "chunks")
+    _check_manifest(out, chunks_dir, spec, n_runs)
+    columns = ["run", *names, *METRICS, "stable"]
     bounds = [(s, min(s + spec.chunk, n_runs)) for s in range(0, n_runs, spec.chunk)]
     path_of = {b: chunks_dir / f"chunk-{b[0]:08d}-{b[1]:08d}.csv" for b in bounds}
-    todo = [b for b in bounds if not path_of[b].exists()]
+    damaged = [b for b in bounds if path_of[b].exists() and not _chunk_ok(path_of[b], columns, *b)]
+    todo = [b for b in bounds if b in damaged or not path_of[b].exists()]
     reused = len(bounds) - len(todo)
     from tqdm import tqdm
 
     bar = tqdm(total=n_runs, initial=sum(b[1] - b[0] for b in bounds if b not in todo), unit="run",
                desc="sweep", disable=not progress)
     spec_dict = asdict(spec)
-    if executor == "local":
-        for b in todo:
-            _write_chunk(path_of[b], compute_chunk(spec_dict, *b))
-            bar.update(b[1] - b[0])
-    elif executor == "dask":
-        _run_dask(spec_dict, todo, path_of, bar, scheduler, dask_workers)
-    else:
-        raise ParameterError(f"`executor` must be 'local' or 'dask'; got {executor!r}")
-    bar.close()
+    try:
+        if executor == "local":
+            for b in todo:
+                _write_chunk(path_of[b], compute_chunk(spec_dict, *b))
+                bar.update(b[1] - b[0])
+        else:
+            _run_dask(spec_dict, todo, path_of, bar, scheduler, dask_workers)
+    except KeyboardInterrupt:
+        done = sum(1 for b in bounds if path_of[b].exists())
+        raise SweepInterrupted(
+            f"interrupted: {done} of {len(bounds)} chunks saved in {out}; run the same command again to resume"
+        ) from None
+    finally:
+        bar.close()
     parts = [_read_chunk(path_of[b]) for b in bounds]
     cols = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     if cols["run"].size != n_runs or np.any(np.diff(cols["run"]) != 1):
         raise MckibbenError(f"{out}: chunks do not cover runs 0..{n_runs - 1} exactly once")
     files = [_write_table(cols, out / f"results.{fmt}", fmt)]
     files += _heatmaps(cols, spec, out)
-    return SweepResult(cols, out, len(todo), reused, time.perf_counter() - t0, tuple(files))
+    return SweepResult(cols, out, len(todo), reused, time.perf_counter() - t0, tuple(files), len(damaged))
 
 
 def _run_dask(spec_dict, todo, path_of, bar, scheduler, workers) -> None:
@@ -324,7 +416,12 @@ def _run_dask(spec_dict, todo, path_of, bar, scheduler, workers) -> None:
         raise OptionalDependencyError("the Dask executor needs `pip install 'mckibben[dask]'`") from None
     cluster = None
     if scheduler:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+        except OSError as exc:
+            raise MckibbenError(
+                f"`scheduler` {scheduler} did not answer within {SCHEDULER_TIMEOUT_S:g} s ({exc})"
+            ) from None
     else:
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
                                processes=True)

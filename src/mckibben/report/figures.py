@@ -23,9 +23,10 @@ __all__ = [
 
 
 def _save(fig, path) -> Path:
+    from .._io import output_file
+
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = output_file(path)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

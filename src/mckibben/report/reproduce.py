@@ -283,8 +283,9 @@ def _twin_section(out: Path, bar) -> list[str]:
 
 def reproduce(out_dir, *, progress: bool = True) -> Path:
     """Compute every reproduced figure into ``out_dir``; returns the path of ``report.md``."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    from .._io import output_dir
+
+    out = output_dir(out_dir)
     start = time.perf_counter()
     jobs = [
         ("fig1a", fig1.fig1a),

@@ -129,11 +129,15 @@ def load_preset(name: str) -> RigPreset:
 
 def load_file(path) -> RigPreset:
     """Read a muscle or rig TOML file."""
+    if isinstance(path, str) and not path.strip():
+        raise PresetError(f"`path` of a muscle or rig file must be non-empty; got {path!r}")
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise PresetError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise PresetError(f"{p}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); expected TOML") from None
     return parse_text(text, source=str(p))
 
 
@@ -256,12 +260,20 @@ def parse_text(text: str, *, source: str = "<string>") -> RigPreset:
     if k_i is not None:
         k_i = checked(validate_positive, "control", "k_i_bar_per_m_s", k_i, "bar/(m s)")
     paper_k = get("control", "paper_k_i")
+    if paper_k is not None:
+        paper_k = checked(validate_positive, "control", "paper_k_i", paper_k)
     t_load = get("control", "tuning_load_kg")
+    if t_load is not None:
+        t_load = checked(validate_nonnegative, "control", "tuning_load_kg", t_load, "kg")
     step = doc.get("control", {}).get("tuning_step_m")
     if step is not None:
         if not (isinstance(step, list) and len(step) == 2):
             raise PresetError(f"{source}: `[control] tuning_step_m` must be [from, to] in m; got {step!r}")
-        step = tuple(_num(source, "control", "tuning_step_m", s) for s in step)
+        step = tuple(
+            checked(validate_interval, "control", "tuning_step_m", _num(source, "control", "tuning_step_m", s),
+                    0.0, muscle.x_max, unit="m")
+            for s in step
+        )
     return RigPreset(
         name=name,
         muscle=muscle,
