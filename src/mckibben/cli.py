@@ -734,7 +734,9 @@ def main(argv: list[str] | None = None) -> int:
     (``| head``): the output is dropped quietly, as Unix tools do.
     """
     try:
-        return _main(argv)
+        status = _main(argv)
+        sys.stdout.flush()  # here, not at interpreter exit, where a closed pipe could only be reported
+        return status
     except BrokenPipeError:
         _drop_stdout()
         return 128 + 13  # SIGPIPE

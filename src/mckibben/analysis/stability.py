@@ -385,6 +385,11 @@ def _richardson(fun, h0: float, *, central: bool, levels: int = 7) -> np.ndarray
     at v = 0 on the sliding side. Neville extrapolation with step ratio 2,
     returning the entry with the smallest error estimate (Ridders).
     """
+    with np.errstate(over="ignore", invalid="ignore"):  # an extreme k_I overflows; Linearisation refuses it
+        return _ridders(fun, h0, central=central, levels=levels)
+
+
+def _ridders(fun, h0: float, *, central: bool, levels: int) -> np.ndarray:
     f0 = None if central else np.asarray(fun(0.0), dtype=float)
     tab: list[list[np.ndarray]] = []
     best, best_err = None, math.inf
