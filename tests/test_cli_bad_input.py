@@ -6,7 +6,6 @@ needs a prepared sweep folder (resume) are separate tests below.
 """
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -255,17 +254,11 @@ def test_damaged_chunk_is_computed_again(damage, tmp_path, capsys):
 
 
 # --------------------------------------------------- what needs its own process
-def _env():
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(p for p in [os.path.abspath("src"), env.get("PYTHONPATH", "")] if p)
-    return env
-
-
 def test_ctrl_c_during_a_sweep_says_how_to_resume(tmp_path):
     out = tmp_path / "s"
     argv = [sys.executable, "-m", "mckibben.cli", "sweep", "--grid", "ki=2:300:40", "--grid",
             "load-ratio=0.02:0.2:10", "--t-end", "60", "--chunk", "20", "--no-progress", "--out", str(out)]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0 = time.monotonic()
     while time.monotonic() - t0 < 120 and proc.poll() is None:
         if len(list((out / "chunks").glob("chunk-*.csv"))) >= 1 if (out / "chunks").exists() else False:
@@ -283,7 +276,7 @@ def test_ctrl_c_during_a_sweep_says_how_to_resume(tmp_path):
 
 def test_closed_pipe_exits_quietly():
     cmd = [sys.executable, "-m", "mckibben.cli", "simulate", "--csv", "/dev/stdout"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env())
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     first = proc.stdout.readline()
     proc.stdout.close()  # like `| head -1`
     stderr = proc.stderr.read().decode()
@@ -297,7 +290,7 @@ def test_closed_pipe_exits_quietly():
                          ids=["help", "json", "version"])
 def test_output_into_a_pipe_closed_before_it_is_written(argv):
     proc = subprocess.Popen([sys.executable, "-m", "mckibben.cli", *argv], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, env=_env())
+                            stderr=subprocess.PIPE)
     proc.stdout.close()  # the reader is gone before the command prints (`| head -c 0`)
     stderr = proc.stderr.read().decode()
     proc.stderr.close()
