@@ -41,6 +41,12 @@ def tmp(tmp_path_factory):
     rows = ["t,x,force_N"] + [f"{0.01 * i:.2f},{0.001 * i:.4f},{10 + 0.1 * i:.2f}" for i in range(40)]
     (d / "cut.csv").write_text("\n".join(rows) + "\n0.40,0.04,1")  # the last row stops mid-number: no line end
     ei.write_csv(ei.synth_friction_record().columns(), d / "friction.csv")
+    lines = (d / "friction.csv").read_text().splitlines()
+    (d / "wide.csv").write_text("\n".join(lines[:2] + [lines[2] + ",9"] + lines[3:]) + "\n")
+    (d / "dup.csv").write_text("\n".join(["t,x,force_N,t"] + [r + ",0" for r in lines[1:]]) + "\n")
+    back = ["t,x,force_N"] + [f"{0.01 * i:.2f},0,1" for i in range(10)]
+    back.insert(10, "")  # a blank line is skipped but counted in the row numbers
+    (d / "backwards.csv").write_text("\n".join(back + [f"{0.05 + 0.01 * i:.2f},0,1" for i in range(20)]) + "\n")
     ei.write_csv(ei.synth_static_data(force_noise_N=5.0).columns(), d / "static.csv")
     (d / "ok.toml").write_text(TOML_OK)
     (d / "str.toml").write_text(TOML_OK.replace("length_m = 0.3", 'length_m = "0.3"'))
@@ -139,6 +145,13 @@ CASES = [
                  "`--lag`/`--anti-windup` do not apply to a twin sweep", id="ignored-lag-twin-sweep"),
     # a CSV cut mid-number
     pytest.param(["identify", "friction", "{tmp}/cut.csv"], 2, "row 42 has no line end", id="csv-cut-mid-number"),
+    pytest.param(["identify", "friction", "{tmp}/wide.csv"], 2, "row 3 has 4 field(s); the header has 3",
+                 id="csv-extra-field"),
+    pytest.param(["identify", "friction", "{tmp}/dup.csv"], 2, "column(s) 't' appear more than once",
+                 id="csv-duplicate-column"),
+    pytest.param(["identify", "friction", "{tmp}/backwards.csv"], 2,
+                 "column 't' must increase strictly; row 13 (0.05) does not follow row 12 (0.09)",
+                 id="csv-time-backwards"),
     # empty strings
     pytest.param(["simulate", "--reference", ""], 2, "`reference` must look like", id="empty-reference"),
     pytest.param(["muscle", "--file", ""], 2, "must be non-empty; got ''", id="empty-muscle-file"),
@@ -159,6 +172,8 @@ CASES = [
     pytest.param(["simulate", "--ki", "abc"], 2, "argument --ki: invalid float value: 'abc'", id="usage-not-a-number"),
     pytest.param(["stability", "--reference", "step:0.05"], 2, "unrecognized arguments: --reference",
                  id="usage-stability-reference"),
+    pytest.param([*SWEEP, "--out", "{tmp}/sw-r", "--reference", "step:0.05"], 2, "unrecognized arguments: --reference",
+                 id="usage-sweep-reference"),
     # a reference faster than its sampling runs, with one warning
     pytest.param(["simulate", "--t-end", "1", "--reference", "sine:0.05:0.01:600"], 0,
                  "warning: reference frequency 600 Hz is at or above the Nyquist frequency 500 Hz of `dt`",

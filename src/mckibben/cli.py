@@ -145,7 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
     stab.add_argument("--json", action="store_true", help="print one JSON object")
 
     swp = sub.add_parser("sweep", help="grid or Monte Carlo sweep of step responses: metrics table + heat maps")
-    _model_flags(swp)
+    _model_flags(swp, reference=False)  # every run is a step to --xd
     _twin_flags(swp)
     swp.add_argument("--grid", action="append", default=[], metavar="NAME=A:B:N",
                      help="N evenly spaced values from A to B inclusive (repeatable; e.g. ki=1:100:50)")
@@ -374,8 +374,6 @@ def _sweep(args) -> int:
     from .errors import ParameterError
     from .experiments.sweep import SweepSpec, parse_dist, parse_grid, run_sweep
 
-    if args.reference is not None:
-        raise ParameterError("`--reference` is not used by `sweep`: every run is a step to --xd")
     _model_values(args, twin=args.plant == "twin")
     if args.plant == "twin" and (args.lag is not None or args.anti_windup):
         raise ParameterError("`--lag`/`--anti-windup` do not apply to a twin sweep: it runs the preset's controller")

@@ -89,7 +89,7 @@ def read_columns(path, required: tuple[str, ...], *, time_column: str | None = N
             f"{p}: row {n} has no line end, so the file may have been cut while written; "
             "end the file with a newline if that row is complete"
         )
-    rows = list(csv.reader(text.splitlines()))
+    rows = list(csv.reader(text.splitlines(keepends=True)))
     if not rows:
         raise DataError(f"{p}: empty file; expected a header row with {', '.join(required)}")
     header = [h.strip() for h in rows[0]]
@@ -99,29 +99,34 @@ def read_columns(path, required: tuple[str, ...], *, time_column: str | None = N
             f"{p}: missing column(s) {', '.join(repr(m) for m in missing)}; "
             f"found {', '.join(repr(h) for h in header)}"
         )
+    twice = [c for c in required if header.count(c) > 1]
+    if twice:
+        raise DataError(f"{p}: column(s) {', '.join(repr(c) for c in twice)} appear more than once in the header")
     idx = {c: header.index(c) for c in required}
-    body = [r for r in rows[1:] if any(cell.strip() for cell in r)]
+    body = [(i, r) for i, r in enumerate(rows[1:], start=2) if any(cell.strip() for cell in r)]
     out = {c: np.empty(len(body)) for c in required}
-    for i, row in enumerate(body, start=2):
+    for k, (i, row) in enumerate(body):
+        if len(row) != len(header):
+            raise DataError(f"{p}: row {i} has {len(row)} field(s); the header has {len(header)}")
         for c, j in idx.items():
-            cell = row[j].strip() if j < len(row) else ""
+            cell = row[j].strip()
             try:
                 v = float(cell)
             except ValueError:
                 raise DataError(f"{p}: row {i}, column {c!r}: not a number: {cell!r}") from None
             if not math.isfinite(v):
                 raise DataError(f"{p}: row {i}, column {c!r}: not finite: {cell!r}")
-            out[c][i - 2] = v
+            out[c][k] = v
     if len(body) < MIN_POINTS:
         raise DataError(f"{p}: too few points: {len(body)} rows, at least {MIN_POINTS} needed")
     if time_column is not None:
         t = out[time_column]
         bad = np.where(np.diff(t) <= 0.0)[0]
         if bad.size:
-            i = int(bad[0]) + 3
+            k = int(bad[0])
             raise DataError(
-                f"{p}: column {time_column!r} must increase strictly; row {i} "
-                f"({t[bad[0] + 1]:g}) does not follow row {i - 1} ({t[bad[0]]:g})"
+                f"{p}: column {time_column!r} must increase strictly; row {body[k + 1][0]} "
+                f"({t[k + 1]:g}) does not follow row {body[k][0]} ({t[k]:g})"
             )
     return out
 

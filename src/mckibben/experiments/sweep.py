@@ -87,6 +87,8 @@ def parse_dist(spec: str) -> tuple[str, str, float, float]:
         p1, p2 = float(parts[1]), float(parts[2])
     except ValueError:
         raise ParameterError(f"`--dist {spec}`: parameters must be numbers") from None
+    if not (math.isfinite(p1) and math.isfinite(p2)):
+        raise ParameterError(f"`--dist {spec}`: parameters must be finite")
     if parts[0] == "uniform" and not p2 > p1:
         raise ParameterError(f"`--dist {spec}`: empty range (b must be > a)")
     if parts[0] == "normal" and not p2 > 0:
