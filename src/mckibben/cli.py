@@ -157,7 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
     swp.add_argument("--chunk", type=int, default=500, help="runs per chunk (500)")
     swp.add_argument("--format", choices=("csv", "parquet"), default="csv", help="results table format (csv)")
     ex = swp.add_mutually_exclusive_group()
-    ex.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this Dask scheduler")
+    ex.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                    help="run on this Dask scheduler (it must answer within 10 s)")
     ex.add_argument("--dask-local", type=int, metavar="N", help="run on a local Dask cluster of N workers")
     swp.add_argument("--no-progress", action="store_true")
 
