@@ -116,6 +116,13 @@ class SweepSpec:
         s.
     chunk : int
         Runs per chunk.
+
+    Raises
+    ------
+    ParameterError
+        An unknown plant, ``samples``/``seed`` < 0 or ``chunk`` < 1 (or not
+        whole), ``samples`` without a distribution, ``t_end``/``dt`` not
+        finite and positive or ``dt > t_end``, more than :data:`MAX_RUNS` runs.
     """
 
     plant: str
