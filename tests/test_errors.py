@@ -42,9 +42,20 @@ def test_errors_all_lists_every_class_it_defines():
     assert defined == set(errors.__all__)
 
 
+# Interrupts are not errors: they stay outside the MckibbenError tree so that `except Exception` cannot swallow them.
+INTERRUPTS = {"SweepInterrupted"}
+
+
+def test_interrupts_are_keyboard_interrupts_outside_the_tree():
+    for name in INTERRUPTS:
+        cls = getattr(errors, name)
+        assert issubclass(cls, KeyboardInterrupt) and not issubclass(cls, Exception)
+        assert f"    {name} (KeyboardInterrupt)" in errors.__doc__
+
+
 def test_the_documented_tree_matches_the_classes():
     lines = {ln.split("── ")[-1].split()[0]: ln for ln in errors.__doc__.splitlines() if "── " in ln}
-    assert set(lines) == set(errors.__all__) - {"MckibbenError"}
+    assert set(lines) == set(errors.__all__) - {"MckibbenError"} - INTERRUPTS
     for name, line in lines.items():
         (parent,) = [b for b in getattr(errors, name).__bases__ if b.__module__ == "mckibben.errors"]
         if parent is errors.MckibbenError:
@@ -56,7 +67,7 @@ def test_the_documented_tree_matches_the_classes():
             assert parent is errors.ParameterError
 
 
-@pytest.mark.parametrize("name", [n for n in errors.__all__ if n != "MckibbenError"])
+@pytest.mark.parametrize("name", [n for n in errors.__all__ if n != "MckibbenError" and n not in INTERRUPTS])
 def test_each_class_derives_from_the_base_and_a_builtin(name):
     cls = getattr(errors, name)
     assert issubclass(cls, errors.MckibbenError)

@@ -17,8 +17,13 @@ The tree::
     ├── RigError (RuntimeError)            a rig that cannot be used
     ├── SimulationError (RuntimeError)     a run that cannot give a trustworthy result
     ├── OptionalDependencyError (ImportError)
+    ├── OutputError (OSError)              an output path that cannot be written
     ├── SimulationWarning (RuntimeWarning) a result that needs care
-    └── IdentificationWarning (UserWarning) a fit whose parameters are poorly determined
+    ├── IdentificationWarning (UserWarning) a fit whose parameters are poorly determined
+    └── AliasingWarning (UserWarning)      a reference faster than its sampling
+
+    SweepInterrupted (KeyboardInterrupt)   Ctrl-C in a sweep: not an error, so outside the
+                                           tree (``except Exception`` must not swallow it)
 
 The modules that raise them re-export them under their old names
 (``from mckibben.rig import RigError`` keeps working).
@@ -37,6 +42,9 @@ __all__ = [
     "OptionalDependencyError",
     "SimulationWarning",
     "IdentificationWarning",
+    "OutputError",
+    "AliasingWarning",
+    "SweepInterrupted",
 ]
 
 
@@ -83,3 +91,19 @@ class SimulationWarning(MckibbenError, RuntimeWarning):
 
 class IdentificationWarning(MckibbenError, UserWarning):
     """A fit converged but its parameters are poorly determined."""
+
+
+class OutputError(MckibbenError, OSError):
+    """An output path cannot be used: a folder where a file is wanted, a file where a folder is, unwritable."""
+
+
+class AliasingWarning(MckibbenError, UserWarning):
+    """A reference changes faster than the output or the controller samples it."""
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a sweep; the message says how many chunks were saved and how to resume.
+
+    A :class:`KeyboardInterrupt`, not a :class:`MckibbenError`: an interrupt
+    must travel past ``except Exception`` handlers.
+    """

@@ -156,6 +156,8 @@ def paper_polynomial(plant: MusclePlant, k_i: float, x_d: float) -> np.ndarray:
     integral = u_d / k_i
     b = k_i * integral * f_max / (mass * plant.x_max)
     c = k_i * f_max / mass * (1.0 - x_d / plant.x_max)
+    if not math.isfinite(c):
+        raise ParameterError(f"`k_i` = {k_i:g} 1/(m s) is too large: Eq. (13)'s constant term overflows")
     return np.array([1.0, a, b, c])
 
 
@@ -379,6 +381,11 @@ def _richardson(fun, h0: float, *, central: bool, levels: int = 7) -> np.ndarray
     at v = 0 on the sliding side. Neville extrapolation with step ratio 2,
     returning the entry with the smallest error estimate (Ridders).
     """
+    with np.errstate(over="ignore", invalid="ignore"):  # an extreme k_I overflows; Linearisation refuses it
+        return _ridders(fun, h0, central=central, levels=levels)
+
+
+def _ridders(fun, h0: float, *, central: bool, levels: int) -> np.ndarray:
     f0 = None if central else np.asarray(fun(0.0), dtype=float)
     tab: list[list[np.ndarray]] = []
     best, best_err = None, math.inf
@@ -439,6 +446,14 @@ class Linearisation:
     u_d: float
     period: float | None = None
 
+    def __post_init__(self) -> None:
+        # A finite but extreme gain (k_I ~ 1e308) makes the finite differences overflow.
+        if not (np.all(np.isfinite(self.a)) and np.all(np.isfinite(self.b))):
+            raise ParameterError(
+                f"`k_i` = {self.k_i:g} is too large to linearise the loop at x_d = {self.x_d:g} m "
+                "(the Jacobian overflows); use a gain within a few decades of the bounds"
+            )
+
     @property
     def sampled(self) -> bool:
         """True for a discrete-time (sampled, zero-order-hold) linearisation."""
@@ -455,7 +470,7 @@ class Linearisation:
         p = self.poles
         if not self.sampled:
             return p
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore"):  # a z-pole at 0 (deadbeat) maps to -inf
             return np.log(p.astype(complex)) / self.period
 
     @property

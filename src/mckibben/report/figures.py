@@ -185,9 +185,10 @@ def _stack(parts: list[dict]) -> dict:
 
 
 def _save(fig, path) -> Path:
+    from .._io import output_file
+
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = output_file(path)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     return path
 
