@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import time
 from pathlib import Path
 
@@ -281,6 +282,14 @@ def _twin_section(out: Path, bar) -> list[str]:
     return lines
 
 
+def _write_verdicts_csv(verdicts, path: Path) -> None:
+    """The paper-vs-ours table as CSV, one column per field of ``Verdict`` (read by the docs)."""
+    with path.open("w", newline="") as fh:
+        wr = csv.writer(fh)
+        wr.writerow([f.name for f in dataclasses.fields(verdicts[0])])
+        wr.writerows(dataclasses.astuple(v) for v in verdicts)
+
+
 def reproduce(out_dir, *, progress: bool = True) -> Path:
     """Compute every reproduced figure into ``out_dir``; returns the path of ``report.md``."""
     out = Path(out_dir)
@@ -305,6 +314,7 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
     twin_lines = _twin_section(out, bar)
     exp_lines, verdicts = experiments_section(out, bar)
     verdicts = static_verdicts(numbers, claims_hold) + verdicts
+    _write_verdicts_csv(verdicts, out / "paper_vs_ours.csv")
     bar.close()
     elapsed = time.perf_counter() - start
 

@@ -1,0 +1,246 @@
+"""Sphinx extension of the mckibben docs.
+
+- Writes the API reference pages (``api/*.rst``) from the ``__all__`` of
+  every public module, so that a new public name gets its page without
+  editing the docs.
+- Makes an unresolved cross-reference on a page of ``STRICT_DOCS`` (the
+  equations page) a warning, so that ``sphinx-build -W`` fails on it.
+- Runs :func:`mckibben.report.reproduce` once into a cache folder (rerun only
+  when the package version or the git commit changes) and renders
+  ``paper_vs_ours.csv`` and the reproduced figures with two directives,
+  ``paper-vs-ours-table`` and ``reproduced-figure``.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib
+import inspect
+import subprocess
+import types
+from pathlib import Path
+
+from docutils import nodes
+from docutils.parsers.rst import directives
+from docutils.statemachine import StringList
+from sphinx.util import logging
+from sphinx.util.docutils import SphinxDirective
+
+logger = logging.getLogger(__name__)
+
+#: Public modules, in the order that decides where a re-exported object is documented.
+PUBLIC_MODULES = (
+    "mckibben.models",
+    "mckibben.control",
+    "mckibben.sim",
+    "mckibben.analysis",
+    "mckibben.analysis.identification",
+    "mckibben.experiments",
+    "mckibben.experiments.stability",
+    "mckibben.experiments.twin",
+    "mckibben.experiments.section3",
+    "mckibben.experiments.sweep",
+    "mckibben.experiments.identification",
+    "mckibben.report",
+    "mckibben.rig",
+    "mckibben.errors",
+)
+TOP = "mckibben"
+STRICT_DOCS = {"equations"}
+STAMP = "stamp.txt"
+
+
+# -- API reference ---------------------------------------------------------------
+def canonical_names() -> dict[int, str]:
+    """``id(object) -> "module.name"`` where each public object is documented."""
+    where: dict[int, str] = {}
+    for modname in PUBLIC_MODULES:
+        mod = importlib.import_module(modname)
+        for name in mod.__all__:
+            obj = getattr(mod, name)
+            if isinstance(obj, types.ModuleType) or not _documentable(obj):
+                continue
+            where.setdefault(id(obj), f"{modname}.{name}")
+    return where
+
+
+def _documentable(obj) -> bool:
+    # Plain values (ints, tuples, dicts) share their id with equal values elsewhere.
+    return inspect.isclass(obj) or inspect.isroutine(obj) or callable(obj)
+
+
+def _title(text: str) -> list[str]:
+    return [text, "=" * len(text), ""]
+
+
+def _module_page(modname: str, where: dict[int, str]) -> list[str]:
+    mod = importlib.import_module(modname)
+    own, elsewhere, submodules = [], [], []
+    for name in mod.__all__:
+        obj = getattr(mod, name)
+        full = f"{modname}.{name}"
+        if isinstance(obj, types.ModuleType):
+            submodules.append(obj.__name__)
+        elif _documentable(obj) and where.get(id(obj), full) != full:
+            elsewhere.append((name, where[id(obj)]))
+        else:
+            own.append(name)
+    lines = _title(f"``{modname}``") + [f".. automodule:: {modname}", "   :no-members:", ""]
+    if own:
+        lines += [".. autosummary::", "   :toctree: generated", "   :nosignatures:", ""]
+        lines += [f"   {n}" for n in own] + [""]
+    if elsewhere:
+        lines += ["Also exported here (documented where they are defined):", ""]
+        lines += [f"- ``{modname}.{n}``: :py:obj:`{target}`" for n, target in elsewhere] + [""]
+    if submodules:
+        lines += ["Modules:", ""] + [f"- :doc:`{s}`" for s in submodules] + [""]
+    return lines
+
+
+def _top_page(where: dict[int, str]) -> list[str]:
+    mod = importlib.import_module(TOP)
+    lines = _title("``mckibben``") + [f".. automodule:: {TOP}", "   :no-members:", ""]
+    lines += [".. py:data:: mckibben.__version__", "", "   The package version, a string.", ""]
+    lines += ["The names most programs need, re-exported from the subpackages:", ""]
+    for name in mod.__all__:
+        obj = getattr(mod, name)
+        if isinstance(obj, types.ModuleType):
+            lines.append(f"- ``mckibben.{name}``: :doc:`{obj.__name__}`")
+        elif name != "__version__":
+            lines.append(f"- ``mckibben.{name}``: :py:obj:`{where[id(obj)]}`")
+    return lines + [""]
+
+
+def write_api_pages(app, config) -> None:
+    """Write ``api/index.rst`` and one page per public module (config-inited)."""
+    out = Path(app.srcdir) / "api"
+    out.mkdir(exist_ok=True)
+    where = canonical_names()
+    pages = {TOP: _top_page(where)}
+    pages.update({m: _module_page(m, where) for m in PUBLIC_MODULES})
+    for name, lines in pages.items():
+        _write_if_changed(out / f"{name}.rst", "\n".join(lines))
+    index = _title("API reference") + [
+        "Every public name (the ``__all__`` of each module below), generated from the",
+        "docstrings. Units are SI unless a name says otherwise (``p_max_bar``).",
+        "",
+        ".. toctree::",
+        "   :maxdepth: 1",
+        "",
+    ] + [f"   {name}" for name in pages]
+    _write_if_changed(out / "index.rst", "\n".join(index) + "\n")
+
+
+def _write_if_changed(path: Path, text: str) -> None:
+    # Rewriting an unchanged page would make Sphinx rebuild it every time.
+    if not path.exists() or path.read_text() != text:
+        path.write_text(text)
+
+
+# -- strict references on the equations page --------------------------------------
+def warn_unresolved(app, env, node, contnode):
+    """Warn about an unresolved reference on a strict page; resolve nothing."""
+    if node.get("refdoc") in STRICT_DOCS and node.get("refdomain") == "py":
+        logger.warning("unresolved equation link %r on %s", node.get("reftarget"), node["refdoc"],
+                       location=node, type="mckibben", subtype="equation-link")
+    return None
+
+
+# -- paper vs ours ----------------------------------------------------------------
+def _stamp() -> str:
+    import mckibben
+
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                                cwd=Path(mckibben.__file__).parent, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        commit = "no-git"
+    return f"mckibben {mckibben.__version__} {commit}\n"
+
+
+def run_reproduce(app) -> None:
+    """Run the reproduction into the cache unless it is there for this version and commit."""
+    if not app.config.mckibben_reproduce:
+        return
+    cache = Path(app.config.mckibben_reproduce_cache)
+    stamp = cache / STAMP
+    want = _stamp()
+    if stamp.exists() and stamp.read_text() == want and (cache / "paper_vs_ours.csv").exists():
+        logger.info("mckibben: reproduce cache is current (%s)", cache)
+        return
+    from mckibben.report import reproduce
+
+    logger.info("mckibben: running reproduce into %s", cache)
+    stamp.unlink(missing_ok=True)
+    reproduce(cache, progress=False)
+    stamp.write_text(want)
+
+
+def _cache(env) -> Path:
+    return Path(env.config.mckibben_reproduce_cache)
+
+
+class PaperVsOursTable(SphinxDirective):
+    """The rows of ``paper_vs_ours.csv`` as a table, or a note when it is not built."""
+
+    has_content = False
+
+    def run(self):
+        path = _cache(self.env) / "paper_vs_ours.csv"
+        self.env.note_dependency(str(path))
+        if not path.exists():
+            para = nodes.paragraph(text="This build skipped the reproduction (MCKIBBEN_DOCS_FAST); "
+                                        "the full build fills this table.")
+            return [nodes.note("", para)]
+        with path.open(newline="") as fh:
+            rows = list(csv.reader(fh))
+        return [_table(rows[0], rows[1:])]
+
+
+def _table(header: list[str], body: list[list[str]]) -> nodes.table:
+    table = nodes.table(classes=["paper-vs-ours"])
+    group = nodes.tgroup(cols=len(header))
+    table += group
+    group += [nodes.colspec(colwidth=1) for _ in header]
+    group += nodes.thead("", _row(header))
+    group += nodes.tbody("", *[_row(r) for r in body])
+    return table
+
+
+def _row(cells: list[str]) -> nodes.row:
+    row = nodes.row()
+    for text in cells:
+        row += nodes.entry("", nodes.paragraph(text=text))
+    return row
+
+
+class ReproducedFigure(SphinxDirective):
+    """A figure written by the reproduction: ``.. reproduced-figure:: fig1d.png``."""
+
+    required_arguments = 1
+    has_content = True
+    option_spec = {"width": directives.unchanged}
+
+    def run(self):
+        name = self.arguments[0]
+        cache = _cache(self.env)
+        if not (cache / name).exists():
+            return [nodes.paragraph(text=f"(figure {name}: built by the full documentation build)")]
+        rel = (cache / name).resolve().relative_to(Path(self.env.srcdir).resolve())
+        lines = [f".. figure:: /{rel.as_posix()}", f"   :width: {self.options.get('width', '90%')}", ""]
+        lines += [f"   {line}" for line in self.content]
+        holder = nodes.container()
+        self.state.nested_parse(StringList(lines, source=self.get_source_info()[0]), self.content_offset,
+                                holder)
+        return holder.children
+
+
+def setup(app):
+    app.add_config_value("mckibben_reproduce_cache", "_build/reproduce-cache", "env")
+    app.add_config_value("mckibben_reproduce", True, "env")
+    app.connect("config-inited", write_api_pages)
+    app.connect("builder-inited", run_reproduce)
+    app.connect("missing-reference", warn_unresolved)
+    app.add_directive("paper-vs-ours-table", PaperVsOursTable)
+    app.add_directive("reproduced-figure", ReproducedFigure)
+    return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
