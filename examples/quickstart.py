@@ -1,15 +1,23 @@
-"""Quick start: the textile-friction closed loop of Fig. 1d, with metrics and a plot.
+"""
+Quick start: a step under textile friction
+==========================================
 
-Run:  MPLBACKEND=Agg python examples/quickstart.py [OUT_DIR]
+The textile-friction closed loop of Fig. 1d (Tondu 2014, Eqs. (3), (6), (7)):
+a 7 cm step with ``k_I = 10`` 1/(m s) and the paper's 0.05 s lag, its step
+metrics, a CSV of the run and a plot of ``x`` (m) and ``u``.
+
+Run:  ``MPLBACKEND=Agg python examples/quickstart.py [OUT_DIR]`` (files go to a
+temporary folder when no folder is given).
 """
 
 import sys
 import tempfile
 from pathlib import Path
 
+import matplotlib.pyplot as plt
+
 import mckibben as mk
 from mckibben.analysis import step_metrics
-from mckibben.report import plot_result
 
 plant = mk.MusclePlant.from_ratios(friction="textile", load_ratio=0.1, mass_ratio=0.05)
 controller = mk.IntegralController(k_i=10.0, lag=0.05)  # 1/(m s), s
@@ -24,5 +32,16 @@ print(f"stick-slip events  {m.stick_slip_transitions}")
 assert m.settled and abs(m.steady_state_error_m) < 2e-4
 
 out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(tempfile.mkdtemp())
-print("plot:", plot_result(result, out / "quickstart.png", title="textile friction, k_I = 10"))
+fig, (ax_x, ax_u) = plt.subplots(2, 1, sharex=True, figsize=(7, 5), height_ratios=(3, 1.4))
+ax_x.plot(result.t, result.x * 100, label="x")
+ax_x.plot(result.t, result.x_ref * 100, "k--", lw=0.8, label="x_d")
+ax_x.set_ylabel("contraction (cm)")
+ax_x.set_title("textile friction, k_I = 10 1/(m s)")
+ax_x.legend(loc="lower right")
+ax_u.plot(result.t, result.u, color="C3")
+ax_u.set_ylabel("u")
+ax_u.set_xlabel("time (s)")
+fig.tight_layout()
+fig.savefig(out / "quickstart.png")
+print("plot:", out / "quickstart.png")
 print("csv: ", result.to_csv(out / "quickstart.csv"))
