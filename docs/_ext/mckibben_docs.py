@@ -100,7 +100,7 @@ def _module_page(modname: str, where: dict[int, str]) -> list[str]:
 def _top_page(where: dict[int, str]) -> list[str]:
     mod = importlib.import_module(TOP)
     lines = _title("``mckibben``") + [f".. automodule:: {TOP}", "   :no-members:", ""]
-    lines += [".. py:data:: mckibben.__version__", "", "   The package version, a string.", ""]
+    lines += [".. py:data:: __version__", "", "   The package version, a string.", ""]
     lines += ["The names most programs need, re-exported from the subpackages:", ""]
     for name in mod.__all__:
         obj = getattr(mod, name)
