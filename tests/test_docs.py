@@ -119,10 +119,18 @@ def test_api_reference_lists_every_public_name(built):
     assert missing == []
 
 
-def test_every_documented_public_object_has_a_docstring():
+def test_every_public_object_and_constant_has_a_docstring():
     where = mckibben_docs.canonical_names()
-    undocumented = [where[id(obj)] for _, _, obj in _public_names()
-                    if id(obj) in where and not (obj.__doc__ or "").strip()]
+    undocumented = []
+    for modname, name, obj in _public_names():
+        if isinstance(obj, types.ModuleType) or name == "__version__":
+            continue
+        if id(obj) in where:
+            doc = obj.__doc__ or ""
+        else:  # a constant: the string under its assignment
+            doc = mckibben_docs.attribute_doc(modname, name, obj)
+        if not doc.strip():
+            undocumented.append(f"{modname}.{name}")
     assert undocumented == []
 
 
@@ -138,7 +146,7 @@ def test_paper_vs_ours_page_without_the_reproduction_says_so(built):
         assert "skipped the reproduction" in page
 
 
-def test_unresolved_link_on_the_equations_page_is_a_warning(monkeypatch):
+def test_unresolved_link_on_a_hand_written_page_is_a_warning(monkeypatch):
     said = []
     monkeypatch.setattr(mckibben_docs.logger, "warning", lambda *a, **k: said.append(a))
     node = addnodes.pending_xref("", refdomain="py", reftype="func", reftarget="mckibben.nope",
@@ -147,5 +155,9 @@ def test_unresolved_link_on_the_equations_page_is_a_warning(monkeypatch):
     assert said and "mckibben.nope" in said[0]
     said.clear()
     node["refdoc"] = "guide/simulate"
+    mckibben_docs.warn_unresolved(None, None, node, nodes.literal())
+    assert said and "guide/simulate" in said[0]
+    said.clear()
+    node["refdoc"] = "api/generated/mckibben.sim.simulate"
     mckibben_docs.warn_unresolved(None, None, node, nodes.literal())
     assert said == []

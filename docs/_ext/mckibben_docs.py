@@ -3,8 +3,9 @@
 - Writes the API reference pages (``api/*.rst``) from the ``__all__`` of
   every public module, so that a new public name gets its page without
   editing the docs.
-- Makes an unresolved cross-reference on a page of ``STRICT_DOCS`` (the
-  equations page) a warning, so that ``sphinx-build -W`` fails on it.
+- Makes an unresolved Python cross-reference on a hand-written page (the
+  equations page, the user guide, ...) a warning, so that
+  ``sphinx-build -W`` fails on it.
 - Runs :func:`mckibben.report.reproduce` once into a cache folder (rerun only
   when the package version or the git commit changes) and renders
   ``paper_vs_ours.csv`` and the reproduced figures with two directives,
@@ -17,12 +18,14 @@ import csv
 import importlib
 import inspect
 import subprocess
+import sys
 import types
 from pathlib import Path
 
 from docutils import nodes
 from docutils.parsers.rst import directives
 from docutils.statemachine import StringList
+from sphinx.pycode import ModuleAnalyzer
 from sphinx.util import logging
 from sphinx.util.docutils import SphinxDirective
 
@@ -46,7 +49,9 @@ PUBLIC_MODULES = (
     "mckibben.errors",
 )
 TOP = "mckibben"
-STRICT_DOCS = {"equations"}
+#: Pages whose every Python cross-reference must resolve (the hand-written ones).
+STRICT_DOCS = {"equations", "readings", "paper_vs_ours", "index"}
+STRICT_PREFIXES = ("guide/",)
 STAMP = "stamp.txt"
 
 
@@ -73,15 +78,42 @@ def _title(text: str) -> list[str]:
     return [text, "=" * len(text), ""]
 
 
+def attribute_doc(modname: str, name: str, obj) -> str:
+    """The docstring under ``name = ...`` in the module (or submodule) that assigns it."""
+    for mname in sorted(m for m in sys.modules if m == modname or m.startswith(modname + ".")):
+        if getattr(sys.modules[mname], name, None) is not obj:
+            continue
+        try:
+            docs = ModuleAnalyzer.for_module(mname).find_attr_docs()
+        except Exception:  # noqa: BLE001 -- a module without source: look further
+            continue
+        if ("", name) in docs:
+            return "\n".join(docs[("", name)]).strip()
+    return ""
+
+
+def _data_lines(modname: str, name: str, obj) -> list[str]:
+    # autodoc would show the docstring of the value's type (float, tuple) for a
+    # re-exported constant, since the package's own source does not document it.
+    lines = [f".. py:data:: {name}"]
+    text = repr(obj)
+    if len(text) <= 100:
+        lines.append(f"   :value: {text}")
+    doc = attribute_doc(modname, name, obj) or "(not documented)"
+    return lines + [""] + [f"   {line}" for line in doc.splitlines()] + [""]
+
+
 def _module_page(modname: str, where: dict[int, str]) -> list[str]:
     mod = importlib.import_module(modname)
-    own, elsewhere, submodules = [], [], []
+    own, data, elsewhere, submodules = [], [], [], []
     for name in mod.__all__:
         obj = getattr(mod, name)
         full = f"{modname}.{name}"
         if isinstance(obj, types.ModuleType):
             submodules.append(obj.__name__)
-        elif _documentable(obj) and where.get(id(obj), full) != full:
+        elif not _documentable(obj):
+            data.append((name, obj))
+        elif where.get(id(obj), full) != full:
             elsewhere.append((name, where[id(obj)]))
         else:
             own.append(name)
@@ -89,6 +121,10 @@ def _module_page(modname: str, where: dict[int, str]) -> list[str]:
     if own:
         lines += [".. autosummary::", "   :toctree: generated", "   :nosignatures:", ""]
         lines += [f"   {n}" for n in own] + [""]
+    if data:
+        lines += ["Constants", "---------", ""]
+        for name, obj in data:
+            lines += _data_lines(modname, name, obj)
     if elsewhere:
         lines += ["Also exported here (documented where they are defined):", ""]
         lines += [f"- ``{modname}.{n}``: :py:obj:`{target}`" for n, target in elsewhere] + [""]
@@ -100,7 +136,7 @@ def _module_page(modname: str, where: dict[int, str]) -> list[str]:
 def _top_page(where: dict[int, str]) -> list[str]:
     mod = importlib.import_module(TOP)
     lines = _title("``mckibben``") + [f".. automodule:: {TOP}", "   :no-members:", ""]
-    lines += [".. py:data:: __version__", "", "   The package version, a string.", ""]
+    lines += [".. py:data:: __version__", f"   :value: {mod.__version__!r}", "", "   The package version.", ""]
     lines += ["The names most programs need, re-exported from the subpackages:", ""]
     for name in mod.__all__:
         obj = getattr(mod, name)
@@ -120,6 +156,7 @@ def write_api_pages(app, config) -> None:
     pages.update({m: _module_page(m, where) for m in PUBLIC_MODULES})
     for name, lines in pages.items():
         _write_if_changed(out / f"{name}.rst", "\n".join(lines))
+    _prune_stubs(out / "generated", pages)
     index = _title("API reference") + [
         "Every public name (the ``__all__`` of each module below), generated from the",
         "docstrings. Units are SI unless a name says otherwise (``p_max_bar``).",
@@ -131,6 +168,15 @@ def write_api_pages(app, config) -> None:
     _write_if_changed(out / "index.rst", "\n".join(index) + "\n")
 
 
+def _prune_stubs(folder: Path, pages: dict[str, list[str]]) -> None:
+    # autosummary never deletes the stub of a name that left __all__.
+    listed = {f"{mod}.{line.strip()}" for mod, lines in pages.items() for line in lines
+              if line.startswith("   ") and line.strip().isidentifier()}
+    for stub in folder.glob("*.rst"):
+        if stub.stem not in listed:
+            stub.unlink()
+
+
 def _write_if_changed(path: Path, text: str) -> None:
     # Rewriting an unchanged page would make Sphinx rebuild it every time.
     if not path.exists() or path.read_text() != text:
@@ -140,9 +186,10 @@ def _write_if_changed(path: Path, text: str) -> None:
 # -- strict references on the equations page --------------------------------------
 def warn_unresolved(app, env, node, contnode):
     """Warn about an unresolved reference on a strict page; resolve nothing."""
-    if node.get("refdoc") in STRICT_DOCS and node.get("refdomain") == "py":
-        logger.warning("unresolved equation link %r on %s", node.get("reftarget"), node["refdoc"],
-                       location=node, type="mckibben", subtype="equation-link")
+    doc = node.get("refdoc", "")
+    if (doc in STRICT_DOCS or doc.startswith(STRICT_PREFIXES)) and node.get("refdomain") == "py":
+        logger.warning("unresolved link %r on %s", node.get("reftarget"), node["refdoc"],
+                       location=node, type="mckibben", subtype="unresolved-link")
     return None
 
 

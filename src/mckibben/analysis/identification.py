@@ -53,6 +53,7 @@ MIN_POINTS = 20
 """Fewest rows a data file may have."""
 
 STATIC_PARAMETERS = ("r0_m", "alpha0_deg", "k")
+"""Parameters of the static fit: initial radius (m), initial braid angle (degrees), the end-effect factor k."""
 
 
 class DataError(ParameterError):

@@ -11,6 +11,7 @@ from ._law import integral_step
 __all__ = ["IntegralController", "ControllerState", "LAG_TARGETS"]
 
 LAG_TARGETS = ("control", "reference")
+"""Where the first-order lag acts: on the control ``u`` (the default) or on the reference."""
 
 
 class ControllerState(NamedTuple):

@@ -41,7 +41,10 @@ __all__ = [
 
 PHENOMENOLOGICAL_PARAMS = ("ki", "lag", "period", "xd", "xmax", "load-ratio", "mass-ratio", "viscous-ratio",
                            "fs-ratio", "fk-ratio", "vk")
+"""Parameters a phenomenological sweep may vary: k_I (1/(m s)), lag (s), period (s), x_d and
+x_max (m), the ratios of Eq. (4) (dimensionless; viscous-ratio in s/m), v_k (m/s)."""
 TWIN_PARAMS = ("ki", "period", "xd", "load-kg")
+"""Parameters a twin sweep may vary: k_I (bar/(m s)), period (s), x_d (m), load (kg)."""
 
 
 def parse_grid(spec: str) -> tuple[str, np.ndarray]:

@@ -26,6 +26,7 @@ from .muscle import PhenomenologicalMuscle
 __all__ = ["MusclePlant", "FRICTION_NAMES"]
 
 FRICTION_NAMES = ("none", "viscous", "textile", "coulomb")
+"""Damping-law names accepted by :meth:`MusclePlant.from_ratios` (Tondu 2014, Eq. (5), (6))."""
 
 
 @dataclass(frozen=True)

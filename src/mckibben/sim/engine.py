@@ -29,7 +29,9 @@ __all__ = [
 ]
 
 METHODS = ("hybrid", "moreau")
+"""Engines of :func:`simulate`: exact event-driven hybrid, or first-order Moreau-Jean."""
 MODE_NAMES = {0: "slip", 1: "stick", 2: "rest", 3: "hard-stop", -1: "diverged"}
+"""Meaning of the codes in ``SimulationResult.mode``."""
 DEFAULT_DT = 1e-3
 """Default output (and continuous-control) step, s."""
 

@@ -36,6 +36,7 @@ from ..rig import RigMechanics, SleeveFriction, TwinPlant
 __all__ = ["PRESET_NAMES", "PresetError", "RigPreset", "load_preset", "load_file", "parse_text"]
 
 PRESET_NAMES = ("rayon", "plastic", "metal")
+"""The paper's three prototypes (Table 1), usable with :func:`load_preset`."""
 
 _KEYS = {
     "muscle": {"name", "length_m", "radius_m", "braid_angle_deg", "k", "bladder_stiffness_N_per_m"},
