@@ -336,6 +336,8 @@ class StaticFit:
     Attributes
     ----------
     r0_m, alpha0_deg, k : float
+        Initial radius (m), initial braid angle (degrees) and end-effect
+        factor (dimensionless) of the Tondu-Lopez model.
     fixed : dict
         Parameters held at a given value (not fitted).
     intervals, stderr : dict
@@ -343,6 +345,7 @@ class StaticFit:
     correlation : dict
         ``(name_a, name_b) -> correlation`` of fitted parameters.
     residual_std_N : float
+        Standard deviation of the force residuals, N.
     warnings : tuple of str
     """
 

@@ -44,7 +44,7 @@ FIG1B_LOADS = (0.01, 0.05, 0.1, 0.15, 0.2)
 
 @dataclass(frozen=True, eq=False)
 class Curve:
-    """One simulated curve with its label, varied parameter and metrics."""
+    """One simulated curve with its label, varied parameter and metrics (SI units, ``k_I`` in 1/(m s))."""
 
     label: str
     parameter: str
@@ -55,7 +55,7 @@ class Curve:
 
 @dataclass(frozen=True, eq=False)
 class Figure1Panel:
-    """A panel of Fig. 1: simulated curves, or (1c) a friction law sampled versus speed."""
+    """A panel of Fig. 1: simulated curves, or (1c) a friction law sampled versus speed (m/s, force over F_max)."""
 
     name: str
     title: str
@@ -83,7 +83,7 @@ def _run(friction: str, k_i: float, load_ratio: float, t_end: float, dt: float) 
 
 
 def fig1a(*, gains=FIG1A_GAINS, t_end: float = 10.0, dt: float = 1e-3) -> Figure1Panel:
-    """Fig. 1a: viscous law, r_M = 0.1, k_I in {2, 5, 10, 20, 50} 1/(m s)."""
+    """Fig. 1a: viscous law, r_M = 0.1, k_I in {2, 5, 10, 20, 50} 1/(m s); ``t_end``, ``dt`` in s."""
     curves = []
     for k in gains:
         res, met = _run("viscous", k, SECTION22["load_ratio"], t_end, dt)
@@ -92,7 +92,7 @@ def fig1a(*, gains=FIG1A_GAINS, t_end: float = 10.0, dt: float = 1e-3) -> Figure
 
 
 def fig1b(*, loads=FIG1B_LOADS, t_end: float = 10.0, dt: float = 1e-3) -> Figure1Panel:
-    """Fig. 1b: viscous law, k_I = 10, r_M in {0.01, 0.05, 0.1, 0.15, 0.2}."""
+    """Fig. 1b: viscous law, k_I = 10 1/(m s), r_M in {0.01, 0.05, 0.1, 0.15, 0.2}; ``t_end``, ``dt`` in s."""
     curves = []
     for r in loads:
         res, met = _run("viscous", SECTION22["k_i"], r, t_end, dt)
@@ -115,7 +115,7 @@ def fig1c(*, v_max: float = 1.0, n: int = 401) -> Figure1Panel:
 
 
 def fig1d(*, t_end: float = 10.0, dt: float = 1e-3) -> Figure1Panel:
-    """Fig. 1d: the closed loop with the textile law at k_I = 10, r_M = 0.1."""
+    """Fig. 1d: the closed loop with the textile law at k_I = 10 1/(m s), r_M = 0.1; ``t_end``, ``dt`` in s."""
     res, met = _run("textile", SECTION22["k_i"], SECTION22["load_ratio"], t_end, dt)
     return Figure1Panel(
         "fig1d",
@@ -125,5 +125,5 @@ def fig1d(*, t_end: float = 10.0, dt: float = 1e-3) -> Figure1Panel:
 
 
 def figure1(*, t_end: float = 10.0, dt: float = 1e-3) -> tuple[Figure1Panel, ...]:
-    """All four panels of Fig. 1."""
+    """All four panels of Fig. 1 (Tondu 2014, Section 2.2); ``t_end``, ``dt`` in s."""
     return (fig1a(t_end=t_end, dt=dt), fig1b(t_end=t_end, dt=dt), fig1c(), fig1d(t_end=t_end, dt=dt))

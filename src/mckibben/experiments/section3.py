@@ -64,7 +64,7 @@ factor for which the loop holds the bottom of the range without hunting at every
 
 
 def window(res: SimulationResult, t0: float, t1: float) -> SimulationResult:
-    """The part of a result with ``t0 <= t <= t1`` (same type, arrays sliced)."""
+    """The part of a result with ``t0 <= t <= t1`` (s; same type, arrays sliced)."""
     sel = (res.t >= t0 - 1e-12) & (res.t <= t1 + 1e-12)
     return dataclasses.replace(
         res,
@@ -112,7 +112,7 @@ class StepRun:
 
 @dataclass(frozen=True)
 class StepExperiment:
-    """A step experiment over several loads at one gain."""
+    """A step experiment over several loads at one gain: ``step`` levels in m, ``k_i`` in bar/(m s), ``times`` in s."""
 
     name: str
     preset: str
@@ -168,7 +168,7 @@ def step_experiment(
 
 
 def fig6(*, loads=RAYON_LOADS) -> tuple[StepExperiment, StepExperiment]:
-    """Fig. 6: rayon, "long" 2 -> 9 cm and "short" 4 -> 7 cm steps, one gain for all loads."""
+    """Fig. 6: rayon, "long" 2 -> 9 cm and "short" 4 -> 7 cm steps, one gain for all loads (kg)."""
     return (
         step_experiment("rayon", step=(0.02, 0.09), loads=loads, name="Fig. 6a: rayon, long step 2 -> 9 cm"),
         step_experiment("rayon", step=(0.04, 0.07), loads=loads, name="Fig. 6c: rayon, short step 4 -> 7 cm"),
@@ -231,7 +231,10 @@ class SineRun:
 
 @dataclass(frozen=True)
 class SineExperiment:
-    """Sinusoid tracking at several loads (``gain_factor``: tracking gain over step gain)."""
+    """Sinusoid tracking at several loads (``gain_factor``: tracking gain over step gain).
+
+    ``frequency`` in Hz, ``range_m`` in m, ``k_i`` in bar/(m s).
+    """
 
     name: str
     preset: str

@@ -89,7 +89,7 @@ class Section23Numbers:
 
 
 def section23_numbers(*, lag: float = SECTION22["lag"]) -> Section23Numbers:
-    """Compute Eq. (17), (18), (21), (22) and the exact bounds at the Section 2.2 parameters."""
+    """Compute Eq. (17), (18), (21), (22) and the exact bounds (1/(m s)) at the Section 2.2 parameters; ``lag`` in s."""
     x_d = SECTION22["x_d"]
     pv, pt = _plant("viscous"), _plant("textile")
     no_lag = IntegralController(k_i=10.0, lag=0.0)
@@ -158,7 +158,7 @@ def bound_row(
     simulate_bound: bool = True,
     criterion: SettlingCriterion | None = None,
 ) -> BoundRow:
-    """All bounds at one point of the Section 2.2 model with ``r_M``, ``x_d`` changed."""
+    """All bounds (1/(m s)) at one point of the Section 2.2 model with ``r_M``, ``x_d`` (m) changed; ``lag`` in s."""
     plant = _plant(friction, load_ratio=load_ratio)
     paper = ki_max_eq17(plant, x_d) if friction == "viscous" else ki_max_eq21(plant, x_d)
     ctl = IntegralController(k_i=10.0, lag=lag)
@@ -176,7 +176,7 @@ def bound_table(
     lag: float = SECTION22["lag"],
     criterion: SettlingCriterion | None = None,
 ) -> tuple[BoundRow, ...]:
-    """Paper, linear and simulated bounds side by side for several load ratios."""
+    """Paper, linear and simulated bounds (1/(m s)) side by side for several load ratios; ``x_d`` in m, ``lag`` in s."""
     return tuple(
         bound_row(friction, load_ratio=r, x_d=x_d, lag=lag, criterion=criterion) for r in load_ratios
     )

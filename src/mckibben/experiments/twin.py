@@ -109,7 +109,10 @@ def run_twin(preset: RigPreset, load_kg: float, k_i: float | None, reference, t_
 
 @dataclass(frozen=True)
 class TwinStep:
-    """A step between two levels on the twin: the run and its metrics (from the step instant)."""
+    """A step between two levels on the twin: the run and its metrics (from the step instant).
+
+    ``load_kg`` in kg, ``k_i`` in bar/(m s).
+    """
 
     load_kg: float
     k_i: float
@@ -146,7 +149,7 @@ def twin_step(
 
 @dataclass(frozen=True)
 class TuningResult:
-    """The gain picked at one load, and every trial."""
+    """The gain picked at one load, and every trial: ``k_i`` in bar/(m s), ``load_kg`` in kg, ``step`` levels in m."""
 
     k_i: float
     load_kg: float

@@ -38,7 +38,7 @@ LAW_COULOMB = 3
 
 @dataclass(frozen=True)
 class NoDamping:
-    """No damping at all. The closed loop then has no dissipation and is unstable."""
+    """No damping at all (0 N). The closed loop then has no dissipation and is unstable."""
 
     name: ClassVar[str] = "none"
     has_stiction: ClassVar[bool] = False

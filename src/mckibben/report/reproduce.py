@@ -291,7 +291,12 @@ def _write_verdicts_csv(verdicts, path: Path) -> None:
 
 
 def reproduce(out_dir, *, progress: bool = True) -> Path:
-    """Compute every reproduced figure into ``out_dir``; returns the path of ``report.md``."""
+    """Compute every reproduced figure into ``out_dir``; returns the path of ``report.md``.
+
+    Beside it: each figure as PNG with its data as CSV, ``report.html``, and
+    ``paper_vs_ours.csv`` (columns claim, figure, paper, ours, verdict, why),
+    the table the documentation's "paper vs ours" page is rendered from.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
