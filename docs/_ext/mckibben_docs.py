@@ -7,14 +7,15 @@
   equations page, the user guide, ...) a warning, so that
   ``sphinx-build -W`` fails on it.
 - Runs :func:`mckibben.report.reproduce` once into a cache folder (rerun only
-  when the package version or the git commit changes) and renders
-  ``paper_vs_ours.csv`` and the reproduced figures with two directives,
-  ``paper-vs-ours-table`` and ``reproduced-figure``.
+  when the package version or its source in git, committed or not, changes)
+  and renders ``paper_vs_ours.csv`` and the reproduced figures with two
+  directives, ``paper-vs-ours-table`` and ``reproduced-figure``.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import importlib
 import inspect
 import subprocess
@@ -194,15 +195,21 @@ def warn_unresolved(app, env, node, contnode):
 
 
 # -- paper vs ours ----------------------------------------------------------------
+def _git(*args: str, cwd: Path) -> str:
+    try:
+        return subprocess.run(["git", *args], capture_output=True, text=True, cwd=cwd, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return "no-git"
+
+
 def _stamp() -> str:
+    """Version, committed source tree and uncommitted source changes of the package."""
     import mckibben
 
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(mckibben.__file__).parent, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        commit = "no-git"
-    return f"mckibben {mckibben.__version__} {commit}\n"
+    src = Path(mckibben.__file__).resolve().parent
+    tree = _git("rev-parse", "HEAD:./", cwd=src).strip()
+    dirty = hashlib.sha1(_git("diff", "HEAD", "--", ".", cwd=src).encode()).hexdigest()[:12]
+    return f"mckibben {mckibben.__version__} tree {tree} diff {dirty}\n"
 
 
 def run_reproduce(app) -> None:
