@@ -17,7 +17,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import importlib
-import inspect
 import subprocess
 import sys
 import types
@@ -71,8 +70,9 @@ def canonical_names() -> dict[int, str]:
 
 
 def _documentable(obj) -> bool:
-    # Plain values (ints, tuples, dicts) share their id with equal values elsewhere.
-    return inspect.isclass(obj) or inspect.isroutine(obj) or callable(obj)
+    # Classes and functions get a page each; plain values (ints, tuples, dicts,
+    # may share their id with equal values elsewhere) are listed as constants.
+    return callable(obj)
 
 
 def _title(text: str) -> list[str]:
@@ -100,7 +100,8 @@ def _data_lines(modname: str, name: str, obj) -> list[str]:
     text = repr(obj)
     if len(text) <= 100:
         lines.append(f"   :value: {text}")
-    doc = attribute_doc(modname, name, obj) or "(not documented)"
+    doc = "The package version." if name == "__version__" else attribute_doc(modname, name, obj)
+    doc = doc or "(not documented)"
     return lines + [""] + [f"   {line}" for line in doc.splitlines()] + [""]
 
 
@@ -127,25 +128,12 @@ def _module_page(modname: str, where: dict[int, str]) -> list[str]:
         for name, obj in data:
             lines += _data_lines(modname, name, obj)
     if elsewhere:
-        lines += ["Also exported here (documented where they are defined):", ""]
+        lines += ["The names most programs need, re-exported from the subpackages:" if modname == TOP
+                  else "Also exported here (documented where they are defined):", ""]
         lines += [f"- ``{modname}.{n}``: :py:obj:`{target}`" for n, target in elsewhere] + [""]
     if submodules:
         lines += ["Modules:", ""] + [f"- :doc:`{s}`" for s in submodules] + [""]
     return lines
-
-
-def _top_page(where: dict[int, str]) -> list[str]:
-    mod = importlib.import_module(TOP)
-    lines = _title("``mckibben``") + [f".. automodule:: {TOP}", "   :no-members:", ""]
-    lines += [".. py:data:: __version__", f"   :value: {mod.__version__!r}", "", "   The package version.", ""]
-    lines += ["The names most programs need, re-exported from the subpackages:", ""]
-    for name in mod.__all__:
-        obj = getattr(mod, name)
-        if isinstance(obj, types.ModuleType):
-            lines.append(f"- ``mckibben.{name}``: :doc:`{obj.__name__}`")
-        elif name != "__version__":
-            lines.append(f"- ``mckibben.{name}``: :py:obj:`{where[id(obj)]}`")
-    return lines + [""]
 
 
 def write_api_pages(app, config) -> None:
@@ -153,8 +141,7 @@ def write_api_pages(app, config) -> None:
     out = Path(app.srcdir) / "api"
     out.mkdir(exist_ok=True)
     where = canonical_names()
-    pages = {TOP: _top_page(where)}
-    pages.update({m: _module_page(m, where) for m in PUBLIC_MODULES})
+    pages = {m: _module_page(m, where) for m in (TOP, *PUBLIC_MODULES)}
     for name, lines in pages.items():
         _write_if_changed(out / f"{name}.rst", "\n".join(lines))
     _prune_stubs(out / "generated", pages)
