@@ -47,6 +47,7 @@ class Step:
 
     @property
     def spec(self) -> str:
+        """A one-line description for logs and reports (levels in m, times in s)."""
         return f"step {self.x0:g} -> {self.x_d:g} m at {self.t0:g} s"
 
 
@@ -81,6 +82,7 @@ class StepSequence:
 
     @property
     def spec(self) -> str:
+        """A one-line description for logs and reports (levels in m, times in s)."""
         return "steps " + ", ".join(f"{x:g} m@{t:g} s" for t, x in zip(self.times, self.levels))
 
 
@@ -106,6 +108,7 @@ class Sinusoid:
 
     @property
     def spec(self) -> str:
+        """A one-line description for logs and reports (levels in m, times in s)."""
         return f"sine {self.offset:g} + {self.amplitude:g} sin(2 pi {self.frequency:g} t) m"
 
 
@@ -136,6 +139,7 @@ class ArrayReference:
 
     @property
     def spec(self) -> str:
+        """A one-line description for logs and reports (levels in m, times in s)."""
         return f"array of {self.t.size} samples"
 
 
@@ -159,6 +163,7 @@ class CallableReference:
 
     @property
     def spec(self) -> str:
+        """A one-line description for logs and reports (levels in m, times in s)."""
         return f"callable {getattr(self.fn, '__name__', 'fn')}"
 
 
