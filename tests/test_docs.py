@@ -63,11 +63,14 @@ def test_build_succeeds_with_warnings_as_errors(built):
     assert (html / "index.html").exists()
 
 
-def test_every_equation_has_an_entry(built):
+def test_every_equation_has_its_formula_and_its_code_or_says_it_has_none(built):
     page = _html(built, "equations.html")
-    for n in range(1, 23):
-        assert f"Eq. ({n})" in page, n
-    assert page.count('class="math') >= 22
+    entries = dict(re.findall(r"<dt>Eq\. \((\d+)\)</dt><dd>(.*?)</dd>", page, flags=re.S))
+    assert sorted(map(int, entries)) == list(range(1, 23))
+    for n, body in entries.items():
+        assert 'class="math' in body, n
+        linked = re.search(r'<a class="reference internal"[^>]*><code class="xref py', body)
+        assert linked or "not implemented" in body, n
 
 
 def test_every_equation_link_resolves(built):
