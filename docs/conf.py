@@ -26,7 +26,6 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
-    "sphinx.ext.intersphinx",
     "numpydoc",
     "sphinx_gallery.gen_gallery",
     "mckibben_docs",
@@ -44,7 +43,6 @@ autodoc_typehints = "none"  # numpydoc's Parameters sections carry the types and
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
-intersphinx_mapping = {}
 
 # Gallery: one page per script in examples/, with the figure it draws.
 sphinx_gallery_conf = {
