@@ -37,7 +37,7 @@ html_theme = "furo"
 html_title = f"mckibben {release}"
 
 # API reference: pages generated from the code (see _ext/mckibben_docs.py).
-autosummary_generate = True
+autosummary_generate = True  # set to the API pages by _ext/mckibben_docs.py
 autodoc_member_order = "bysource"
 autodoc_typehints = "none"  # numpydoc's Parameters sections carry the types and units
 numpydoc_show_class_members = False

@@ -28,7 +28,7 @@ sys.path.insert(0, str(DOCS / "_ext"))
 
 import mckibben_docs  # noqa: E402
 
-PUBLIC = ("mckibben",) + mckibben_docs.PUBLIC_MODULES
+PUBLIC = ("mckibben",) + mckibben_docs.public_modules()
 XREF = re.compile(r'(<a class="reference internal" href="([^"]*)"[^>]*>)?<code class="xref py[^"]*">')
 
 

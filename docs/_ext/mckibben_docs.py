@@ -31,8 +31,9 @@ from sphinx.util.docutils import SphinxDirective
 
 logger = logging.getLogger(__name__)
 
-#: Public modules, in the order that decides where a re-exported object is documented.
-PUBLIC_MODULES = (
+#: Public modules, in the order that decides where a re-exported object is
+#: documented; :func:`public_modules` appends any other it finds.
+PREFERRED_MODULES = (
     "mckibben.models",
     "mckibben.control",
     "mckibben.sim",
@@ -56,10 +57,30 @@ STAMP = "stamp.txt"
 
 
 # -- API reference ---------------------------------------------------------------
+def public_modules() -> tuple[str, ...]:
+    """Every public module: the subpackages of ``mckibben``, the modules named in
+    their ``__all__``, and the top-level modules without a leading underscore
+    that define ``__all__``."""
+    import pkgutil
+
+    top = importlib.import_module(TOP)
+    found = []
+    for info in pkgutil.iter_modules(top.__path__, TOP + "."):
+        if info.name.rpartition(".")[2].startswith("_"):
+            continue
+        mod = importlib.import_module(info.name)
+        if info.ispkg or hasattr(mod, "__all__"):
+            found.append(info.name)
+        if info.ispkg:
+            found += [getattr(mod, n).__name__ for n in mod.__all__
+                      if isinstance(getattr(mod, n), types.ModuleType)]
+    return PREFERRED_MODULES + tuple(m for m in dict.fromkeys(found) if m not in PREFERRED_MODULES)
+
+
 def canonical_names() -> dict[int, str]:
     """``id(object) -> "module.name"`` where each public object is documented."""
     where: dict[int, str] = {}
-    for modname in PUBLIC_MODULES:
+    for modname in public_modules():
         mod = importlib.import_module(modname)
         for name in mod.__all__:
             obj = getattr(mod, name)
@@ -141,10 +162,13 @@ def write_api_pages(app, config) -> None:
     out = Path(app.srcdir) / "api"
     out.mkdir(exist_ok=True)
     where = canonical_names()
-    pages = {m: _module_page(m, where) for m in (TOP, *PUBLIC_MODULES)}
+    pages = {m: _module_page(m, where) for m in (TOP, *public_modules())}
     for name, lines in pages.items():
         _write_if_changed(out / f"{name}.rst", "\n".join(lines))
     _prune_stubs(out / "generated", pages)
+    # Name the pages: with ``True`` autosummary scans the documents found by the
+    # previous build, and would miss the stubs of a page that is new.
+    config.autosummary_generate = [f"api/{name}.rst" for name in pages]
     index = _title("API reference") + [
         "Every public name (the ``__all__`` of each module below), generated from the",
         "docstrings. Units are SI unless a name says otherwise (``p_max_bar``).",
@@ -157,7 +181,11 @@ def write_api_pages(app, config) -> None:
 
 
 def _prune_stubs(folder: Path, pages: dict[str, list[str]]) -> None:
-    # autosummary never deletes the stub of a name that left __all__.
+    # autosummary never deletes the stub of a name that left __all__, nor we the
+    # page of a module that stopped being public.
+    for page in folder.parent.glob("*.rst"):
+        if page.stem not in pages and page.stem != "index":
+            page.unlink()
     listed = {f"{mod}.{line.strip()}" for mod, lines in pages.items() for line in lines
               if line.startswith("   ") and line.strip().isidentifier()}
     for stub in folder.glob("*.rst"):
