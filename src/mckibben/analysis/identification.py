@@ -53,6 +53,7 @@ MIN_POINTS = 20
 """Fewest rows a data file may have."""
 
 STATIC_PARAMETERS = ("r0_m", "alpha0_deg", "k")
+"""Parameters of the static fit: initial radius (m), initial braid angle (degrees), the end-effect factor k."""
 
 
 def read_columns(path, required: tuple[str, ...], *, time_column: str | None = None) -> dict[str, np.ndarray]:
@@ -350,6 +351,8 @@ class StaticFit:
     Attributes
     ----------
     r0_m, alpha0_deg, k : float
+        Initial radius (m), initial braid angle (degrees) and end-effect
+        factor (dimensionless) of the Tondu-Lopez model.
     fixed : dict
         Parameters held at a given value (not fitted).
     intervals, stderr : dict
@@ -357,6 +360,7 @@ class StaticFit:
     correlation : dict
         ``(name_a, name_b) -> correlation`` of fitted parameters.
     residual_std_N : float
+        Standard deviation of the force residuals, N.
     warnings : tuple of str
     """
 

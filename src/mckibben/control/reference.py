@@ -50,6 +50,7 @@ class Step:
 
     @property
     def spec(self) -> str:
+        """A one-line description for logs and reports (levels in m, times in s)."""
         return f"step {self.x0:g} -> {self.x_d:g} m at {self.t0:g} s"
 
 
@@ -84,6 +85,7 @@ class StepSequence:
 
     @property
     def spec(self) -> str:
+        """A one-line description for logs and reports (levels in m, times in s)."""
         return "steps " + ", ".join(f"{x:g} m@{t:g} s" for t, x in zip(self.times, self.levels))
 
 
@@ -109,6 +111,7 @@ class Sinusoid:
 
     @property
     def spec(self) -> str:
+        """A one-line description for logs and reports (levels in m, times in s)."""
         return f"sine {self.offset:g} + {self.amplitude:g} sin(2 pi {self.frequency:g} t) m"
 
 
@@ -139,6 +142,7 @@ class ArrayReference:
 
     @property
     def spec(self) -> str:
+        """A one-line description for logs and reports (levels in m, times in s)."""
         return f"array of {self.t.size} samples"
 
 
@@ -162,6 +166,7 @@ class CallableReference:
 
     @property
     def spec(self) -> str:
+        """A one-line description for logs and reports (levels in m, times in s)."""
         return f"callable {getattr(self.fn, '__name__', 'fn')}"
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import time
 from pathlib import Path
 
@@ -318,8 +319,21 @@ def _twin_section(out: Path, bar) -> list[str]:
     return lines
 
 
+def _write_verdicts_csv(verdicts, path: Path) -> None:
+    """The paper-vs-ours table as CSV, one column per field of ``Verdict`` (read by the docs)."""
+    with path.open("w", newline="") as fh:
+        wr = csv.writer(fh)
+        wr.writerow([f.name for f in dataclasses.fields(verdicts[0])])
+        wr.writerows(dataclasses.astuple(v) for v in verdicts)
+
+
 def reproduce(out_dir, *, progress: bool = True) -> Path:
-    """Compute every reproduced figure into ``out_dir``; returns the path of ``report.md``."""
+    """Compute every reproduced figure into ``out_dir``; returns the path of ``report.md``.
+
+    Beside it: each figure as PNG with its data as CSV, ``report.html``, and
+    ``paper_vs_ours.csv`` (columns claim, figure, paper, ours, verdict, why),
+    the table the documentation's "paper vs ours" page is rendered from.
+    """
     from .._io import output_dir
 
     out = output_dir(out_dir)
@@ -347,6 +361,7 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
     bar.section("experiments")
     exp_lines, verdicts = experiments_section(out, bar)
     verdicts = fig1_verdicts(panels) + static_verdicts(numbers, claims_hold) + verdicts
+    _write_verdicts_csv(verdicts, out / "paper_vs_ours.csv")
     bar.close()
     elapsed = time.perf_counter() - start
 
