@@ -136,7 +136,14 @@ def build_parser() -> argparse.ArgumentParser:
     srv.add_argument("--load-kg", type=float, default=1.0, help="load, kg (1)")
     srv.add_argument("--host", default="127.0.0.1", help="address to bind (127.0.0.1)")
     srv.add_argument("--port", type=int, default=0, help="port (0: any free one, printed)")
-    srv.add_argument("--allow-remote", action="store_true", help="allow binding a non-loopback address")
+    srv.add_argument("--allow-remote", action="store_true",
+                     help="allow binding a non-loopback address (warns: Modbus has no authentication)")
+    srv.add_argument("--map", metavar="RIG.toml", default=None,
+                     help="register map, watchdog and pressure limit, fixed for the server's life (the preset map)")
+    srv.add_argument("--watchdog-ms", type=int, default=None,
+                     help="watchdog timeout, ms, 1 to 1000 (the map's, 300)")
+    srv.add_argument("--fault-injection", action="store_true",
+                     help="expose the fault-injection registers 32-33 (tests only)")
     rst = rsub.add_parser("status", help="position, pressure and watchdog of a rig")
     rst.add_argument("rig", metavar="RIG", help="modbus://HOST:PORT or a rig TOML file")
     rst.add_argument("--json", action="store_true")
@@ -490,20 +497,39 @@ def _finite(o):
     return o
 
 
+def _quiet_pymodbus() -> None:
+    """pymodbus logs every refused or dropped connection; the CLI reports failures itself."""
+    import logging
+
+    logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
+
+
 def _rig_cmd(args) -> int:
     from .rig.modbus import ModbusRig
+
+    _quiet_pymodbus()
 
     if args.rig_cmd == "serve-sim":
         import asyncio
 
         from .models.presets import load_preset
+        import dataclasses
+
         from .rig.regmap import load_register_map
         from .rig.server import SimRigServer
 
-        server = SimRigServer(load_preset(args.preset).plant(args.load_kg), load_register_map(None),
-                              host=args.host, port=args.port, allow_remote=args.allow_remote)
+        regmap = load_register_map(args.map)
+        if args.watchdog_ms is not None:
+            regmap = dataclasses.replace(regmap, wd_timeout_ms=args.watchdog_ms)
+        server = SimRigServer(load_preset(args.preset).plant(args.load_kg), regmap, host=args.host, port=args.port,
+                              allow_remote=args.allow_remote, fault_injection=args.fault_injection)
 
         def ready(host, port):
+            if server.remote_warning():
+                print(f"mckibben: warning: {server.remote_warning()}", file=sys.stderr, flush=True)
+            if args.fault_injection:
+                print("mckibben: note: fault injection is on (registers 32-33 writable by any client)",
+                      file=sys.stderr, flush=True)
             print(f"mckibben-sim listening on {host}:{port}", flush=True)
 
         import signal
@@ -545,6 +571,7 @@ def _run_cmd(args) -> int:
     from .rig import open_rig
     from .rig.loop import SafetyLimits, run
 
+    _quiet_pymodbus()
     rig = open_rig(args.rig, load_kg=args.load_kg)
     preset = load_preset(args.preset)
     ctl = preset.controller(args.ki)

@@ -12,11 +12,11 @@ from mckibben.rig import ModbusRig, load_register_map
 
 
 class SimServer:
-    def __init__(self, load_kg=5.0, preset="rayon"):
+    def __init__(self, load_kg=5.0, preset="rayon", *, fault_injection=True):
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "mckibben.cli", "rig", "serve-sim", "--preset", preset,
-             "--load-kg", str(load_kg)],
+             "--load-kg", str(load_kg)] + (["--fault-injection"] if fault_injection else []),
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
         )
         line = self.proc.stdout.readline()

@@ -41,12 +41,16 @@ class Reading:
         Measured muscle pressure, bar (gauge), if the rig has a sensor.
     sequence : int or None
         Device-side sample counter, if any: it must move between fresh samples.
+    command_bar : float or None
+        The output the device holds, bar, read back with the sample where the
+        device allows it (the loop compares it with its own last command).
     """
 
     t: float
     position_m: float
     pressure_bar: float | None = None
     sequence: int | None = None
+    command_bar: float | None = None
 
 
 class Rig(ABC):
@@ -58,6 +62,8 @@ class Rig(ABC):
     stroke_m: tuple[float, float] = (0.0, 0.1)
     #: Command 0 bar on close (False only for side connections that never drive the rig).
     vent_on_close: bool = True
+    #: Device watchdog timeout, s: the output vents when not fed for this long (None: no watchdog).
+    watchdog_s: float | None = None
 
     def __init__(self) -> None:
         self._is_open = False

@@ -4,6 +4,11 @@ Units on the wire: the analog output in raw counts of a current module
 (``raw_full_scale`` counts = ``mA_full_scale`` mA), the converter mapping
 ``i_min..i_max`` mA to ``0..p_max_bar``; the encoder in counts, turned
 into metres through the pulley (``counts_per_rev / (2 pi r)`` counts/m).
+
+The optional ``[lease]`` table names the command-lease registers of the
+simulated rig server (see :mod:`mckibben.rig.server`); a map without it
+describes a device that has no lease (a plain coupler), whose
+single-master guarantee has to come from the coupler's own settings.
 """
 
 from __future__ import annotations
@@ -16,12 +21,14 @@ from importlib import resources
 from pathlib import Path
 from urllib.parse import urlparse
 
-from .._validate import validate_positive
+from .._validate import validate_finite, validate_interval, validate_positive
 from ..errors import ParameterError
 
-__all__ = ["RegisterMap", "load_register_map", "parse_rig_url", "PRESET_MAP"]
+__all__ = ["RegisterMap", "load_register_map", "parse_rig_url", "PRESET_MAP", "WD_MAX_MS"]
 
 PRESET_MAP = "coupler"
+#: Longest watchdog timeout a map may ask for, ms: a dead controller leaves the muscle pressurised at most this long.
+WD_MAX_MS = 1000
 
 
 @dataclass(frozen=True)
@@ -48,10 +55,31 @@ class RegisterMap:
     wd_feed_address: int = 17
     wd_status_address: int = 18
     wd_timeout_ms: int = 300
+    lease_claim_address: int | None = None
+    lease_status_address: int | None = None
 
     def __post_init__(self) -> None:
+        if not isinstance(self.host, str) or not self.host:
+            raise ParameterError(f"`host` must be a host name or address; got {self.host!r}")
+        _whole("port", self.port, 1, 65535)
+        _whole("device_id", self.device_id, 0, 255)
+        validate_interval("timeout_s", self.timeout_s, 0.0, 10.0, unit="s", open_lo=True)
+        for name in ("ao_address", "encoder_address", "pressure_address", "heartbeat_address", "wd_timeout_address",
+                     "wd_feed_address", "wd_status_address", "lease_claim_address", "lease_status_address"):
+            if getattr(self, name) is not None:
+                _whole(name, getattr(self, name), 0, 65535)
+        _whole("ao_raw_full_scale", self.ao_raw_full_scale, 1, 65535)
+        _whole("counts_per_rev", self.counts_per_rev, 1, 2**31 - 1)
+        _whole("wd_timeout_ms", self.wd_timeout_ms, 1, WD_MAX_MS)
+        validate_positive("ao_mA_full_scale", self.ao_mA_full_scale, "mA")
+        validate_finite("i_min_mA", self.i_min_mA)
+        validate_finite("i_max_mA", self.i_max_mA)
         validate_positive("p_max_bar", self.p_max_bar, "bar")
         validate_positive("pulley_radius_m", self.pulley_radius_m, "m")
+        st = self.stroke_m
+        if (not isinstance(st, tuple) or len(st) != 2 or not all(map(_is_real, st))
+                or not all(map(math.isfinite, st)) or not 0.0 <= st[0] < st[1] < 1.0):
+            raise ParameterError(f"`stroke_m` must be a pair [lo, hi] of m with 0 <= lo < hi < 1; got {st!r}")
         if not self.i_max_mA > self.i_min_mA >= 0:
             raise ParameterError(f"`i_min_mA`, `i_max_mA` must satisfy 0 <= min < max; got {self.i_min_mA}, {self.i_max_mA}")
         if self.i_max_mA > self.ao_mA_full_scale:
@@ -98,6 +126,16 @@ class RegisterMap:
         return struct.unpack("<f", struct.pack("<I", v))[0]
 
 
+def _is_real(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _whole(name: str, value, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise ParameterError(f"`{name}` must be a whole number in [{lo}, {hi}]; got {value!r}")
+    return value
+
+
 _TABLES = {
     "modbus": {"host": "host", "port": "port", "device_id": "device_id", "timeout_s": "timeout_s"},
     "analog_output": {"address": "ao_address", "raw_full_scale": "ao_raw_full_scale",
@@ -109,6 +147,7 @@ _TABLES = {
     "heartbeat": {"address": "heartbeat_address"},
     "watchdog": {"timeout_address": "wd_timeout_address", "feed_address": "wd_feed_address",
                  "status_address": "wd_status_address", "timeout_ms": "wd_timeout_ms"},
+    "lease": {"claim_address": "lease_claim_address", "status_address": "lease_status_address"},
 }
 
 
@@ -119,7 +158,7 @@ def _parse(text: str, source: str) -> RegisterMap:
         raise ParameterError(f"{source}: not valid TOML: {exc}") from None
     kw = {}
     for table, body in doc.items():
-        if table not in _TABLES:
+        if table not in _TABLES or not isinstance(body, dict):
             raise ParameterError(f"{source}: unknown table [{table}]; allowed: {', '.join(_TABLES)}")
         for key, val in body.items():
             if key not in _TABLES[table]:
@@ -137,18 +176,25 @@ def load_register_map(path=None) -> RegisterMap:
         return _parse(resources.files(__package__).joinpath(f"maps/{PRESET_MAP}.toml").read_text(), f"preset:{PRESET_MAP}")
     p = Path(path)
     try:
-        return _parse(p.read_text(), str(p))
+        text = p.read_bytes().decode("utf-8")
     except OSError as exc:
         raise ParameterError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"{p}: not a rig TOML file (not UTF-8 text at byte {exc.start})") from None
+    return _parse(text, str(p))
 
 
 def parse_rig_url(spec: str) -> RegisterMap:
     """``modbus://HOST:PORT`` with the preset map, or a path to a rig TOML file."""
     if spec.startswith("modbus://"):
-        u = urlparse(spec)
-        if not u.hostname or not u.port:
-            raise ParameterError(f"`rig` URL must look like modbus://HOST:PORT; got {spec!r}")
+        try:
+            u = urlparse(spec)
+            host, port = u.hostname, u.port
+        except ValueError as exc:  # a bad IPv6 literal, a port outside 0-65535
+            raise ParameterError(f"`rig` URL must look like modbus://HOST:PORT (port 1-65535); got {spec!r}: {exc}") from None
+        if not host or not port:
+            raise ParameterError(f"`rig` URL must look like modbus://HOST:PORT (port 1-65535); got {spec!r}")
         import dataclasses
 
-        return dataclasses.replace(load_register_map(None), host=u.hostname, port=u.port)
+        return dataclasses.replace(load_register_map(None), host=host, port=port)
     return load_register_map(spec)

@@ -2,9 +2,32 @@
 
 ``mckibben rig serve-sim --preset rayon --load-kg 5`` runs it. It binds
 127.0.0.1 (port 0 by default: it prints the port it got) and refuses any
-other address unless told explicitly. A watchdog zeroes the pressure
-output when it is not fed within its timeout; registers 32 (fault code)
-and 33 (parameter) inject faults for tests:
+other address unless told explicitly (``allow_remote``; the CLI then warns).
+
+Modbus has no authentication, so the server defends the rig by design:
+
+* **One master.** Command registers (the analog output and the watchdog
+  feed) accept writes only from the connection that holds the *lease*. A
+  client takes the lease by writing a nonzero token to the claim register
+  while no lease is live; every watchdog feed renews it; writing 0 releases
+  it (and vents). It is lost when the owner disconnects or stops feeding
+  for the watchdog timeout: the output then goes to 0 and the watchdog
+  status reads 0 until a client claims again (explicit recovery). A write
+  from any other connection is refused with exception 6 (device busy).
+* **Configuration is not a command.** The watchdog timeout (1 to
+  :data:`~mckibben.rig.regmap.WD_MAX_MS` ms), the pressure limit and the
+  register map are fixed when the server starts; their registers are
+  read-only (exception 2, illegal address, on a write).
+* **Out of range is refused, not clamped.** An output above the raw value
+  of ``p_max_bar`` is refused with exception 3 (illegal value).
+* **Fault injection is opt-in.** Registers 32 (fault code) and 33
+  (parameter) exist only when the server is started with
+  ``fault_injection=True`` (``--fault-injection``); the lease status says so.
+
+Every refusal is counted in the lease status block (``[lease]
+status_address``, five registers): lease held (0/1), refused writes from
+non-owners, refused out-of-range values, refused writes to read-only
+registers, fault injection enabled (0/1).
 
 =====  ===========  ===================================================
 code   name         effect
@@ -16,68 +39,119 @@ code   name         effect
 4      freeze       encoder and heartbeat stop updating
 5      drop         close every connection and stop listening for ``param`` ms
 6      delay        answer every request ``param`` ms late
+7      override     set the output to raw ``param``, bypassing the lease (a
+                    second writer on a coupler that has no lease)
 =====  ===========  ===================================================
 """
 
 from __future__ import annotations
 
 import asyncio
-import logging
+import contextvars
 import random
 import time
 
+from ..errors import ParameterError
 from ..models.mckibben import BAR
 from ..models.rig import TwinPlant
+from .base import RigError
 from .regmap import RegisterMap
 from .simulated import TwinStepper
 
-__all__ = ["SimRigServer", "FAULT_CODES", "LOOPBACK"]
+__all__ = ["SimRigServer", "FAULT_CODES", "LOOPBACK", "FAULT_ADDRESS"]
 
-logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
-
-FAULT_CODES = {"none": 0, "jump": 1, "garbage": 2, "nan": 3, "freeze": 4, "drop": 5, "delay": 6}
+FAULT_CODES = {"none": 0, "jump": 1, "garbage": 2, "nan": 3, "freeze": 4, "drop": 5, "delay": 6, "override": 7}
 LOOPBACK = ("127.0.0.1", "::1", "localhost")
+#: First of the two fault-injection registers (code, parameter).
+FAULT_ADDRESS = 32
 _NREG = 64
-_FAULT_ADDR = 32
+# Modbus exception codes (pymodbus ExcCodes values), named for what they mean here.
+_EXC_READ_ONLY, _EXC_OUT_OF_RANGE, _EXC_NOT_OWNER = 2, 3, 6
+# The connection (request handler) whose request is being served.
+_CONNECTION: contextvars.ContextVar = contextvars.ContextVar("mckibben_connection", default=None)
+
+
+def _server_class(owner: "SimRigServer"):
+    """A ModbusTcpServer whose handlers tell ``owner`` which connection asks and when one goes."""
+    from pymodbus.server import ModbusTcpServer
+    from pymodbus.server.requesthandler import ServerRequestHandler
+
+    class _Handler(ServerRequestHandler):
+        async def handle_request(self):
+            _CONNECTION.set(self)  # this request runs in its own task: the value stays with it
+            await super().handle_request()
+
+        def callback_disconnected(self, exc):
+            super().callback_disconnected(exc)
+            owner._disconnected(self)
+
+    class _Server(ModbusTcpServer):
+        def callback_new_connection(self):
+            return _Handler(self, self.trace_packet, self.trace_pdu, self.trace_connect)
+
+    return _Server
 
 
 class SimRigServer:
-    """The twin served on a register map.
+    """The twin served on a register map, with a single-master lease.
 
     Parameters
     ----------
     plant : TwinPlant
     regmap : RegisterMap
+        Needs a ``[lease]`` table; its watchdog timeout (ms) and ``p_max_bar``
+        are fixed for the server's lifetime.
     host, port : str, int
         Where to listen (port 0: any free port).
     allow_remote : bool
         Needed to bind anything but loopback.
+    fault_injection : bool
+        Expose the fault-injection registers (tests only).
     tick_s : float
         Period of the real-time twin stepping, s.
     """
 
     def __init__(self, plant: TwinPlant, regmap: RegisterMap, *, host: str = "127.0.0.1", port: int = 0,
-                 allow_remote: bool = False, tick_s: float = 0.001) -> None:
-        from ..errors import ParameterError
-
+                 allow_remote: bool = False, fault_injection: bool = False, tick_s: float = 0.001) -> None:
         if host not in LOOPBACK and not allow_remote:
             raise ParameterError(
                 f"`host` must be a loopback address unless allow_remote is set; got {host!r}"
             )
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+            raise ParameterError(f"`port` must be a whole number in [0, 65535] (0: any free port); got {port!r}")
+        _check_layout(regmap)
         self.plant = plant
         self.map = regmap
         self.host, self.port = host, port
         self.tick_s = tick_s
+        self.fault_injection = bool(fault_injection)
         self.stepper = TwinStepper(plant)
         self.regs = [0] * _NREG
+        self.regs[regmap.wd_timeout_address] = regmap.wd_timeout_ms
+        self.raw_max = regmap.raw_for_pressure(regmap.p_max_bar)
         self.fault, self.param = 0, 0
         self.enc_offset = 0
-        self.wd_timeout = 0.0
+        self.wd_timeout = regmap.wd_timeout_ms / 1000.0
         self.last_feed = time.monotonic()
         self.tripped = False
+        self.owner = None
+        self.refused = {"not_owner": 0, "out_of_range": 0, "read_only": 0}
         self.seq = 0
         self._frozen: tuple[int, int] | None = None
         self._server = None
+        self.listening: list[str] = []
+        writable = {regmap.ao_address, regmap.wd_feed_address, regmap.lease_claim_address}
+        if self.fault_injection:
+            writable |= {FAULT_ADDRESS, FAULT_ADDRESS + 1}
+        self._writable = frozenset(writable)
+
+    def remote_warning(self) -> str | None:
+        """A warning naming the interfaces listened on, when they are not loopback only (else None)."""
+        if self.host in LOOPBACK:
+            return None
+        return (f"listening on {', '.join(self.listening)}, reachable from other hosts; Modbus has no "
+                f"authentication: anyone who reaches this port can read the rig and claim its command lease. "
+                f"Prefer loopback and an SSH tunnel (ssh -L 5020:127.0.0.1:PORT righost)")
 
     # -- register image ---------------------------------------------------------
     def _image(self) -> None:
@@ -102,35 +176,75 @@ class SimRigServer:
         if m.heartbeat_address is not None:
             self.regs[m.heartbeat_address] = seq & 0xFFFF
         self.regs[m.wd_status_address] = 0 if self.tripped else 1
+        s = m.lease_status_address
+        self.regs[s:s + 5] = [int(self.owner is not None), *(min(v, 0xFFFF) for v in self.refused.values()),
+                              int(self.fault_injection)]
 
     async def _action(self, function_code, start_address, address, count, current_registers, set_values):
-        touches_faults = set_values is not None and address <= _FAULT_ADDR + 1 and address + count > _FAULT_ADDR
+        touches_faults = set_values is not None and address <= FAULT_ADDRESS + 1 and address + count > FAULT_ADDRESS
         if self.fault == FAULT_CODES["delay"] and self.param > 0 and not touches_faults:
             await asyncio.sleep(self.param / 1000.0)
-        m = self.map
         if set_values is not None:
-            for i, v in enumerate(set_values):
-                a = address + i
-                v = int(v)
-                self.regs[a] = v
-                if a == m.wd_feed_address:
-                    self.last_feed = time.monotonic()
-                    self.tripped = False
-                elif a == m.wd_timeout_address:
-                    self.wd_timeout = v / 1000.0
-                    self.last_feed = time.monotonic()
-                elif a == _FAULT_ADDR:
-                    self._set_fault(v, self.regs[_FAULT_ADDR + 1])
-                elif a == _FAULT_ADDR + 1:
-                    self._set_fault(self.regs[_FAULT_ADDR], v)
-            self._apply_output()
-        else:
-            self._image()
+            values = [int(v) for v in set_values]
+            refusal = self._refusal(_CONNECTION.get(), address, values)
+            if refusal is not None:
+                return refusal
+            self._apply(_CONNECTION.get(), address, values)
+            return None
+        self._image()
         for i in range(len(current_registers)):
             a = start_address + i
             if 0 <= a < _NREG:
-                current_registers[i] = self.regs[a] if set_values is None else current_registers[i]
+                current_registers[i] = self.regs[a]
         return None
+
+    def _refusal(self, conn, address: int, values: list[int]):
+        """The exception code refusing this write (counted), or None; nothing is written on a refusal."""
+        m = self.map
+        for i, v in enumerate(values):
+            a = address + i
+            if a not in self._writable:
+                why, code = "read_only", _EXC_READ_ONLY
+            elif a in (m.ao_address, m.wd_feed_address) and (self.owner is None or conn is not self.owner):
+                why, code = "not_owner", _EXC_NOT_OWNER
+            elif a == m.lease_claim_address and self.owner is not None and conn is not self.owner:
+                why, code = "not_owner", _EXC_NOT_OWNER
+            elif a == m.ao_address and v > self.raw_max:
+                why, code = "out_of_range", _EXC_OUT_OF_RANGE
+            elif a == FAULT_ADDRESS and v not in FAULT_CODES.values():
+                why, code = "out_of_range", _EXC_OUT_OF_RANGE
+            else:
+                continue
+            self.refused[why] += 1
+            return code
+        return None
+
+    def _apply(self, conn, address: int, values: list[int]) -> None:
+        m = self.map
+        for i, v in enumerate(values):
+            a = address + i
+            self.regs[a] = v
+            if a == m.lease_claim_address:
+                if v:
+                    self.owner, self.last_feed, self.tripped = conn, time.monotonic(), False
+                else:
+                    self._release(tripped=False)
+            elif a == m.wd_feed_address:
+                self.last_feed = time.monotonic()
+        if address <= FAULT_ADDRESS + 1 and address + len(values) > FAULT_ADDRESS:
+            self._set_fault(self.regs[FAULT_ADDRESS], self.regs[FAULT_ADDRESS + 1])  # once per request
+        self._apply_output()
+
+    def _release(self, *, tripped: bool) -> None:
+        """End the lease and vent; ``tripped`` marks the watchdog status as failed."""
+        self.owner = None
+        self.tripped = self.tripped or tripped
+        self.regs[self.map.ao_address] = 0
+        self._apply_output()
+
+    def _disconnected(self, conn) -> None:
+        if conn is self.owner:
+            self._release(tripped=True)  # the master went away without releasing: vent now
 
     def _set_fault(self, code: int, param: int) -> None:
         self.fault, self.param = code, param
@@ -138,6 +252,8 @@ class SimRigServer:
             self.enc_offset += param if param < 32768 else param - 65536
         if code == FAULT_CODES["drop"]:
             asyncio.get_running_loop().create_task(self._drop(param / 1000.0 if param else 1.0))
+        if code == FAULT_CODES["override"]:
+            self.regs[self.map.ao_address] = min(param, self.raw_max)
 
     def _apply_output(self) -> None:
         raw = 0 if self.tripped else self.regs[self.map.ao_address]
@@ -157,17 +273,14 @@ class SimRigServer:
         while True:
             await asyncio.sleep(self.tick_s)
             now = time.monotonic()
-            if self.wd_timeout > 0 and not self.tripped and now - self.last_feed > self.wd_timeout:
-                self.tripped = True
-                self.regs[self.map.ao_address] = 0
-                self._apply_output()
+            if self.owner is not None and now - self.last_feed > self.wd_timeout:
+                self._release(tripped=True)
             self.stepper.advance(min(now - last, 0.05))
             last = now
             if self.fault != FAULT_CODES["freeze"]:
                 self.seq += 1
 
     async def _listen(self) -> None:
-        from pymodbus.server import ModbusTcpServer
         from pymodbus.simulator import DataType, SimData, SimDevice
 
         dev = SimDevice(
@@ -175,20 +288,19 @@ class SimRigServer:
             simdata=[SimData(0, count=_NREG, values=0, datatype=DataType.REGISTERS)],
             action=self._action,
         )
-        self._server = ModbusTcpServer(dev, address=(self.host, self.port))
-        asyncio.get_running_loop().create_task(self._server.serve_forever())
-        for _ in range(500):
-            await asyncio.sleep(0.005)
-            tr = getattr(self._server, "transport", None)
-            if tr is not None and tr.sockets:
-                self.port = tr.sockets[0].getsockname()[1]
-                return
-        raise RuntimeError("the Modbus server did not start listening")
+        self._server = _server_class(self)(dev, address=(self.host, self.port))
+        if not await self._server.listen():
+            self._server = None
+            raise RigError(f"cannot listen on {self.host}:{self.port} (address in use or not available here)")
+        socks = self._server.transport.sockets
+        self.port = socks[0].getsockname()[1]
+        self.listening = [_address(s.getsockname()) for s in socks]
 
     async def serve(self, on_ready=None, stop: asyncio.Event | None = None) -> None:
         """Listen and run the twin until ``stop`` is set (or forever)."""
-        ticker = asyncio.get_running_loop().create_task(self._tick())
+        TwinStepper(self.plant).advance(self.tick_s)  # load the compiled plant before any client waits on it
         await self._listen()
+        ticker = asyncio.get_running_loop().create_task(self._tick())
         if on_ready is not None:
             on_ready(self.host, self.port)
         try:
@@ -200,3 +312,28 @@ class SimRigServer:
             ticker.cancel()
             if self._server is not None:
                 await self._server.shutdown()
+
+
+def _address(sockname) -> str:
+    host, port = sockname[0], sockname[1]
+    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
+
+
+def _check_layout(m: RegisterMap) -> None:
+    """The map must fit the server's 64 registers and name its lease registers."""
+    if m.lease_claim_address is None or m.lease_status_address is None:
+        raise ParameterError("the simulated rig server needs a [lease] table (claim_address, status_address) in its map")
+    spans = {"ao_address": 1, "encoder_address": 2, "pressure_address": 2, "heartbeat_address": 1,
+             "wd_timeout_address": 1, "wd_feed_address": 1, "wd_status_address": 1, "lease_claim_address": 1,
+             "lease_status_address": 5}
+    used: dict[int, str] = {}
+    for name, width in spans.items():
+        a = getattr(m, name)
+        if a is None:
+            continue
+        for r in range(a, a + width):
+            if r >= FAULT_ADDRESS or r in used:
+                raise ParameterError(
+                    f"`{name}` = {a} overlaps {used.get(r, 'the fault registers 32-33')}; "
+                    f"the server's map must use distinct registers below {FAULT_ADDRESS}")
+            used[r] = name
