@@ -12,11 +12,11 @@ from mckibben.rig import ModbusRig, load_register_map
 
 
 class SimServer:
-    def __init__(self, load_kg=5.0, preset="rayon", *, fault_injection=True):
+    def __init__(self, load_kg=5.0, preset="rayon", *, fault_injection=True, extra=()):
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "mckibben.cli", "rig", "serve-sim", "--preset", preset,
-             "--load-kg", str(load_kg)] + (["--fault-injection"] if fault_injection else []),
+             "--load-kg", str(load_kg), *extra] + (["--fault-injection"] if fault_injection else []),
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
         )
         line = self.proc.stdout.readline()
@@ -63,5 +63,13 @@ class SimServer:
 @pytest.fixture
 def sim_server():
     s = SimServer()
+    yield s
+    s.stop()
+
+
+@pytest.fixture
+def plain_server():
+    """A server started as in production: no fault injection."""
+    s = SimServer(fault_injection=False)
     yield s
     s.stop()

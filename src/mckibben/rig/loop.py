@@ -4,7 +4,9 @@ Every cycle, at an absolute deadline ``t0 + k * period`` (sleep, then a
 short spin): read the rig, check the reading, step the controller with
 the *measured* period, clamp and rate-limit the pressure, write it, feed
 the device watchdog, and hand the sample to the log writer through a
-bounded queue (no disk I/O in the loop). Any fault stops the loop; the
+bounded queue (no disk I/O in the loop). Where the rig reads its output
+back with each sample, the loop compares it with its own last command and
+stops with ``command_mismatch`` when another writer changed it. Any fault stops the loop; the
 loop then commands 0 bar (vent), confirms it was accepted, and closes.
 SIGINT/SIGTERM only set a flag that the loop checks every cycle.
 """
@@ -27,6 +29,7 @@ from ..control.integral import IntegralController
 from ..control.pressure import PressureController
 from ..control.reference import as_reference
 from ..errors import ParameterError
+from ..sim.engine import _check_reference_range
 from .base import Rig, RigError
 from .log import LogWriter
 
@@ -41,6 +44,7 @@ FAULTS = (
     "overruns",
     "log_stalled",
     "controller_nonfinite",
+    "command_mismatch",
 )
 """Causes that stop a run (besides the normal ``duration`` and ``signal`` stops)."""
 
@@ -65,6 +69,10 @@ class SafetyLimits:
         timestamp) before the reading counts as stale.
     max_consecutive_overruns : int
         Consecutive late cycles (later than one period) before stopping.
+    command_tolerance_bar : float
+        Largest accepted difference between the output the rig reads back
+        and this loop's last command, bar (a raw count of the preset map is
+        about 2e-4 bar); a larger one means another writer.
     """
 
     p_max_bar: float | None = None
@@ -73,11 +81,13 @@ class SafetyLimits:
     stroke_margin_m: float = 0.005
     stale_cycles: int = 5
     max_consecutive_overruns: int = 5
+    command_tolerance_bar: float = 0.002
 
     def __post_init__(self) -> None:
         if self.p_max_bar is not None:
             object.__setattr__(self, "p_max_bar", validate_positive("p_max_bar", self.p_max_bar, "bar"))
-        for name, unit in (("max_rate_bar_per_s", "bar/s"), ("max_speed_m_per_s", "m/s"), ("stroke_margin_m", "m")):
+        for name, unit in (("max_rate_bar_per_s", "bar/s"), ("max_speed_m_per_s", "m/s"), ("stroke_margin_m", "m"),
+                           ("command_tolerance_bar", "bar")):
             object.__setattr__(self, name, validate_positive(name, getattr(self, name), unit))
         for name in ("stale_cycles", "max_consecutive_overruns"):
             v = getattr(self, name)
@@ -174,6 +184,45 @@ class RunResult:
         }
 
 
+class _Record:
+    """Per-cycle samples in arrays that grow by doubling (a long run allocates only what it records)."""
+
+    KEYS = ("t", "x_ref", "x", "p_cmd", "p_meas", "lateness", "cycle")
+
+    def __init__(self, n_expected: int) -> None:
+        self.n = 0
+        self.a = np.full((len(self.KEYS), max(16, min(n_expected, 1 << 16))), np.nan)
+
+    def add(self, values: tuple) -> None:
+        if self.n == self.a.shape[1]:
+            self.a = np.concatenate([self.a, np.full_like(self.a, np.nan)], axis=1)
+        self.a[:, self.n] = values
+        self.n += 1
+
+    def columns(self) -> dict[str, np.ndarray]:
+        return {k: self.a[i, :self.n].copy() for i, k in enumerate(self.KEYS)}
+
+
+def _check_run(rig: Rig, period: float, duration: float, ref, log_dir) -> None:
+    """Refuse, before anything is opened, what cannot run safely: the same reference rules as simulate()."""
+    wd = rig.watchdog_s
+    if wd is not None and period > wd / 2:
+        raise ParameterError(
+            f"`period` must be <= {wd / 2:g} s, half the rig's {wd:g} s watchdog (one late cycle must not trip "
+            f"it); got {period:g}")
+    t = np.linspace(0.0, duration, int(min(math.ceil(duration / period), 1_000_000)) + 1)
+    _check_reference_range(ref, np.asarray(ref.value(t), dtype=float), rig.stroke_m[1])
+    if log_dir is not None:
+        d = Path(log_dir)
+        if d.exists() and not d.is_dir():
+            raise ParameterError(f"`log_dir` must be a folder; got {str(d)!r}, an existing file")
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ParameterError(f"`log_dir` must be a folder that can be created; got {str(d)!r} "
+                                 f"({exc.strerror or exc})") from None
+
+
 def _sleep_until(deadline: float, spin: float) -> None:
     while True:
         left = deadline - time.perf_counter()
@@ -210,8 +259,11 @@ def run(
         scaled to the rig's full scale.
     reference : reference, float or callable
         Position reference, m, as for :func:`~mckibben.simulate` (time from the start).
+    period, duration : float
+        Loop period and run length, s. ``period`` must be at most half the
+        rig's watchdog timeout, where it has one.
     log_dir : path, optional
-        Folder for the crash-safe ``.mlog`` of this run.
+        Folder for the crash-safe ``.mlog`` of this run (created if missing).
     progress : callable, optional
         Called about every ``progress_every`` s with a dict (t, x, error, p, overruns).
     """
@@ -223,6 +275,7 @@ def run(
         )
     lim = limits or SafetyLimits()
     ref = as_reference(reference)
+    _check_run(rig, period, duration, ref, log_dir)
     stop = stop or StopFlag()
     old_handlers = {}
     if install_signal_handlers and threading.current_thread() is threading.main_thread():
@@ -230,14 +283,14 @@ def run(
             old_handlers[sig] = signal.signal(sig, lambda s, f: stop.set(f"signal {signal.Signals(s).name}"))
     writer = None
     log_path = None
-    n_max = int(math.ceil(duration / period)) + 2
-    rec = {k: np.full(n_max, np.nan) for k in ("t", "x_ref", "x", "p_cmd", "p_meas", "lateness", "cycle")}
+    rec = _Record(int(min(duration / period, 1e9)) + 2)
     reason, detail = "duration", ""
     overruns = consecutive = 0
-    n = 0
     vented = False
     p_max = rig.p_max_bar
     t0 = time.perf_counter()
+    # Warm up the compiled law before the rig is opened: its watchdog starts counting at open.
+    controller.step(controller.init(0.0), 0.0, 0.0, period)
     try:
         if not rig.is_open:
             rig.open()
@@ -253,8 +306,6 @@ def run(
         x0 = first.position_m
         scale = 1.0 if isinstance(controller, PressureController) else p_max
         state = controller.init(x0)
-        # Warm up (compiled law, first write) before the clock starts.
-        controller.step(state, x0, x0, period)
         rig.write(0.0)
         rig.feed()
         prev_x, prev_seq, prev_rt = x0, first.sequence, first.t
@@ -307,6 +358,11 @@ def run(
                 reason, detail = "stale_reading", f"no new sample for {same} cycles"
                 break
             prev_x, prev_seq, prev_rt = x, r.sequence, r.t
+            if r.command_bar is not None and abs(r.command_bar - p_cmd) > lim.command_tolerance_bar:
+                reason, detail = "command_mismatch", (
+                    f"the rig's output reads {r.command_bar:.3f} bar but this loop commanded {p_cmd:.3f} bar: "
+                    f"another writer (or the device) changed it")
+                break
             x_ref = float(ref.value(t))
             u, state = controller.step(state, x_ref, x, dt)
             target = u * scale
@@ -322,12 +378,7 @@ def run(
             except RigError as exc:
                 reason, detail = "lost_connection", str(exc)
                 break
-            if n < n_max:
-                for key, val in (("t", t), ("x_ref", x_ref), ("x", x), ("p_cmd", p_cmd),
-                                 ("p_meas", np.nan if r.pressure_bar is None else r.pressure_bar),
-                                 ("lateness", late), ("cycle", dt)):
-                    rec[key][n] = val
-                n += 1
+            rec.add((t, x_ref, x, p_cmd, np.nan if r.pressure_bar is None else r.pressure_bar, late, dt))
             if writer is not None and not writer.put(
                 (t, time.time(), x_ref, x, p_cmd, r.pressure_bar, late, dt, overruns, "")
             ):
@@ -355,12 +406,8 @@ def run(
             t_end = time.perf_counter() - t0
             if reason in FAULTS:
                 writer.put((t_end, time.time(), None, None, 0.0, None, None, None, overruns, f"{reason}: {detail}"))
-            writer.close(dict(stop_reason=reason, detail=detail, vented=vented, overruns=overruns, cycles=n))
+            writer.close(dict(stop_reason=reason, detail=detail, vented=vented, overruns=overruns, cycles=rec.n))
         for sig, h in old_handlers.items():
             signal.signal(sig, h)
-    sl = slice(0, n)
-    return RunResult(
-        t=rec["t"][sl], x_ref=rec["x_ref"][sl], x=rec["x"][sl], p_cmd=rec["p_cmd"][sl], p_meas=rec["p_meas"][sl],
-        lateness=rec["lateness"][sl], cycle=rec["cycle"][sl], stop_reason=reason, fault_detail=detail,
-        overruns=overruns, vented=vented, period=period, log_path=log_path, p_max_bar=p_max,
-    )
+    return RunResult(**rec.columns(), stop_reason=reason, fault_detail=detail, overruns=overruns, vented=vented,
+                     period=period, log_path=log_path, p_max_bar=p_max)

@@ -65,8 +65,8 @@ LOOPBACK = ("127.0.0.1", "::1", "localhost")
 #: First of the two fault-injection registers (code, parameter).
 FAULT_ADDRESS = 32
 _NREG = 64
-# Modbus exception codes (pymodbus ExcCodes values), named for what they mean here.
-_EXC_READ_ONLY, _EXC_OUT_OF_RANGE, _EXC_NOT_OWNER = 2, 3, 6
+# The Modbus exception answering each kind of refused write (pymodbus ExcCodes names).
+_REFUSAL = {"read_only": "ILLEGAL_ADDRESS", "out_of_range": "ILLEGAL_VALUE", "not_owner": "DEVICE_BUSY"}
 # The connection (request handler) whose request is being served.
 _CONNECTION: contextvars.ContextVar = contextvars.ContextVar("mckibben_connection", default=None)
 
@@ -204,19 +204,21 @@ class SimRigServer:
         for i, v in enumerate(values):
             a = address + i
             if a not in self._writable:
-                why, code = "read_only", _EXC_READ_ONLY
+                why = "read_only"
             elif a in (m.ao_address, m.wd_feed_address) and (self.owner is None or conn is not self.owner):
-                why, code = "not_owner", _EXC_NOT_OWNER
+                why = "not_owner"
             elif a == m.lease_claim_address and self.owner is not None and conn is not self.owner:
-                why, code = "not_owner", _EXC_NOT_OWNER
+                why = "not_owner"
             elif a == m.ao_address and v > self.raw_max:
-                why, code = "out_of_range", _EXC_OUT_OF_RANGE
+                why = "out_of_range"
             elif a == FAULT_ADDRESS and v not in FAULT_CODES.values():
-                why, code = "out_of_range", _EXC_OUT_OF_RANGE
+                why = "out_of_range"
             else:
                 continue
+            from pymodbus.constants import ExcCodes  # pymodbus passes a refusal on only as an ExcCodes member
+
             self.refused[why] += 1
-            return code
+            return ExcCodes[_REFUSAL[why]]
         return None
 
     def _apply(self, conn, address: int, values: list[int]) -> None:

@@ -19,7 +19,7 @@ from ..models.mckibben import BAR
 from ..models.rig import TwinPlant
 from ..sim import _twin
 from ..sim._kernels import REST_LOW
-from .base import Reading, Rig
+from .base import Reading, Rig, RigError
 
 __all__ = ["TwinStepper", "SimulatedRig"]
 
@@ -72,6 +72,11 @@ class TwinStepper:
 class SimulatedRig(Rig):
     """The twin behind the Rig interface, in this process.
 
+    It behaves as the served rig does towards its one client: a watchdog,
+    armed by the first :meth:`feed`, vents the converter when it is not fed
+    for :attr:`watchdog_s` (0.3 s, the preset map's); each reading carries
+    the command the converter holds (``command_bar``).
+
     Parameters
     ----------
     plant : TwinPlant
@@ -93,10 +98,13 @@ class SimulatedRig(Rig):
         self.stepper: TwinStepper | None = None
         self._t_last = 0.0
         self._seq = 0
+        self.watchdog_s = 0.3
+        self._fed: float | None = None
 
     def _open(self) -> None:
         self.stepper = TwinStepper(self.plant)
         self._t_last = self._clock()
+        self._fed = None
 
     def _close(self) -> None:
         pass
@@ -104,9 +112,22 @@ class SimulatedRig(Rig):
     def _sync(self) -> float:
         now = self._clock()
         with self._lock:
+            trip = None if self._fed is None else self._fed + self.watchdog_s
+            if trip is not None and trip < now:
+                self.stepper.advance(max(0.0, trip - self._t_last))  # held up to the trip, vented after it
+                self.stepper.command(0.0)
+                self._t_last = max(self._t_last, trip)
+                self._fed = None
             self.stepper.advance(max(0.0, now - self._t_last))
             self._t_last = now
         return now
+
+    def feed(self) -> None:
+        """Feed (and arm) the emulated watchdog."""
+        if not self.is_open:
+            raise RigError("SimulatedRig is not open: call open() (or use `with`) before feed()")
+        self._sync()
+        self._fed = self._clock()
 
     def _read(self) -> Reading:
         now = self._sync()
@@ -114,7 +135,8 @@ class SimulatedRig(Rig):
         if self._quantum > 0:
             x = self._quantum * math.floor(x / self._quantum + 0.5)
         self._seq += 1
-        return Reading(t=now, position_m=x, pressure_bar=self.stepper.pressure / BAR, sequence=self._seq)
+        return Reading(t=now, position_m=x, pressure_bar=self.stepper.pressure / BAR, sequence=self._seq,
+                       command_bar=self.stepper.pcmd / BAR)
 
     def _write(self, pressure_bar: float) -> None:
         self._sync()
