@@ -120,9 +120,14 @@ def test_pressure_is_clamped_and_rate_limited():
 def test_stop_flag_stops_and_vents():
     pre = load_preset("rayon")
     flag = StopFlag()
-    threading.Timer(0.5, flag.set, args=("operator",)).start()
+    timer = threading.Timer(0.5, flag.set, args=("operator",))
+    timer.start()
     rig = _Faulty(SimulatedRig(pre.plant(5.0)), "none", after=10**9)
-    res = run(rig, pre.controller(), mk.Step(0.05), period=0.01, duration=10.0, stop=flag)
+    try:
+        res = run(rig, pre.controller(), mk.Step(0.05), period=0.01, duration=10.0, stop=flag)
+    finally:
+        timer.cancel()
+        timer.join()
     assert res.stop_reason == "signal" and res.fault_detail == "operator"
     assert rig.writes[-1] == 0.0 and res.t[-1] < 1.0
 

@@ -79,10 +79,30 @@ def test_injected_faults_stop_and_vent(sim_server, tmp_path, fault, param, reaso
     pre = load_preset("rayon")
     import threading
 
-    threading.Timer(1.5, sim_server.inject, args=(FAULT_CODES[fault], param)).start()
+    # Inject 1 s after the loop's clock starts (not after this line: opening and start-up take a
+    # varying time), and never let the timer outlive the test.
+    timer, errors = [], []
+
+    def inject():
+        try:
+            sim_server.inject(FAULT_CODES[fault], param)
+        except Exception as exc:  # reported below, not lost in a thread
+            errors.append(exc)
+
+    def progress(d):
+        if not timer:
+            timer.append(threading.Timer(1.0, inject))
+            timer[0].start()
+
     t0 = time.monotonic()
-    res = run(ModbusRig(sim_server.map), pre.controller(), mk.Step(0.06), period=0.01, duration=15.0,
-              log_dir=tmp_path)
+    try:
+        res = run(ModbusRig(sim_server.map), pre.controller(), mk.Step(0.06), period=0.01, duration=15.0,
+                  log_dir=tmp_path, progress=progress)
+    finally:
+        for tm in timer:
+            tm.cancel()
+            tm.join()
+    assert not errors, errors
     assert time.monotonic() - t0 < 5.0  # never a hang
     assert res.stop_reason in reasons, (res.stop_reason, res.fault_detail)
     log = read_log(res.log_path)
@@ -100,9 +120,20 @@ def test_killed_server_stops_the_controller(tmp_path):
         pre = load_preset("rayon")
         import threading
 
-        threading.Timer(1.0, srv.proc.kill).start()
+        killer = threading.Timer(1.0, srv.proc.kill)  # 1 s after the loop's clock starts
+
+        def progress(d):
+            if killer.ident is None:
+                killer.start()
+
         t0 = time.monotonic()
-        res = run(ModbusRig(srv.map), pre.controller(), mk.Step(0.06), period=0.01, duration=10.0, log_dir=tmp_path)
+        try:
+            res = run(ModbusRig(srv.map), pre.controller(), mk.Step(0.06), period=0.01, duration=10.0,
+                      log_dir=tmp_path, progress=progress)
+        finally:
+            killer.cancel()
+            if killer.ident is not None:
+                killer.join()
         assert time.monotonic() - t0 < 3.0
         assert res.stop_reason == "lost_connection"
         assert not res.vented and "vent not confirmed" in res.fault_detail

@@ -271,6 +271,7 @@ def plot_run_log(log, path) -> Path:
     ax2.plot(c["t_s"], c["p_cmd_bar"], color="C3", label="command")
     if not all(map(lambda v: v != v, c["p_meas_bar"])):
         ax2.plot(c["t_s"], c["p_meas_bar"], color="C2", label="measured")
+    ax2.legend(fontsize=8, loc="upper right")
     for t, msg in log.faults:
         ax1.axvline(t, color="r", lw=1.0)
         ax1.annotate(msg, (t, ax1.get_ylim()[1]), fontsize=7, color="r", va="top", rotation=90)

@@ -5,7 +5,8 @@ the run's metadata, a CSV header, then one CSV row per control cycle; a
 final ``# end {json}`` line when the run ends normally. The writer calls
 ``flush`` and ``os.fsync`` at least every ``sync_every`` s (default 50 ms),
 so a run killed with SIGKILL leaves a readable log missing at most that
-much; the reader drops a torn last line.
+much; the reader drops a torn last line (cut mid-row, or cut inside a
+multi-byte character).
 """
 
 from __future__ import annotations
@@ -129,8 +130,33 @@ class RunLog:
         return float(t[-1] - t[0]) if t.size else 0.0
 
 
+def _decode(p: Path, data: bytes) -> tuple[str, int]:
+    """The file's text and 1 if a torn non-UTF-8 tail (bytes after the last newline) was dropped, else 0."""
+    try:
+        return data.decode("utf-8"), 0
+    except UnicodeDecodeError as exc:
+        cut = data.rfind(b"\n", 0, exc.start) + 1
+        if cut == 0 or b"\n" in data[exc.start:]:
+            raise LogError(f"{p}: not a mckibben log (not UTF-8 text at byte {exc.start})") from None
+        return data[:cut].decode("utf-8", errors="strict"), 1
+
+
+def _json(p: Path, text: str, what: str) -> dict:
+    try:
+        doc = json.loads(text)
+    except ValueError:
+        doc = None
+    if not isinstance(doc, dict):
+        raise LogError(f"{p}: not a mckibben log (its {what} is not a JSON object)")
+    return doc
+
+
 def read_log(path) -> RunLog:
-    """Read a ``.mlog`` file, tolerating a torn last line (a killed run)."""
+    """Read a ``.mlog`` file, tolerating a torn last line (a killed run).
+
+    ``columns`` holds the numeric columns as float arrays (``overruns`` as
+    int64) and ``fault`` as an array of str ('' where none).
+    """
     p = Path(path)
     if p.is_dir():
         logs = sorted(p.glob("*.mlog"))
@@ -138,24 +164,25 @@ def read_log(path) -> RunLog:
             raise LogError(f"{p}: no .mlog file in this folder")
         p = logs[-1]
     try:
-        text = p.read_text(encoding="utf-8")
+        data = p.read_bytes()
     except OSError as exc:
         raise LogError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+    text, torn = _decode(p, data)
     lines = text.split("\n")
     if not lines or not lines[0].startswith(MAGIC):
         raise LogError(f"{p}: not a mckibben log (first line must start with {MAGIC.strip()!r})")
-    meta = json.loads(lines[0][len(MAGIC):])
+    meta = _json(p, lines[0][len(MAGIC):], "first line")
     header = lines[1].split(",") if len(lines) > 1 else []
     if tuple(header) != COLUMNS:
         raise LogError(f"{p}: unexpected columns {header}")
-    rows, faults, end, torn = [], [], None, 0
+    rows, faults, fault_col, end = [], [], [], None
     body = lines[2:]
     complete_last = text.endswith("\n")
     for i, ln in enumerate(body):
         if not ln:
             continue
         if ln.startswith("# end "):
-            end = json.loads(ln[6:])
+            end = _json(p, ln[6:], "end line")
             continue
         last = i == len(body) - 1
         vals = next(csv.reader([ln]))
@@ -167,20 +194,37 @@ def read_log(path) -> RunLog:
         except ValueError:
             torn += 1
             continue
+        if not np.isfinite(num[COLUMNS.index("overruns")]):
+            torn += 1
+            continue
         rows.append(num)
+        fault_col.append(vals[-1])
         if vals[-1]:
             faults.append((num[0], vals[-1]))
     arr = np.array(rows, dtype=float).reshape(-1, len(COLUMNS) - 1)
     cols = {c: arr[:, j] for j, c in enumerate(COLUMNS[:-1])}
+    cols["overruns"] = cols["overruns"].astype(np.int64)
+    cols["fault"] = np.array(fault_col, dtype=str)
     return RunLog(p, meta, cols, faults, end, torn)
 
 
 def convert_log(log: RunLog, out, *, fmt: str | None = None) -> Path:
-    """Write a log's samples as CSV or Parquet (``fmt`` from the suffix if not given)."""
+    """Write a log's samples as CSV or Parquet (``fmt`` from the suffix if not given).
+
+    Every column of :data:`COLUMNS`, in order, loses nothing: floats are
+    written in their shortest exact form (``unix_s`` keeps its microseconds),
+    ``overruns`` as integers, ``fault`` as text ('' where none).
+    """
     out = Path(out)
     fmt = fmt or out.suffix.lstrip(".").lower()
     if fmt not in ("csv", "parquet"):
         raise ParameterError(f"`format` must be 'csv' or 'parquet'; got {fmt!r}")
-    if fmt == "csv":
-        return write_csv(log.columns, out)
-    return write_parquet(log.columns, out, metadata={"mckibben": log.meta})
+    if out.is_dir():
+        raise ParameterError(f"`out` must be a file path; got {str(out)!r}, a folder")
+    cols = {c: log.columns[c] for c in COLUMNS}
+    try:
+        if fmt == "csv":
+            return write_csv({c: v.tolist() for c, v in cols.items()}, out, float_format="")
+        return write_parquet(cols, out, metadata={"mckibben": log.meta})
+    except OSError as exc:
+        raise ParameterError(f"`out` must be a writable file path; got {str(out)!r} ({exc.strerror or exc})") from None
