@@ -201,3 +201,71 @@ def test_torn_last_line_is_dropped(tmp_path):
     with pytest.raises(mk.MckibbenError, match="not a mckibben log"):
         (tmp_path / "x.mlog").write_text("hello\n")
         read_log(tmp_path / "x.mlog")
+
+
+class _SecondWriter(_Faulty):
+    """After ``after`` reads another writer sets the converter to 4 bar behind the loop's back."""
+
+    def _read(self):
+        self.n += 1
+        if self.n == self.after:
+            self.inner.stepper.command(4.0 * mk.models.BAR)
+        return self.inner.read()
+
+
+def test_second_writer_stops_the_loop_with_nothing_lost(tmp_path):
+    pre = load_preset("rayon")
+    rig = _SecondWriter(SimulatedRig(pre.plant(5.0)), "none", after=60)
+    res = run(rig, pre.controller(), mk.Step(0.05), period=0.01, duration=5.0, log_dir=tmp_path)
+    assert res.stop_reason == "command_mismatch" and "reads 4.000 bar" in res.fault_detail
+    assert res.t.size == 60 - 2  # the two reads before the clock starts, then the cycles up to the one that saw it
+    assert rig.writes[-1] == 0.0 and res.vented
+    log = read_log(res.log_path)
+    assert log.end["stop_reason"] == "command_mismatch"
+    np.testing.assert_array_equal(log.columns["x_m"][:-1], res.x)  # every cycle, then the fault row
+    assert log.faults[-1][1].startswith("command_mismatch")
+
+
+def test_command_within_tolerance_is_not_a_mismatch():
+    pre = load_preset("rayon")
+    rig = _Faulty(SimulatedRig(pre.plant(5.0)), "none", after=10**9)
+    res = run(rig, pre.controller(), mk.Step(0.05), period=0.01, duration=1.0,
+              limits=SafetyLimits(command_tolerance_bar=1e-9))
+    assert res.stop_reason == "duration"  # the in-process rig reads back exactly what it was told
+
+
+def test_simulated_rig_watchdog_vents_when_not_fed():
+    clock = [0.0]
+    rig = SimulatedRig(load_preset("rayon").plant(5.0), clock=lambda: clock[0])
+    with rig:
+        rig.write(3.0)
+        rig.feed()
+        clock[0] += 0.25
+        assert rig.read().command_bar == pytest.approx(3.0)
+        rig.feed()
+        clock[0] += rig.watchdog_s + 0.01
+        assert rig.read().command_bar == 0.0
+
+
+def test_period_is_bounded_by_the_watchdog():
+    pre = load_preset("rayon")
+    with pytest.raises(mk.ParameterError, match=r"`period` must be <= 0.15 s, half the rig's 0.3 s watchdog"):
+        run(SimulatedRig(pre.plant(1.0)), pre.controller(), mk.Step(0.05), period=0.2, duration=1e9)
+
+
+def test_reference_is_checked_against_the_rig_stroke_as_simulate_does():
+    pre = load_preset("rayon")
+    ref = mk.control.parse_reference("sine:0.05:1:1")
+    with pytest.raises(mk.ParameterError) as sim_err:
+        mk.simulate(pre.plant(1.0), pre.controller(), ref, t_end=1.0)
+    with pytest.raises(mk.ParameterError) as rig_err:
+        run(SimulatedRig(pre.plant(1.0)), pre.controller(), ref, period=0.01, duration=1.0)
+    assert str(rig_err.value).split(";")[0] == str(sim_err.value).split(";")[0]
+
+
+def test_long_duration_allocates_only_what_it_records():
+    pre = load_preset("rayon")
+    flag = StopFlag()
+    res = run(SimulatedRig(pre.plant(1.0)), pre.controller(), mk.Step(0.05), period=0.01, duration=1e8, stop=flag,
+              progress=lambda d: flag.set("enough") if d["t"] > 0.3 else None, install_signal_handlers=False)
+    assert res.stop_reason == "signal" and 20 < res.t.size < 100
