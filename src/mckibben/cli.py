@@ -149,8 +149,8 @@ def build_parser() -> argparse.ArgumentParser:
     rst.add_argument("--json", action="store_true")
     rin = rsub.add_parser("inject", help="inject a fault into the simulated rig server")
     rin.add_argument("rig", metavar="RIG")
-    rin.add_argument("fault", choices=("none", "jump", "garbage", "nan", "freeze", "drop", "delay"))
-    rin.add_argument("--param", type=int, default=0, help="counts (jump) or ms (drop, delay)")
+    rin.add_argument("fault", choices=("none", "jump", "garbage", "nan", "freeze", "drop", "delay", "override"))
+    rin.add_argument("--param", type=int, default=0, help="counts (jump), ms (drop, delay) or raw output (override)")
 
     runp = sub.add_parser("run", help="run the controller on a rig, logged, with safety stops")
     runp.add_argument("--rig", required=True, metavar="RIG",

@@ -57,3 +57,13 @@ def test_simulated_rig_follows_the_twin():
     plant = pre.plant(5.0)
     assert plant.holding_pressure(r.position_m) == pytest.approx(3.0 * mk.models.BAR, rel=0.15)
     assert r.pressure_bar == pytest.approx(3.0, abs=0.05)
+
+
+def test_importing_the_rig_layer_leaves_logging_alone():
+    import subprocess
+    import sys
+
+    code = ("import logging, sys; import mckibben.rig.server, mckibben.rig.modbus, mckibben.rig; "
+            "print('pymodbus' in sys.modules, logging.getLogger('pymodbus').level, len(logging.getLogger().handlers))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "0", "0"]

@@ -67,6 +67,29 @@ def test_sigkill_of_the_controller_vents_through_the_watchdog(sim_server, tmp_pa
     assert not log.complete and t_kill - float(log.columns["unix_s"][-1]) < 0.1
 
 
+def test_frozen_controller_vents_through_the_watchdog(sim_server, tmp_path):
+    """SIGSTOP keeps the connection open: only the watchdog can vent (SIGKILL drops it and vents at once)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mckibben.cli", "run", "--rig", sim_server.url, "--reference", "step:0.02:0.09:1",
+         "--duration", "30", "--log", str(tmp_path), "--quiet"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    try:
+        t0 = time.monotonic()
+        while sim_server.status()["output_bar"] <= 0.5:
+            assert time.monotonic() - t0 < 30.0 and proc.poll() is None, "the controller never pressurised the rig"
+            time.sleep(0.05)
+        assert sim_server.status()["lease_held"]
+        os.kill(proc.pid, signal.SIGSTOP)
+        waited = sim_server.wait_output_zero(timeout=2.0)
+        assert waited is not None and waited <= sim_server.map.wd_timeout_ms / 1000.0 + 0.15
+        st = sim_server.status()
+        assert not st["watchdog_ok"] and not st["lease_held"]
+    finally:
+        proc.kill()
+        proc.wait(5)
+
+
 @pytest.mark.parametrize("fault, param, reasons", [
     ("jump", 8000, {"position_jump", "outside_stroke"}),
     ("garbage", 0, {"position_jump", "outside_stroke"}),
