@@ -511,10 +511,9 @@ def _rig_cmd(args) -> int:
 
     if args.rig_cmd == "serve-sim":
         import asyncio
-
-        from .models.presets import load_preset
         import dataclasses
 
+        from .models.presets import load_preset
         from .rig.regmap import load_register_map
         from .rig.server import SimRigServer
 

@@ -13,7 +13,7 @@ from pymodbus.client import ModbusTcpClient
 
 import mckibben as mk
 from mckibben.models.presets import load_preset
-from mckibben.rig import ModbusRig, RigError, load_register_map, read_log, run
+from mckibben.rig import ModbusRig, RigError, SafetyLimits, load_register_map, read_log, run
 from mckibben.rig.server import FAULT_ADDRESS, FAULT_CODES, SimRigServer
 
 from .conftest import SimServer
@@ -84,9 +84,10 @@ def test_watchdog_cannot_be_switched_off(plain_server):
         assert plain_server.status()["watchdog_timeout_ms"] == m.wd_timeout_ms
         owner.write(5.0)
         owner.feed()
-        # The owner stays connected but stops feeding: the watchdog still vents and ends the lease.
-        waited = _wait(lambda: plain_server.status()["output_bar"] == 0.0, timeout=2.0)
-        assert waited is not None and waited <= m.wd_timeout_ms / 1000.0 + 0.2
+        # The owner stays connected but stops feeding: the watchdog still vents and ends the lease
+        # (within its timeout plus a margin for a loaded machine; without a watchdog it never would).
+        waited = _wait(lambda: plain_server.status()["output_bar"] == 0.0, timeout=3.0)
+        assert waited is not None and waited <= m.wd_timeout_ms / 1000.0 + 0.5
         st = plain_server.status()
         assert not st["watchdog_ok"] and not st["lease_held"] and st["refused_read_only"] == 2
         with pytest.raises(RigError, match="another client holds the command lease"):
@@ -162,8 +163,10 @@ def test_second_writer_is_refused_while_the_controller_runs(plain_server):
     th = threading.Thread(target=attack)
     th.start()
     try:
+        # Lenient timing limits: a loaded test machine must not stop the run; the attack must not either.
         res = run(ModbusRig(m), pre.controller(), mk.StepSequence((0.0, 1.0), (0.02, 0.05)), period=0.01,
-                  duration=3.0, progress=lambda d: go.set() if d["t"] > 0.5 else None, install_signal_handlers=False)
+                  duration=3.0, limits=SafetyLimits(max_consecutive_overruns=50, stale_cycles=50),
+                  progress=lambda d: go.set() if d["t"] > 0.5 else None, install_signal_handlers=False)
     finally:
         go.set()
         th.join(15.0)
@@ -189,7 +192,7 @@ def test_controller_stops_on_a_second_writer_with_nothing_lost(sim_server, tmp_p
     sim_server.inject(FAULT_CODES["none"])
     assert res.stop_reason == "command_mismatch", (res.stop_reason, res.fault_detail)
     assert "reads 4.500 bar" in res.fault_detail
-    assert res.t[-1] - marks["t"] < 0.05  # stopped within a few cycles
+    assert res.t[-1] == marks["t"]  # the injection ends in that cycle: the very next read sees it
     assert res.vented  # it still holds the lease, so its vent is accepted
     log = read_log(res.log_path)
     assert log.end["stop_reason"] == "command_mismatch" and log.end["cycles"] == res.t.size

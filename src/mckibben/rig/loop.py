@@ -6,8 +6,9 @@ the *measured* period, clamp and rate-limit the pressure, write it, feed
 the device watchdog, and hand the sample to the log writer through a
 bounded queue (no disk I/O in the loop). Where the rig reads its output
 back with each sample, the loop compares it with its own last command and
-stops with ``command_mismatch`` when another writer changed it. Any fault stops the loop; the
-loop then commands 0 bar (vent), confirms it was accepted, and closes.
+stops with ``command_mismatch`` when another writer changed it. Any fault
+stops the loop; the loop then commands 0 bar (vent), confirms it was
+accepted, and closes.
 SIGINT/SIGTERM only set a flag that the loop checks every cycle.
 """
 

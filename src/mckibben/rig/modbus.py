@@ -117,7 +117,8 @@ class ModbusRig(Rig):
 
     def _check_watchdog(self) -> None:
         m = self.map
-        ms = self._call("watchdog read", self._client.read_holding_registers, m.wd_timeout_address, count=1).registers[0]
+        r = self._call("watchdog read", self._client.read_holding_registers, m.wd_timeout_address, count=1)
+        ms = r.registers[0]
         if ms == 0 or ms > m.wd_timeout_ms:
             raise RigError(
                 f"{self!r}: the device watchdog must be armed with a timeout in [1, {m.wd_timeout_ms}] ms "

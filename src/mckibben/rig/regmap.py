@@ -191,7 +191,8 @@ def parse_rig_url(spec: str) -> RegisterMap:
             u = urlparse(spec)
             host, port = u.hostname, u.port
         except ValueError as exc:  # a bad IPv6 literal, a port outside 0-65535
-            raise ParameterError(f"`rig` URL must look like modbus://HOST:PORT (port 1-65535); got {spec!r}: {exc}") from None
+            raise ParameterError(
+                f"`rig` URL must look like modbus://HOST:PORT (port 1-65535); got {spec!r}: {exc}") from None
         if not host or not port:
             raise ParameterError(f"`rig` URL must look like modbus://HOST:PORT (port 1-65535); got {spec!r}")
         import dataclasses

@@ -324,7 +324,8 @@ def _address(sockname) -> str:
 def _check_layout(m: RegisterMap) -> None:
     """The map must fit the server's 64 registers and name its lease registers."""
     if m.lease_claim_address is None or m.lease_status_address is None:
-        raise ParameterError("the simulated rig server needs a [lease] table (claim_address, status_address) in its map")
+        raise ParameterError(
+            "the simulated rig server needs a [lease] table (claim_address, status_address) in its map")
     spans = {"ao_address": 1, "encoder_address": 2, "pressure_address": 2, "heartbeat_address": 1,
              "wd_timeout_address": 1, "wd_feed_address": 1, "wd_status_address": 1, "lease_claim_address": 1,
              "lease_status_address": 5}
