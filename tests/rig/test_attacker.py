@@ -216,3 +216,19 @@ def test_allow_remote_names_the_interfaces():
 
     text = asyncio.run(listen_once())
     assert f"0.0.0.0:{server.port}" in text and "no authentication" in text and "ssh -L" in text
+
+
+def test_allow_remote_warns_on_the_command_line():
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "mckibben.cli", "rig", "serve-sim", "--host", "0.0.0.0",
+                             "--allow-remote"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        warning, ready = proc.stderr.readline(), proc.stdout.readline()
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    port = ready.strip().rsplit(":", 1)[1]
+    assert warning.startswith("mckibben: warning: listening on 0.0.0.0:" + port)
+    assert "no authentication" in warning

@@ -139,8 +139,9 @@ class Rig(ABC):
 def check_rig(rig: Rig) -> None:
     """Conformance test any backend must pass; raises AssertionError naming what failed.
 
-    Order of calls, units (m, bar, s), clamping, venting on close, and
-    behaviour before open and after close. The rig is left closed.
+    Order of calls, units (m, bar, s), clamping, the output read back with
+    a sample, venting on close, and behaviour before open and after close.
+    The rig is left closed.
     """
     assert isinstance(rig, Rig), f"not a Rig: {type(rig).__name__}"
     assert not rig.is_open, "check_rig needs a closed rig"
@@ -167,6 +168,9 @@ def check_rig(rig: Rig) -> None:
                     f"pressure {s.pressure_bar} is not in bar")
         assert b.t >= a.t, "timestamps must not go back"
         assert rig.write(0.5 * rig.p_max_bar) == 0.5 * rig.p_max_bar, "write() must return the commanded bar"
+        held = rig.read().command_bar
+        assert held is None or abs(held - 0.5 * rig.p_max_bar) <= 1e-3 * rig.p_max_bar, (
+            f"a reading's command_bar must be the output the device holds: {held} after writing {0.5 * rig.p_max_bar}")
         assert rig.write(rig.p_max_bar + 3.0) == rig.p_max_bar, "write() must clamp to p_max_bar"
         assert rig.write(-1.0) == 0.0, "write() must clamp negative commands to 0"
         try:
