@@ -269,3 +269,26 @@ def test_long_duration_allocates_only_what_it_records():
     res = run(SimulatedRig(pre.plant(1.0)), pre.controller(), mk.Step(0.05), period=0.01, duration=1e8, stop=flag,
               progress=lambda d: flag.set("enough") if d["t"] > 0.3 else None, install_signal_handlers=False)
     assert res.stop_reason == "signal" and 20 < res.t.size < 100
+
+
+class _Stall(_Faulty):
+    """A rig with a 0.3 s watchdog whose host stalls once for 0.4 s (longer than the watchdog)."""
+
+    watchdog_s = 0.3
+
+    def _write(self, p):
+        self.n += 1
+        if self.n == self.after:
+            time.sleep(0.4)
+        super()._write(p)
+
+    def _read(self):
+        return self.inner.read()
+
+
+def test_a_stall_past_the_watchdog_stops_the_run():
+    pre = load_preset("rayon")
+    rig = _Stall(SimulatedRig(pre.plant(5.0)), "none", after=30)
+    res = run(rig, pre.controller(), mk.Step(0.05), period=0.01, duration=5.0)
+    assert res.stop_reason == "overruns" and "longer than the rig's 0.3 s watchdog" in res.fault_detail
+    assert res.t[-1] < 1.0 and rig.writes[-1] == 0.0

@@ -64,7 +64,9 @@ def test_sigkill_of_the_controller_vents_through_the_watchdog(sim_server, tmp_pa
     st = sim_server.status()
     assert not st["watchdog_ok"]
     log = read_log(tmp_path)
-    assert not log.complete and t_kill - float(log.columns["unix_s"][-1]) < 0.1
+    # The writer syncs at least every 50 ms (3-26 ms lost measured); the bound leaves room for a loaded
+    # machine and still tells a regularly synced log from one written only at the end.
+    assert not log.complete and t_kill - float(log.columns["unix_s"][-1]) < 0.25
 
 
 def test_frozen_controller_vents_through_the_watchdog(sim_server, tmp_path):

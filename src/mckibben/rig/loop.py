@@ -224,6 +224,10 @@ def _check_run(rig: Rig, period: float, duration: float, ref, log_dir) -> None:
                                  f"({exc.strerror or exc})") from None
 
 
+def _unfed(gap: float, watchdog_s: float) -> str:
+    return f"{gap:.3f} s between two watchdog feeds, longer than the rig's {watchdog_s:g} s watchdog (it has vented)"
+
+
 def _sleep_until(deadline: float, spin: float) -> None:
     while True:
         left = deadline - time.perf_counter()
@@ -309,6 +313,7 @@ def run(
         state = controller.init(x0)
         rig.write(0.0)
         rig.feed()
+        t_fed = time.perf_counter()
         prev_x, prev_seq, prev_rt = x0, first.sequence, first.t
         same = 0
         p_cmd = 0.0
@@ -330,6 +335,9 @@ def run(
             if late > period:
                 overruns += 1
                 consecutive += 1
+                if rig.watchdog_s is not None and now - t_fed > rig.watchdog_s:
+                    reason, detail = "overruns", _unfed(now - t_fed, rig.watchdog_s)
+                    break
                 k = int((now - t0) / period)  # skip the missed cycles, keep the grid
                 if consecutive > lim.max_consecutive_overruns:
                     reason, detail = "overruns", f"{consecutive} consecutive cycles later than one period"
@@ -379,6 +387,11 @@ def run(
             except RigError as exc:
                 reason, detail = "lost_connection", str(exc)
                 break
+            fed = time.perf_counter()
+            if rig.watchdog_s is not None and fed - t_fed > rig.watchdog_s:
+                reason, detail = "overruns", _unfed(fed - t_fed, rig.watchdog_s)
+                break
+            t_fed = fed
             rec.add((t, x_ref, x, p_cmd, np.nan if r.pressure_bar is None else r.pressure_bar, late, dt))
             if writer is not None and not writer.put(
                 (t, time.time(), x_ref, x, p_cmd, r.pressure_bar, late, dt, overruns, "")

@@ -272,10 +272,15 @@ class SimRigServer:
     # -- real time ------------------------------------------------------------------
     async def _tick(self) -> None:
         last = time.monotonic()
+        grace_until = 0.0
         while True:
             await asyncio.sleep(self.tick_s)
             now = time.monotonic()
-            if self.owner is not None and now - self.last_feed > self.wd_timeout:
+            if now - last > 0.05:
+                # This process was not scheduled (a loaded host): requests, feeds among them, may wait
+                # unread in the socket. A device does not stall like this, so let them in before judging.
+                grace_until = now + 0.02
+            if self.owner is not None and now - self.last_feed > self.wd_timeout and now >= grace_until:
                 self._release(tripped=True)
             self.stepper.advance(min(now - last, 0.05))
             last = now
