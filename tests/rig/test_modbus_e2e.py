@@ -64,7 +64,32 @@ def test_sigkill_of_the_controller_vents_through_the_watchdog(sim_server, tmp_pa
     st = sim_server.status()
     assert not st["watchdog_ok"]
     log = read_log(tmp_path)
-    assert not log.complete and t_kill - float(log.columns["unix_s"][-1]) < 0.1
+    # The writer syncs at least every 50 ms (3-26 ms lost measured); the bound leaves room for a loaded
+    # machine and still tells a regularly synced log from one written only at the end.
+    assert not log.complete and t_kill - float(log.columns["unix_s"][-1]) < 0.25
+
+
+def test_frozen_controller_vents_through_the_watchdog(sim_server, tmp_path):
+    """SIGSTOP keeps the connection open: only the watchdog can vent (SIGKILL drops it and vents at once)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mckibben.cli", "run", "--rig", sim_server.url, "--reference", "step:0.02:0.09:1",
+         "--duration", "30", "--log", str(tmp_path), "--quiet"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    try:
+        t0 = time.monotonic()
+        while sim_server.status()["output_bar"] <= 0.5:
+            assert time.monotonic() - t0 < 30.0 and proc.poll() is None, "the controller never pressurised the rig"
+            time.sleep(0.05)
+        assert sim_server.status()["lease_held"]
+        os.kill(proc.pid, signal.SIGSTOP)
+        waited = sim_server.wait_output_zero(timeout=3.0)  # within the timeout plus a margin for a loaded machine
+        assert waited is not None and waited <= sim_server.map.wd_timeout_ms / 1000.0 + 0.35
+        st = sim_server.status()
+        assert not st["watchdog_ok"] and not st["lease_held"]
+    finally:
+        proc.kill()
+        proc.wait(5)
 
 
 @pytest.mark.parametrize("fault, param, reasons", [
@@ -79,10 +104,30 @@ def test_injected_faults_stop_and_vent(sim_server, tmp_path, fault, param, reaso
     pre = load_preset("rayon")
     import threading
 
-    threading.Timer(1.5, sim_server.inject, args=(FAULT_CODES[fault], param)).start()
+    # Inject 1 s after the loop's clock starts (not after this line: opening and start-up take a
+    # varying time), and never let the timer outlive the test.
+    timer, errors = [], []
+
+    def inject():
+        try:
+            sim_server.inject(FAULT_CODES[fault], param)
+        except Exception as exc:  # reported below, not lost in a thread
+            errors.append(exc)
+
+    def progress(d):
+        if not timer:
+            timer.append(threading.Timer(1.0, inject))
+            timer[0].start()
+
     t0 = time.monotonic()
-    res = run(ModbusRig(sim_server.map), pre.controller(), mk.Step(0.06), period=0.01, duration=15.0,
-              log_dir=tmp_path)
+    try:
+        res = run(ModbusRig(sim_server.map), pre.controller(), mk.Step(0.06), period=0.01, duration=15.0,
+                  log_dir=tmp_path, progress=progress)
+    finally:
+        for tm in timer:
+            tm.cancel()
+            tm.join()
+    assert not errors, errors
     assert time.monotonic() - t0 < 5.0  # never a hang
     assert res.stop_reason in reasons, (res.stop_reason, res.fault_detail)
     log = read_log(res.log_path)
@@ -100,9 +145,20 @@ def test_killed_server_stops_the_controller(tmp_path):
         pre = load_preset("rayon")
         import threading
 
-        threading.Timer(1.0, srv.proc.kill).start()
+        killer = threading.Timer(1.0, srv.proc.kill)  # 1 s after the loop's clock starts
+
+        def progress(d):
+            if killer.ident is None:
+                killer.start()
+
         t0 = time.monotonic()
-        res = run(ModbusRig(srv.map), pre.controller(), mk.Step(0.06), period=0.01, duration=10.0, log_dir=tmp_path)
+        try:
+            res = run(ModbusRig(srv.map), pre.controller(), mk.Step(0.06), period=0.01, duration=10.0,
+                      log_dir=tmp_path, progress=progress)
+        finally:
+            killer.cancel()
+            if killer.ident is not None:
+                killer.join()
         assert time.monotonic() - t0 < 3.0
         assert res.stop_reason == "lost_connection"
         assert not res.vented and "vent not confirmed" in res.fault_detail

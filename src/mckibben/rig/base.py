@@ -37,12 +37,16 @@ class Reading:
         Measured muscle pressure, bar (gauge), if the rig has a sensor.
     sequence : int or None
         Device-side sample counter, if any: it must move between fresh samples.
+    command_bar : float or None
+        The output the device holds, bar, read back with the sample where the
+        device allows it (the loop compares it with its own last command).
     """
 
     t: float
     position_m: float
     pressure_bar: float | None = None
     sequence: int | None = None
+    command_bar: float | None = None
 
 
 class Rig(ABC):
@@ -54,6 +58,8 @@ class Rig(ABC):
     stroke_m: tuple[float, float] = (0.0, 0.1)
     #: Command 0 bar on close (False only for side connections that never drive the rig).
     vent_on_close: bool = True
+    #: Device watchdog timeout, s: the output vents when not fed for this long (None: no watchdog).
+    watchdog_s: float | None = None
 
     def __init__(self) -> None:
         self._is_open = False
@@ -129,8 +135,9 @@ class Rig(ABC):
 def check_rig(rig: Rig) -> None:
     """Conformance test any backend must pass; raises AssertionError naming what failed.
 
-    Order of calls, units (m, bar, s), clamping, venting on close, and
-    behaviour before open and after close. The rig is left closed.
+    Order of calls, units (m, bar, s), clamping, the output read back with
+    a sample, venting on close, and behaviour before open and after close.
+    The rig is left closed.
     """
     assert isinstance(rig, Rig), f"not a Rig: {type(rig).__name__}"
     assert not rig.is_open, "check_rig needs a closed rig"
@@ -157,6 +164,9 @@ def check_rig(rig: Rig) -> None:
                     f"pressure {s.pressure_bar} is not in bar")
         assert b.t >= a.t, "timestamps must not go back"
         assert rig.write(0.5 * rig.p_max_bar) == 0.5 * rig.p_max_bar, "write() must return the commanded bar"
+        held = rig.read().command_bar
+        assert held is None or abs(held - 0.5 * rig.p_max_bar) <= 1e-3 * rig.p_max_bar, (
+            f"a reading's command_bar must be the output the device holds: {held} after writing {0.5 * rig.p_max_bar}")
         assert rig.write(rig.p_max_bar + 3.0) == rig.p_max_bar, "write() must clamp to p_max_bar"
         assert rig.write(-1.0) == 0.0, "write() must clamp negative commands to 0"
         try:
