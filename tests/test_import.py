@@ -13,7 +13,6 @@ import subprocess
 import sys
 import textwrap
 
-import pytest
 
 PROBE = textwrap.dedent(
     """
@@ -123,10 +122,5 @@ def test_the_probe_sees_planted_side_effects(tmp_path):
     assert "numpy errstate" in text
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="report/figures.py calls matplotlib.use('Agg') and rig/server.py, rig/modbus.py set pymodbus's "
-    "logger level at import; the `figures` and `rig` branches remove them (remove this mark on merge)",
-)
 def test_importing_mckibben_changes_nothing_global():
     assert _probe() == []
