@@ -1,11 +1,13 @@
-"""Bad input to the CLI (all subcommands but rig/run/log): one line on stderr, the documented status, no traceback.
+"""Bad input to the CLI, every subcommand: one line on stderr, the documented status, no traceback, no hang.
 
-``CASES`` is the matrix of issue 11, Section 5 (plus what a hostile probe found); each case runs in process
+``CASES`` is the matrix of issue 11, Section 5 (plus what a hostile probe found), the rig commands' rows
+included (``tests/rig/bad_input_cases.py``); each case runs in process
 through ``mckibben.cli.main``. What needs a process of its own (Ctrl-C during a sweep, a closed pipe) and what
 needs a prepared sweep folder (resume) are separate tests below.
 """
 
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -14,6 +16,7 @@ import time
 import pytest
 
 from mckibben.cli import main
+from tests.rig.bad_input_cases import RIG_CASES, write_rig_files
 
 GARBAGE = bytes(range(0x80, 0x100)) * 4  # every byte >= 0x80: never valid UTF-8 from the first byte
 
@@ -54,6 +57,7 @@ def tmp(tmp_path_factory):
     (d / "ctlnan.toml").write_text(TOML_OK + "[control]\npaper_k_i = nan\n")
     (d / "ctlneg.toml").write_text(TOML_OK + "[control]\ntuning_load_kg = -5\n")
     (d / "ctlstep.toml").write_text(TOML_OK + "[control]\ntuning_step_m = [0.02, 2.0]\n")
+    write_rig_files(d)
     return d
 
 
@@ -188,7 +192,7 @@ def _run(argv, tmp, capsys):
     return status, capsys.readouterr()
 
 
-@pytest.mark.parametrize("argv, status, match", CASES)
+@pytest.mark.parametrize("argv, status, match", CASES + RIG_CASES)
 def test_bad_input(argv, status, match, tmp, capsys):
     got, cap = _run(argv, tmp, capsys)
     assert got == status, cap.err
@@ -196,6 +200,8 @@ def test_bad_input(argv, status, match, tmp, capsys):
     lines = cap.err.strip().splitlines()
     assert len(lines) == 1, cap.err
     assert match in lines[0]
+    if status == 2:  # "mckibben: error: ..." or, for a usage error, "mckibben SUBCOMMAND: error: ..."
+        assert re.match(r"mckibben( [a-z-]+)*: error: ", lines[0]), lines[0]
 
 
 def test_reference_below_nyquist_gives_no_warning(tmp, capsys):
@@ -328,3 +334,10 @@ def test_a_final_flush_into_a_closed_pipe_returns_141(monkeypatch):
     monkeypatch.setattr(sys, "stdout", Closed())
     assert main(["simulate", "--help"]) == 141
     assert main(["--version"]) == 141
+
+
+def test_the_harness_files_are_what_they_claim(tmp):
+    for name in ("garbage.bin", "garbage.toml", "garbage.csv"):
+        with pytest.raises(UnicodeDecodeError):
+            (tmp / name).read_bytes().decode("utf-8")
+    assert (tmp / "afile.txt").is_file() and (tmp / "adir").is_dir() and not any((tmp / "adir").iterdir())

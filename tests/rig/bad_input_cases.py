@@ -1,23 +1,15 @@
-"""Bad invocations of the rig commands: one line ``mckibben: error: ...``, exit status 2, no traceback, no hang."""
+"""The rig rows of the bad-invocation matrix (run by ``tests/test_cli_bad_input.py``, with the rest).
 
-import os
+Bad invocations of the rig commands: one line ``mckibben: error: ...``, exit status 2, no traceback, no hang.
+"""
 
 import pytest
-
-from mckibben.cli import main
 
 _MAP_NAN = "[modbus]\ntimeout_s = nan\n"
 
 
-@pytest.fixture(scope="module")
-def tmp(tmp_path_factory):
-    """A folder of garbage: non-UTF-8 files, a regular file, a folder, and broken rig maps and logs."""
-    d = tmp_path_factory.mktemp("bad")
-    junk = bytes(range(0x80, 0x100)) * 4  # every byte >= 0x80: never valid UTF-8
-    (d / "garbage.bin").write_bytes(junk)
-    (d / "garbage.toml").write_bytes(junk)
-    (d / "afile.txt").write_text("a regular file\n")
-    (d / "adir").mkdir()
+def write_rig_files(d):
+    """Broken rig maps and logs, beside the matrix's shared garbage.bin, garbage.toml, afile.txt and adir/."""
     maps = {
         "nan.toml": _MAP_NAN,
         "neg.toml": "[modbus]\ntimeout_s = -1.0\n",
@@ -31,10 +23,9 @@ def tmp(tmp_path_factory):
         (d / name).write_text(text)
     (d / "torn.mlog").write_bytes(b'# mckibben-log 1 {}\n\xff\xfe garbage\n0,1\n')
     (d / "badmeta.mlog").write_text("# mckibben-log 1 [not json\n")
-    return d
 
 
-CASES = [
+RIG_CASES = [
     pytest.param(["log", "show", "{tmp}/garbage.bin"], 2, "not UTF-8 text", id="log-show-binary"),
     pytest.param(["log", "show", "{tmp}/torn.mlog"], 2, "not UTF-8 text at byte", id="log-show-non-utf8-middle"),
     pytest.param(["log", "show", "{tmp}/badmeta.mlog"], 2, "not a JSON object", id="log-show-bad-meta"),
@@ -77,19 +68,3 @@ CASES = [
                  id="run-nobody-listening"),
 ]
 
-
-@pytest.mark.parametrize("argv, status, match", CASES)
-def test_bad_invocation_is_one_line(argv, status, match, tmp, capsys):
-    argv = [a.replace("{tmp}", str(tmp)) for a in argv]
-    assert main(argv) == status
-    err = capsys.readouterr().err
-    lines = err.strip("\n").split("\n")
-    assert len(lines) == 1, err
-    assert lines[0].startswith("mckibben: error: ") and match in lines[0], err
-    assert "Traceback" not in err
-
-
-def test_the_harness_files_are_what_they_claim(tmp):
-    with pytest.raises(UnicodeDecodeError):
-        (tmp / "garbage.bin").read_bytes().decode("utf-8")
-    assert (tmp / "afile.txt").is_file() and (tmp / "adir").is_dir() and os.listdir(tmp / "adir") == []
