@@ -19,6 +19,7 @@ FAST = os.environ.get("MCKIBBEN_DOCS_FAST", "") not in ("", "0")
 
 project = "mckibben"
 author = "the mckibben authors"
+copyright = author  # the footer read "Copyright ©" with nothing after it
 release = mckibben.__version__
 version = release
 
@@ -35,6 +36,8 @@ templates_path = ["_templates"]
 exclude_patterns = ["_build", "**.ipynb_checkpoints", "gallery/*.py", "gallery/*.ipynb"]
 html_theme = "furo"
 html_title = f"mckibben {release}"
+html_static_path = ["_static"]
+html_css_files = ["mckibben.css"]
 
 # API reference: pages generated from the code (see _ext/mckibben_docs.py).
 autosummary_generate = True  # set to the API pages by _ext/mckibben_docs.py

@@ -266,11 +266,16 @@ class PaperVsOursTable(SphinxDirective):
         return [_table(rows[0], rows[1:])]
 
 
+#: Relative column widths of the paper-vs-ours table: with equal widths the
+#: long "why" texts made rows a screen tall; a column not named here gets 10.
+COLUMN_WIDTHS = {"claim": 16, "figure": 9, "paper": 13, "ours": 19, "verdict": 13, "why": 30}
+
+
 def _table(header: list[str], body: list[list[str]]) -> nodes.table:
-    table = nodes.table(classes=["paper-vs-ours"])
+    table = nodes.table(classes=["paper-vs-ours", "colwidths-given"])
     group = nodes.tgroup(cols=len(header))
     table += group
-    group += [nodes.colspec(colwidth=1) for _ in header]
+    group += [nodes.colspec(colwidth=COLUMN_WIDTHS.get(name, 10)) for name in header]
     group += nodes.thead("", _row(header))
     group += nodes.tbody("", *[_row(r) for r in body])
     return table
@@ -304,7 +309,21 @@ class ReproducedFigure(SphinxDirective):
         return holder.children
 
 
+def _summary_abbreviations() -> None:
+    """Teach autosummary that "Eq." and "Eqs." do not end a sentence.
+
+    The API tables show each object's first sentence; autosummary cut
+    "... of Eq. (6), scaled by pressure" to "... of Eq.".
+    """
+    from sphinx.ext import autosummary
+
+    known = autosummary.WELL_KNOWN_ABBREVIATIONS
+    extra = tuple(a for a in ("Eq.", "Eqs.") if a not in known)
+    autosummary.WELL_KNOWN_ABBREVIATIONS += extra
+
+
 def setup(app):
+    _summary_abbreviations()
     app.add_config_value("mckibben_reproduce_cache", "_build/reproduce-cache", "env")
     app.add_config_value("mckibben_reproduce", True, "env")
     app.connect("config-inited", write_api_pages)
