@@ -125,8 +125,52 @@ def test_the_probe_sees_planted_side_effects(tmp_path):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="report/figures.py calls matplotlib.use('Agg') and rig/server.py, rig/modbus.py set pymodbus's "
-    "logger level at import; the `figures` and `rig` branches remove them (remove this mark on merge)",
+    reason="rig/server.py and rig/modbus.py set pymodbus's logger level at import; the `rig` branch "
+    "removes that (remove this mark on merge)",
 )
 def test_importing_mckibben_changes_nothing_global():
     assert _probe() == []
+
+
+def _cross_package_private_names(src):
+    """``(file, line, module, name)`` for each private name imported from another subpackage's module."""
+    import ast
+    import pathlib
+
+    root = pathlib.Path(src)
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        package = path.relative_to(root).parts[:-1]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ImportFrom) or node.level < 2 or not node.module:
+                continue
+            target = package[: len(package) - node.level + 1] + tuple(node.module.split("."))
+            for alias in node.names:
+                is_module = (root.joinpath(*target, alias.name + ".py")).exists()
+                if alias.name.startswith("_") and not is_module:
+                    found.append((path.name, node.lineno, node.module, alias.name))
+    return found
+
+
+def test_no_subpackage_imports_another_subpackages_private_names(tmp_path):
+    import mckibben
+
+    src = os.path.dirname(mckibben.__file__)
+    assert _cross_package_private_names(src) == []
+    # The check sees such an import when one is planted.
+    planted = tmp_path / "pkg"
+    (planted / "a").mkdir(parents=True)
+    (planted / "b").mkdir()
+    (planted / "a" / "m.py").write_text("_HIDDEN = 1\n")
+    (planted / "b" / "n.py").write_text("from ..a.m import _HIDDEN\n")
+    assert _cross_package_private_names(planted) == [("n.py", 1, "a.m", "_HIDDEN")]
+
+
+def test_batch_metrics_share_the_documented_segment_constants():
+    from mckibben.analysis import metrics
+    from mckibben.sim import batch
+
+    for name in ("SETTLED_TAIL_FRACTION", "INSIDE_BAND_FRACTION"):
+        assert name in metrics.__all__
+        assert getattr(batch, name) is getattr(metrics, name)
+        assert 0.0 < getattr(metrics, name) < 1.0

@@ -24,10 +24,11 @@ Rules, shared with the compiled metrics of :mod:`mckibben.sim.batch`:
   new level for a rising step, below it for a falling one.
 * t95 counts from the segment's start: after it, ``|x - x_to|`` stays
   within :data:`SETTLING_BAND` of the step size until the segment's end,
-  and the response must be inside over at least the segment's final 5 %
+  and the response must be inside over at least the segment's final
+  :data:`INSIDE_BAND_FRACTION` (5 %)
   (a segment too short to show that has ``t95_s = None``).
-* Settled: t95 exists and the last 10 % of the segment moves by less than
-  the band.
+* Settled: t95 exists and the last :data:`SETTLED_TAIL_FRACTION` (10 %) of
+  the segment moves by less than the band.
 
 References
 ----------
@@ -54,6 +55,8 @@ __all__ = [
     "SETTLING_BAND",
     "LEVEL_TOLERANCE_M",
     "MIN_SEGMENT_SAMPLES",
+    "SETTLED_TAIL_FRACTION",
+    "INSIDE_BAND_FRACTION",
 ]
 
 SETTLING_BAND = 0.05
@@ -62,8 +65,10 @@ LEVEL_TOLERANCE_M = 1e-9
 """Largest sample-to-sample change of the reference still counted as constant, m."""
 MIN_SEGMENT_SAMPLES = 5
 """Fewest samples of constant reference that make a step segment."""
-_TAIL = 0.1  # fraction of a segment whose spread decides "settled"
-_LATE = 0.05  # a segment must be inside the band over at least this final fraction
+SETTLED_TAIL_FRACTION = 0.1
+"""Final fraction of a segment that must move by less than the band for "settled"."""
+INSIDE_BAND_FRACTION = 0.05
+"""Final fraction of a segment over which the response must be inside the band for t95."""
 
 
 @dataclass(frozen=True)
@@ -145,13 +150,13 @@ def _core(t: np.ndarray, x: np.ndarray, x_from: float, x_to: float) -> _Core:
     else:
         last = int(outside[-1])
         # Entering the band just before the end proves nothing.
-        late = last == t.size - 1 or t[last + 1] > t[-1] - _LATE * (t[-1] - t[0])
+        late = last == t.size - 1 or t[last + 1] > t[-1] - INSIDE_BAND_FRACTION * (t[-1] - t[0])
         t95 = None if late else float(t[last + 1] - t[0])
     beyond = (x - x_to) * np.sign(step)
     overshoot = max(0.0, float(np.nanmax(beyond))) if np.any(finite) else 0.0
     reached = np.where(beyond >= 0.0)[0]
     rebound = max(0.0, float(np.nanmax(-beyond[reached[0]:]))) if reached.size else 0.0
-    tail = x[min(int((1.0 - _TAIL) * x.size), x.size - 2):]
+    tail = x[min(int((1.0 - SETTLED_TAIL_FRACTION) * x.size), x.size - 2):]
     tail_ok = bool(np.all(np.isfinite(tail)) and np.ptp(tail) < band)
     return _Core(overshoot, rebound, t95, t95 is not None and tail_ok and not diverged, diverged)
 

@@ -22,7 +22,13 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from ..analysis.metrics import _LATE, _TAIL, LEVEL_TOLERANCE_M, MIN_SEGMENT_SAMPLES, SETTLING_BAND
+from ..analysis.metrics import (
+    INSIDE_BAND_FRACTION,
+    LEVEL_TOLERANCE_M,
+    MIN_SEGMENT_SAMPLES,
+    SETTLED_TAIL_FRACTION,
+    SETTLING_BAND,
+)
 from ..control.integral import IntegralController
 from ..errors import ParameterError, SimulationWarning
 from ..models.plant import MusclePlant
@@ -76,7 +82,7 @@ def _segment(xs, k0, k1, x_from, x_to, dt, res):
             over = b
     if last_out < 0:
         t95 = 0.0
-    elif last_out == k1 or (last_out + 1) * dt > k1 * dt - _LATE * (k1 - k0) * dt:
+    elif last_out == k1 or (last_out + 1) * dt > k1 * dt - INSIDE_BAND_FRACTION * (k1 - k0) * dt:
         t95 = math.nan
     else:
         t95 = (last_out + 1 - k0) * dt
@@ -84,7 +90,7 @@ def _segment(xs, k0, k1, x_from, x_to, dt, res):
     lo = math.inf
     hi = -math.inf
     tail_ok = True
-    for k in range(k0 + min(int((1.0 - _TAIL) * m), m - 2), k1 + 1):
+    for k in range(k0 + min(int((1.0 - SETTLED_TAIL_FRACTION) * m), m - 2), k1 + 1):
         x = xs[k]
         if not math.isfinite(x):
             tail_ok = False
