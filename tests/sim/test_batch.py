@@ -73,6 +73,8 @@ def test_batch_input_errors():
         simulate_batch([p], [mk.IntegralController(10.0)], t_end=1.0)
     with pytest.raises(mk.ParameterError, match=r"`levels\[1\]` must lie in"):
         simulate_batch([p], [mk.IntegralController(10.0)], reference=StepSequence((0, 1), (0.02, 0.3)), t_end=2.0)
+    with pytest.raises(mk.ParameterError, match=r"`controllers\[1\].period` must be shorter than t_end = 1 s"):
+        simulate_batch([p, p], [mk.IntegralController(10.0), mk.IntegralController(10.0, period=2.0)], 0.07, t_end=1.0)
 
 
 def test_batch_measures_every_step_of_a_staircase_from_its_own_change():

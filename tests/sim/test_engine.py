@@ -163,6 +163,9 @@ def test_anti_windup_option():
         (dict(x0=0.2), r"`x0` must lie in \[0, 0.1\] m; got 0.2"),
         (dict(controller=mk.IntegralController(k_i=1.0, period=0.0015)),
          r"`controller.period` must be a whole multiple of dt = 0.001 s; got 0.0015"),
+        (dict(controller=mk.IntegralController(k_i=1.0, period=1e9)),
+         r"`controller.period` must be shorter than t_end = 1 s \(at least one update after t = 0\); got 1e\+09 s"),
+        (dict(controller=mk.IntegralController(k_i=1.0, period=1.0)), r"must be shorter than t_end = 1 s"),
         (dict(reference=lambda t: np.full_like(t, np.nan)), r"`reference` must be finite"),
     ],
 )

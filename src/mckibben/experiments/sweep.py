@@ -224,6 +224,8 @@ def _build(spec: SweepSpec, names, table, start: int, stop: int):
                 raise ParameterError(f"`xd` must lie in (0, {p.x_max:g}) m; got {xd:g}")
             if c.period is not None and abs(c.period / spec.dt - round(c.period / spec.dt)) > 1e-9:
                 raise ParameterError(f"`period` must be a whole multiple of dt = {spec.dt:g} s; got {c.period:g}")
+            if c.period is not None and not c.period < spec.t_end:
+                raise ParameterError(f"`period` must be shorter than t_end = {spec.t_end:g} s; got {c.period:g}")
         except MckibbenError as exc:
             shown = ", ".join(f"{k}={v:g}" for k, v in values.items())
             raise ParameterError(f"run {i} ({shown}): {exc}") from None

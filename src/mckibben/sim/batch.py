@@ -327,7 +327,7 @@ def simulate_batch(plants, controllers, x_d=None, *, reference=None, t_end: floa
             raise ParameterError(f"`controllers[{i}]` must be an IntegralController; got {type(c).__name__}")
         if c.lag_on == "reference" and c.lag > 0 and not c.sampled:
             raise ParameterError("`lag_on='reference'` with a continuous controller is not supported by the batch engine")
-        per = _steps_per_period(c, dt, name=f"controllers[{i}]")
+        per = _steps_per_period(c, dt, t_end, name=f"controllers[{i}]")
         if reference is None and not 0.0 < XD[i] < p.x_max:
             raise ParameterError(f"`x_d[{i}]` must lie in (0, {p.x_max:g}) m; got {XD[i]:g}")
         if not 0.0 <= X0[i] <= p.x_max:

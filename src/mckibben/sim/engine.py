@@ -198,7 +198,7 @@ def simulate(
     plant : MusclePlant
     controller : IntegralController
         Continuous (``period=None``) or sampled; ``period`` must be a whole
-        multiple of ``dt``.
+        multiple of ``dt`` and shorter than ``t_end``.
     reference : reference object, float (m) or callable t -> x (m)
         Must stay within [0, x_max]; a :class:`Step` target within (0, x_max).
     t_end : float
@@ -266,7 +266,7 @@ def simulate(
     rb = np.asarray(ref.value(t_right), dtype=float)
     _check_reference_range(ref, np.concatenate([ra, rb]), x_max)
 
-    per = _steps_per_period(controller, dt)
+    per = _steps_per_period(controller, dt, t_end)
 
     state0 = controller.init(x0)
     if isinstance(plant, TwinPlant):
@@ -307,10 +307,20 @@ def simulate(
                    event_limit=_kernels._MAX_EVENTS_PER_INTERVAL)
 
 
-def _steps_per_period(controller: IntegralController, dt: float, name: str = "controller") -> int:
-    """Output steps per controller sample (1 for continuous control); the period must be a multiple of dt."""
+def _steps_per_period(controller: IntegralController, dt: float, t_end: float, name: str = "controller") -> int:
+    """Output steps per controller sample (1 for continuous control).
+
+    The period must be a whole multiple of ``dt`` (s) and shorter than the
+    horizon ``t_end`` (s): a controller that never updates after t = 0
+    holds its first output over the whole run, which is no closed loop.
+    """
     if not controller.sampled:
         return 1
+    if not controller.period < t_end:
+        raise ParameterError(
+            f"`{name}.period` must be shorter than t_end = {t_end:g} s (at least one update after t = 0); "
+            f"got {controller.period:g} s"
+        )
     ratio = controller.period / dt
     per = int(round(ratio))
     if per < 1 or abs(ratio - per) > 1e-9 * max(1.0, ratio):
