@@ -94,7 +94,19 @@ def _twin_flags(p: argparse.ArgumentParser) -> None:
     src.add_argument("--preset", choices=("rayon", "plastic", "metal"), default=None,
                      help="one of the paper's prototypes (Table 1)")
     src.add_argument("--file", metavar="RIG.toml", default=None, help="a muscle or rig TOML file")
-    t.add_argument("--load-kg", type=float, default=1.0, help="load on the chain, kg (1)")
+    t.add_argument("--load-kg", type=float, default=None, help="load on the chain, kg (1)")
+
+
+def _twin_values(args) -> None:
+    """Refuse the twin's flags without --plant twin (they would be ignored); fill in the default load."""
+    from .errors import ParameterError
+
+    if args.plant != "twin":
+        for flag, value in (("--preset", args.preset), ("--file", args.file), ("--load-kg", args.load_kg)):
+            if value is not None:
+                raise ParameterError(f"`{flag}` needs --plant twin; got --plant {args.plant}")
+    if args.load_kg is None:
+        args.load_kg = 1.0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -299,13 +311,10 @@ def _simulate(args) -> int:
 
     rig = None
     _model_values(args, twin=args.plant == "twin")
+    _twin_values(args)
     if args.plant == "twin":
         rig, plant, ctl = _twin_setup(args)
     else:
-        if args.preset is not None or args.file is not None:
-            from .errors import ParameterError
-
-            raise ParameterError("`--preset`/`--file` need --plant twin")
         plant = _plant(args)
         ctl = _controller(args)
     ref = parse_reference(args.reference) if args.reference is not None else Step(args.xd)
@@ -376,6 +385,7 @@ def _sweep(args) -> int:
     from .experiments.sweep import SweepSpec, parse_dist, parse_grid, run_sweep
 
     _model_values(args, twin=args.plant == "twin")
+    _twin_values(args)
     if args.plant == "twin" and (args.lag is not None or args.anti_windup):
         raise ParameterError("`--lag`/`--anti-windup` do not apply to a twin sweep: it runs the preset's controller")
     if args.chunk < 1:
