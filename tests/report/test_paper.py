@@ -127,3 +127,26 @@ def test_step_table_row_of_a_run_that_starts_at_its_lower_level():
     assert cells[4] == "-"  # no approach from rest: zero-size segment, no number invented
     assert float(cells[-1]) == pytest.approx(ex.runs[0].fall.rebound_m * 1e3, abs=0.05)
     assert np.isnan(row["approach_overshoot_pct"])
+
+
+def _single_effect(runs):
+    ex, _ = _experiment(ringing=True)
+    long_ = s3.StepExperiment(ex.name, ex.preset, ex.step, ex.k_i, ex.times, tuple(runs(ex.runs[0])))
+    return paper._single_effect_row(long_)
+
+
+def test_single_effect_is_partly_reproduced_when_some_descents_are_not_open_loop():
+    import dataclasses
+
+    def light_and_heavy(run):
+        assert run.open_loop_s > 0.0 and run.undershoot_m > 0.0 and run.fall.settled
+        heavy = dataclasses.replace(run, load_kg=15.0, open_loop_s=0.0)
+        return run, heavy
+
+    row = _single_effect(light_and_heavy)
+    assert row.verdict == paper.PARTLY
+    assert row.ours.startswith("1 of 2 long-step runs")
+    assert row.why.startswith("command never at 0 after the falling edge at 15 kg vs paper open-loop")
+    assert _single_effect(lambda run: (run, run)).verdict == paper.REPRODUCED
+    closed = _single_effect(lambda run: (dataclasses.replace(run, open_loop_s=0.0),))
+    assert closed.verdict == paper.DIFFERS and "0 open-loop descents" in closed.why

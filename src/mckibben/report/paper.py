@@ -496,19 +496,39 @@ def _step_time_verdicts(long_, short, plastic, metal) -> list[Verdict]:
     rows.append(Verdict(
         "Metal accuracy about 0.1 mm, the best of the three", "Fig. 8b", "about 0.1 mm",
         f"{min(acc_m) * 1e6:.1f} to {max(acc_m) * 1e6:.1f} um; rayon up to {max(acc_r) * 1e6:.0f} um", v, why))
-    open_loop = [r for r in long_.runs if r.open_loop_s > 0.0 and r.undershoot_m > 0.0]
-    lost = [r for r in long_.runs if not r.fall.settled]
-    rows.append(Verdict(
-        "Single effect: the descent is open-loop, control resumes below the lower level", "Fig. 6a", "yes",
-        f"{len(open_loop)} of {len(long_.runs)} long-step runs: command at 0 for up to "
-        f"{max(r.open_loop_s for r in long_.runs):.2f} s, falling up to "
-        f"{max(r.undershoot_m for r in long_.runs) * 1e3:.0f} mm below {long_.step[0] * 100:g} cm; "
-        f"recaptured in {len(long_.runs) - len(lost)} of {len(long_.runs)}",
-        *judge_claim(bool(open_loop) and not lost,
-                     ours=f"{len(open_loop)} open-loop descents, {len(lost)} not recaptured",
-                     cause="see the table of Figs. 6-8"),
-    ))
+    rows.append(_single_effect_row(long_))
     return rows
+
+
+def _single_effect_row(long_) -> Verdict:
+    """Fig. 6a's single-effect claim, judged over every long-step run.
+
+    Reproduced when every run's command stays clipped at 0 after the falling edge (an open-loop descent),
+    the load falls below the lower level and is recaptured; partly when only some runs descend open-loop.
+
+    References
+    ----------
+    Tondu 2014, Section 3.1 (Fig. 5b) and Section 3.2 (Fig. 6a).
+    """
+    runs = long_.runs
+    open_loop = [r for r in runs if r.open_loop_s > 0.0 and r.undershoot_m > 0.0]
+    lost = [r for r in runs if not r.fall.settled]
+    ours = (f"{len(open_loop)} of {len(runs)} long-step runs: command at 0 for up to "
+            f"{max(r.open_loop_s for r in runs):.2f} s, falling up to "
+            f"{max(r.undershoot_m for r in runs) * 1e3:.0f} mm below {long_.step[0] * 100:g} cm; "
+            f"recaptured in {len(runs) - len(lost)} of {len(runs)}")
+    closed = [f"{r.load_kg:g}" for r in runs if r not in open_loop]
+    if open_loop and not lost and closed:
+        verdict, why = PARTLY, (
+            f"command never at 0 after the falling edge at {', '.join(closed)} kg vs paper open-loop: the holding "
+            "command grows with the load, and the integral, falling at k_I |x_d - x|, does not reach 0 before "
+            "the load passes below the lower level")
+    else:
+        verdict, why = judge_claim(bool(open_loop) and not lost,
+                                   ours=f"{len(open_loop)} open-loop descents, {len(lost)} not recaptured",
+                                   cause="see the table of Figs. 6-8")
+    return Verdict("Single effect: the descent is open-loop, control resumes below the lower level", "Fig. 6a",
+                   "yes", ours, verdict, why)
 
 
 def _sine_part(out: Path, bar, summary: list[dict]):
