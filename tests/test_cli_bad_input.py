@@ -255,13 +255,15 @@ def test_resume_without_manifest_is_refused(tmp_path, capsys):
     assert "has 2 chunk(s) but no manifest.json" in cap.err and len(cap.err.strip().splitlines()) == 1
 
 
-def test_unreadable_manifest_is_named(tmp_path, capsys):
+@pytest.mark.parametrize("content, why", [(GARBAGE, "can't decode"), (b"[1, 2]", "(not a JSON object)")])
+def test_unreadable_manifest_is_named(content, why, tmp_path, capsys):
     out = tmp_path / "s"
     assert main(_sweep(tmp_path, out)) == 0
-    (out / "manifest.json").write_bytes(GARBAGE)
+    (out / "manifest.json").write_bytes(content)
     capsys.readouterr()
     got, cap = _run(_sweep(tmp_path, out), tmp_path, capsys)
-    assert got == 2 and "manifest.json: unreadable sweep manifest" in cap.err
+    assert got == 2 and "manifest.json: unreadable sweep manifest" in cap.err and why in cap.err
+    assert len(cap.err.strip().splitlines()) == 1
 
 
 @pytest.mark.parametrize("damage", ["cut", "garbage", "empty", "wrong-runs"])

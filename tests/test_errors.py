@@ -121,6 +121,10 @@ def test_the_scan_for_builtin_raises_sees_a_planted_one(tmp_path):
     assert _builtin_raises(tmp_path) == ["planted.py:2 raises RuntimeError"]
 
 
+def test_outside_the_rig_the_library_raises_no_bare_builtin_exception():
+    assert [h for h in _builtin_raises() if not h.startswith("rig/")] == []
+
+
 @pytest.mark.xfail(strict=True, reason="rig/server.py raises RuntimeError; the `rig` branch fixes it (remove on merge)")
 def test_the_library_raises_no_bare_builtin_exception():
     assert _builtin_raises() == []

@@ -307,10 +307,10 @@ def _check_manifest(out: Path, chunks_dir: Path, spec: SweepSpec, n_runs: int) -
     if manifest.exists():
         try:
             old = json.loads(manifest.read_text(encoding="utf-8"))
-            if not isinstance(old, dict):
-                raise ValueError("not a JSON object")
         except (OSError, UnicodeDecodeError, ValueError) as exc:
             raise ParameterError(f"{manifest}: unreadable sweep manifest ({exc}); use another --out") from None
+        if not isinstance(old, dict):
+            raise ParameterError(f"{manifest}: unreadable sweep manifest (not a JSON object); use another --out")
         if old.get("key") != key:
             raise ParameterError(f"{out} holds a different sweep (key {old.get('key')}, this one {key}); use another --out")
         return
