@@ -430,11 +430,12 @@ def _sweep(args) -> int:
 
 
 def _muscle(args) -> int:
+    from ._validate import validate_positive
     from .models.mckibben import BAR
 
     rig = _rig(args)
     m = rig.muscle
-    p = args.pressure_bar * BAR
+    p = validate_positive("--pressure-bar", args.pressure_bar, "bar") * BAR  # named as given, not in Pa
     out = {
         "name": rig.name,
         "source": rig.source,
