@@ -121,7 +121,8 @@ def test_stability_text_output(capsys):
     BAD_MODEL_INPUT + [
         (["--xd", "0.095"], "cannot be held with 0 < u < 1"),
         (["--reference", "step:0.05"], "unrecognized arguments: --reference step:0.05"),
-        (["--simulate", "--band", "0"], "`band` must be > 0; got 0"),
+        (["--simulate", "--band", "0"], "`band` must lie in (0, 1); got 0"),
+        (["--simulate", "--band", "2"], "`band` must lie in (0, 1); got 2"),
     ],
 )
 def test_stability_bad_input_is_one_line_exit_2(argv, msg, capsys):

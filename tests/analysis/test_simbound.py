@@ -12,8 +12,10 @@ XD = 0.07
 
 
 def test_criterion_validation():
-    with pytest.raises(mk.ParameterError, match="`band` must be > 0; got -0.1"):
+    with pytest.raises(mk.ParameterError, match=r"`band` must lie in \(0, 1\); got -0.1"):
         sb.SettlingCriterion(band=-0.1)
+    with pytest.raises(mk.ParameterError, match=r"`band` must lie in \(0, 1\); got 1"):
+        sb.SettlingCriterion(band=1.0)  # the start itself is inside: a loop that never moves would settle
     with pytest.raises(mk.ParameterError, match=r"`window` must lie in \(0, 1\]; got 1.5"):
         sb.SettlingCriterion(window=1.5)
     with pytest.raises(mk.ParameterError, match="at least 10 samples"):

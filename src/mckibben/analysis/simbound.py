@@ -49,7 +49,8 @@ class SettlingCriterion:
         Horizon of each run, s (default 60).
     band : float
         Half-width of the band around ``x_d``, as a fraction of the step
-        size ``|x_d - x0|`` (default 0.02, i.e. 1.4 mm for a 7 cm step).
+        size ``|x_d - x0|``, in (0, 1) (default 0.02, i.e. 1.4 mm for a
+        7 cm step).
     window : float
         Final fraction of the horizon that must lie inside the band, in
         (0, 1] (default 0.25: the last 15 s of 60 s).
@@ -64,7 +65,8 @@ class SettlingCriterion:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "t_end", validate_positive("t_end", self.t_end, "s"))
-        object.__setattr__(self, "band", validate_positive("band", self.band))
+        # A band of the whole step or wider holds the start itself: a loop that never moves would settle.
+        object.__setattr__(self, "band", validate_interval("band", self.band, 0.0, 1.0, open_lo=True, open_hi=True))
         object.__setattr__(
             self, "window", validate_interval("window", self.window, 0.0, 1.0, open_lo=True)
         )
