@@ -287,6 +287,9 @@ def test_linearise_errors():
     p = section22("viscous")
     with pytest.raises(mk.ParameterError, match=r"cannot be held with 0 < u < 1: the equilibrium needs u_d = 2"):
         st.linearise(p, mk.IntegralController(10.0), 0.095)
+    unloaded = mk.MusclePlant.from_ratios(load_ratio=0.0)
+    with pytest.raises(mk.ParameterError, match=r"the equilibrium needs u_d = 0 \(load ratio 0,"):
+        st.linearise(unloaded, mk.IntegralController(10.0), XD)
     with pytest.raises(mk.ParameterError, match="`controller` must be an IntegralController"):
         st.linearise(p, 10.0, XD)
     with pytest.raises(mk.ParameterError, match=r"`x_d` must lie in \(0, 0.1\) m; got 0"):

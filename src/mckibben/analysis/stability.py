@@ -368,7 +368,7 @@ def equilibrium_activation(plant: MusclePlant, x_d: float) -> float:
     if not 0.0 < u_d < 1.0:
         raise ParameterError(
             f"`x_d` = {x_d:g} m cannot be held with 0 < u < 1: the equilibrium needs "
-            f"u_d = {u_d:.4g} (load ratio {plant.load_ratio:g}, x_max {plant.x_max:g} m)"
+            f"u_d = {u_d + 0.0:.4g} (load ratio {plant.load_ratio:g}, x_max {plant.x_max:g} m)"  # no "-0"
         )
     return float(u_d)
 
