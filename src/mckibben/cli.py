@@ -306,7 +306,7 @@ def _twin_setup(args):
 
 def _simulate(args) -> int:
     from .analysis.metrics import segment_metrics
-    from .control.reference import AliasingWarning, Step, check_sampling, parse_reference
+    from .control.reference import AliasingWarning, Step, check_horizon, check_sampling, parse_reference
     from .sim.engine import simulate
 
     rig = None
@@ -318,6 +318,7 @@ def _simulate(args) -> int:
         plant = _plant(args)
         ctl = _controller(args)
     ref = parse_reference(args.reference) if args.reference is not None else Step(args.xd)
+    check_horizon(ref, t_end=args.t_end)
     import warnings
 
     with warnings.catch_warnings(record=True) as caught:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from mckibben.control.reference import (
+    check_horizon,
     AliasingWarning,
     Sinusoid,
     Step,
@@ -64,3 +65,15 @@ def test_check_sampling_ignores_steps_and_validates_its_steps():
     with pytest.raises(ParameterError, match="`period` must be > 0 s; got -1"):
         check_sampling(Sinusoid(0.05, 0.01, 1.0), dt=1e-3, period=-1.0)
     assert issubclass(AliasingWarning, MckibbenError) and issubclass(AliasingWarning, UserWarning)
+
+
+def test_check_horizon_refuses_a_change_at_or_after_t_end():
+    with pytest.raises(ParameterError, match=r"`reference` changes at t = 20 s, at or after t_end = 10 s"):
+        check_horizon(parse_reference("step:0.02:0.05:20"), t_end=10.0)
+    with pytest.raises(ParameterError, match=r"changes at t = 10 s, at or after t_end = 10 s"):
+        check_horizon(parse_reference("steps:0=0.02,10=0.05"), t_end=10.0)
+    with pytest.raises(ParameterError, match=r"`t_end` must be a finite real number; got inf"):
+        check_horizon(parse_reference("step:0.05"), t_end=float("inf"))
+    for ok in ("steps:0=0.02,9.9=0.05", "step:0.05", "sine:0.05:0.01:0.5"):
+        check_horizon(parse_reference(ok), t_end=10.0)
+

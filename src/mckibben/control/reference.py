@@ -27,6 +27,7 @@ __all__ = [
     "parse_reference",
     "AliasingWarning",
     "check_sampling",
+    "check_horizon",
 ]
 
 
@@ -249,4 +250,24 @@ def check_sampling(ref, *, dt: float, period: float | None = None) -> None:
             f"{name} = {h:g} s: the sampled reference is aliased; use a step below {0.5 / ref.frequency:g} s",
             AliasingWarning,
             stacklevel=2,
+        )
+
+
+def check_horizon(ref, *, t_end: float) -> None:
+    """Refuse a step reference whose last change comes at or after the horizon.
+
+    A level that starts at or after ``t_end`` (s) is never simulated: the
+    run would answer a shorter reference than the one asked for.
+
+    Raises
+    ------
+    ParameterError
+        ``t_end`` not a finite positive number, or a :class:`StepSequence`
+        change time ``>= t_end``.
+    """
+    t_end = validate_positive("t_end", t_end, "s")
+    if isinstance(ref, StepSequence) and ref.times[-1] >= t_end:
+        raise ParameterError(
+            f"`reference` changes at t = {ref.times[-1]:g} s, at or after t_end = {t_end:g} s, so that level is "
+            f"never simulated; lengthen t_end or move the change; got {ref.spec}"
         )
