@@ -150,3 +150,34 @@ def test_single_effect_is_partly_reproduced_when_some_descents_are_not_open_loop
     assert _single_effect(lambda run: (run, run)).verdict == paper.REPRODUCED
     closed = _single_effect(lambda run: (dataclasses.replace(run, open_loop_s=0.0),))
     assert closed.verdict == paper.DIFFERS and "0 open-loop descents" in closed.why
+
+
+def _sines(rayon_cm, plastic_cm, metal_cm):
+    from types import SimpleNamespace as NS
+
+    def ex(preset, errors_cm):
+        return NS(preset=preset, runs=[NS(load_kg=float(i + 1), max_abs_error_m=e / 100) for i, e in
+                                       enumerate(errors_cm)])
+
+    return ex("rayon", rayon_cm), ex("plastic", plastic_cm), ex("metal", metal_cm)
+
+
+def test_smaller_error_than_rayon_is_judged_on_every_run():
+    row = paper._smaller_than_rayon_row(*_sines([1.05, 1.8], [0.6, 0.95], [0.5, 1.02]))
+    assert row.verdict == paper.REPRODUCED and row.figure == "Fig. 10c"
+    assert row.ours == "largest absolute error: plastic up to 0.95 cm, metal up to 1.02 cm; rayon at least 1.05 cm"
+    row = paper._smaller_than_rayon_row(*_sines([1.05, 1.8], [0.6, 0.95], [0.5, 1.2]))
+    assert row.verdict == paper.DIFFERS
+    assert row.why.startswith("not smaller than rayon's best run: metal 2 kg 1.20 cm:")
+
+
+def test_no_verdict_cell_breaks_the_markdown_table():
+    ex, _ = _experiment(ringing=True)
+    import dataclasses
+
+    partly = _single_effect(lambda run: (run, dataclasses.replace(run, load_kg=15.0, open_loop_s=0.0)))
+    assert partly.verdict == paper.PARTLY
+    rows = [*paper.step_verdicts(ex, ex, ex, ex), partly, paper._smaller_than_rayon_row(*_sines([1.05], [0.6], [1.2]))]
+    for row in rows:
+        for cell in (row.claim, row.figure, row.paper, row.ours, row.verdict, row.why):
+            assert "|" not in cell, cell

@@ -521,7 +521,7 @@ def _single_effect_row(long_) -> Verdict:
     if open_loop and not lost and closed:
         verdict, why = PARTLY, (
             f"command never at 0 after the falling edge at {', '.join(closed)} kg vs paper open-loop: the holding "
-            "command grows with the load, and the integral, falling at k_I |x_d - x|, does not reach 0 before "
+            "command grows with the load, and the integral, falling at k_I times the error, does not reach 0 before "
             "the load passes below the lower level")
     else:
         verdict, why = judge_claim(bool(open_loop) and not lost,
@@ -605,7 +605,29 @@ def sine_verdicts(f9, f10p, f10m) -> list[Verdict]:
                          cause=f"the lag of the rayon row, with the tracking gain held at x{ex.gain_factor:g} the "
                                "step gain to hold the bottom without hunting"),
         ))
+    rows.append(_smaller_than_rayon_row(f9, f10p, f10m))
     return rows
+
+
+def _smaller_than_rayon_row(f9, f10p, f10m) -> Verdict:
+    """Fig. 10c's claim that every plastic and metal run tracks with a smaller error than rayon's (Fig. 9a).
+
+    Judged on the largest ``|x_d - x|`` (m, shown in cm) of each run: every plastic and metal run against the
+    best rayon run.
+
+    References
+    ----------
+    Tondu 2014, Section 3.2, Figs. 9a, 10c.
+    """
+    rayon = min(r.max_abs_error_m for r in f9.runs) * 100
+    others = [(f"{ex.preset} {r.load_kg:g} kg", r.max_abs_error_m * 100) for ex in (f10p, f10m) for r in ex.runs]
+    larger = [f"{label} {e:.2f} cm" for label, e in others if not e < rayon]
+    ours = (f"largest absolute error: plastic up to {max(e for l, e in others if l.startswith('plastic')):.2f} cm, metal up "
+            f"to {max(e for l, e in others if l.startswith('metal')):.2f} cm; rayon at least {rayon:.2f} cm")
+    return Verdict("Plastic and metal track with a smaller error than rayon, in every case", "Fig. 10c", "yes",
+                   ours, *judge_claim(not larger, ours="not smaller than rayon's best run: " + ", ".join(larger),
+                                      cause="the twin's plastic and metal lag as its rayon does (see the Fig. 10c "
+                                            "rows); the paper compares them at twice rayon's frequency too"))
 
 
 def _perturbation_part(out: Path, bar, sines):
