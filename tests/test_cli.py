@@ -76,6 +76,10 @@ def test_reproduce_writes_figures_and_report(tmp_path, capsys):
         assert (tmp_path / f"{f.stem}.png").read_bytes()[:4] == b"\x89PNG"
         assert (tmp_path / f"{f.stem}.csv").stat().st_size > 100
     assert "## Paper vs ours" in report and report.count("| reproduced |") >= 8
+    header = None  # every row of a markdown table has its header's cells: no stray '|' inside a cell
+    for line in report.splitlines():
+        header = (header or line.count("|")) if line.startswith("|") else None
+        assert header is None or line.count("|") == header, line
     html = (tmp_path / "report.html").read_text()
     assert html.startswith("<!DOCTYPE html>") and "<table>" in html
     assert html.count('src="data:image/png;base64,') >= 20 and 'src="fig' not in html
