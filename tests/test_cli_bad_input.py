@@ -87,6 +87,10 @@ CASES = [
                  id="out-reproduce-file"),
     pytest.param(["reproduce", "--no-progress", "--out", "/proc/x"], 2, "`out_dir` cannot be created",
                  id="out-reproduce-proc"),
+    pytest.param(["simulate", "--t-end", "1", "--plot", "{tmp}/run.txt"], 2, "`path` must end in a figure format",
+                 id="out-plot-not-a-figure-format"),
+    pytest.param(["identify", "friction", "{tmp}/friction.csv", "--plot", "{tmp}/fit"], 2,
+                 "`path` must end in a figure format", id="out-identify-plot-no-suffix"),
     pytest.param(["identify", "friction", "{tmp}/friction.csv", "--plot", "{tmp}/adir"], 2,
                  "must be a file path, not a folder", id="out-identify-plot-dir"),
     # NaN or extreme numbers reaching the solvers

@@ -193,6 +193,16 @@ def test_a_stem_outside_the_table_is_refused(tmp_path):
         figures.plot_sine_experiment(_sine_experiment(), tmp_path / "fig10a.png", load_kg=3.0)
 
 
+@pytest.mark.parametrize("name", ["run.txt", "run", "run.zzz"])
+def test_a_path_without_a_figure_format_is_refused(name, tmp_path):
+    res = mk.simulate(mk.MusclePlant.from_ratios(), mk.IntegralController(10.0), mk.Step(0.05), t_end=0.1)
+    with pytest.raises(mk.ParameterError, match=r"`path` must end in a figure format \(.*\.pdf, .*\.png, .*\); "
+                                                rf"got '.*{name}'"):
+        figures.plot_result(res, tmp_path / name)
+    assert not list(tmp_path.iterdir())  # matplotlib would have written run.png for "run"
+    assert figures.plot_result(res, tmp_path / "run.SVG").read_bytes().lstrip().startswith(b"<?xml")
+
+
 @pytest.mark.parametrize("offset_m, unit", [(1e-6, "µm"), (4e-4, "mm")])
 def test_closeup_scales_to_the_data(offset_m, unit, tmp_path, drawn):
     """Micrometre errors get a micrometre axis that they fill (Figs. 7b, 8b were empty at +-0.6 mm)."""

@@ -185,10 +185,17 @@ def _stack(parts: list[dict]) -> dict:
 
 
 def _save(fig, path) -> Path:
+    """Write ``fig`` to ``path`` in the format its suffix names (matplotlib would append ``.png`` to a path
+    without one, and raise a bare ValueError for a suffix it cannot write)."""
     from .._io import output_file
 
-    fig.tight_layout()
     path = output_file(path)
+    formats = fig.canvas.get_supported_filetypes()
+    if path.suffix[1:].lower() not in formats:
+        raise ParameterError(
+            f"`path` must end in a figure format ({', '.join('.' + f for f in sorted(formats))}); got {str(path)!r}"
+        )
+    fig.tight_layout()
     fig.savefig(path, dpi=110, bbox_inches="tight")
     return path
 
