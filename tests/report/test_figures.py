@@ -198,8 +198,8 @@ def test_a_path_without_a_figure_format_is_refused(name, tmp_path):
     res = mk.simulate(mk.MusclePlant.from_ratios(), mk.IntegralController(10.0), mk.Step(0.05), t_end=0.1)
     with pytest.raises(mk.ParameterError, match=r"`path` must end in a figure format \(.*\.pdf, .*\.png, .*\); "
                                                 rf"got '.*{name}'"):
-        figures.plot_result(res, tmp_path / name)
-    assert not list(tmp_path.iterdir())  # matplotlib would have written run.png for "run"
+        figures.plot_result(res, tmp_path / "new" / name)
+    assert not list(tmp_path.iterdir())  # no folder made; matplotlib would have written run.png for "run"
     assert figures.plot_result(res, tmp_path / "run.SVG").read_bytes().lstrip().startswith(b"<?xml")
 
 

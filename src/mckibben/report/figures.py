@@ -189,12 +189,13 @@ def _save(fig, path) -> Path:
     without one, and raise a bare ValueError for a suffix it cannot write)."""
     from .._io import output_file
 
-    path = output_file(path)
     formats = fig.canvas.get_supported_filetypes()
-    if path.suffix[1:].lower() not in formats:
+    p = Path(path)
+    if str(path) and not p.is_dir() and p.suffix[1:].lower() not in formats:  # before any folder is created
         raise ParameterError(
             f"`path` must end in a figure format ({', '.join('.' + f for f in sorted(formats))}); got {str(path)!r}"
         )
+    path = output_file(path)
     fig.tight_layout()
     fig.savefig(path, dpi=110, bbox_inches="tight")
     return path
