@@ -201,3 +201,9 @@ def test_divergence_is_reported_not_hidden(monkeypatch):
     assert res.diverged and res.diverged_at is not None
     assert np.isnan(res.x[-1])
     assert mk.analysis.step_metrics(res, x_target=0.07).diverged
+
+
+def test_the_run_ends_at_the_first_sample_at_or_after_t_end():
+    res = mk.simulate(section22(), CTL, STEP, t_end=1.0, dt=0.3)
+    np.testing.assert_allclose(res.t, [0.0, 0.3, 0.6, 0.9, 1.2])
+    assert mk.simulate(section22(), CTL, STEP, t_end=1.0, dt=0.25).t[-1] == pytest.approx(1.0)

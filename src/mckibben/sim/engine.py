@@ -202,7 +202,8 @@ def simulate(
     reference : reference object, float (m) or callable t -> x (m)
         Must stay within [0, x_max]; a :class:`Step` target within (0, x_max).
     t_end : float
-        Horizon, s.
+        Horizon, s. The last output sample is the first multiple of ``dt``
+        at or after ``t_end`` (``t_end=1, dt=0.3`` ends at 1.2 s).
     dt : float
         Output step, s. The hybrid engine resolves events inside a step
         exactly; the Moreau-Jean engine is first order in ``dt``.
