@@ -76,6 +76,10 @@ def test_reproduce_writes_figures_and_report(tmp_path, capsys):
         assert (tmp_path / f"{f.stem}.png").read_bytes()[:4] == b"\x89PNG"
         assert (tmp_path / f"{f.stem}.csv").stat().st_size > 100
     assert "## Paper vs ours" in report and report.count("| reproduced |") >= 8
+    header = None  # every row of a markdown table has its header's cells: no stray '|' inside a cell
+    for line in report.splitlines():
+        header = (header or line.count("|")) if line.startswith("|") else None
+        assert header is None or line.count("|") == header, line
     html = (tmp_path / "report.html").read_text()
     assert html.startswith("<!DOCTYPE html>") and "<table>" in html
     assert html.count('src="data:image/png;base64,') >= 20 and 'src="fig' not in html
@@ -121,7 +125,8 @@ def test_stability_text_output(capsys):
     BAD_MODEL_INPUT + [
         (["--xd", "0.095"], "cannot be held with 0 < u < 1"),
         (["--reference", "step:0.05"], "unrecognized arguments: --reference step:0.05"),
-        (["--simulate", "--band", "0"], "`band` must be > 0; got 0"),
+        (["--simulate", "--band", "0"], "`band` must lie in (0, 1); got 0"),
+        (["--simulate", "--band", "2"], "`band` must lie in (0, 1); got 2"),
     ],
 )
 def test_stability_bad_input_is_one_line_exit_2(argv, msg, capsys):
@@ -160,7 +165,7 @@ def test_simulate_twin(capsys):
 @pytest.mark.parametrize(
     "argv, msg",
     [
-        (["--preset", "rayon"], "`--preset`/`--file` need --plant twin"),
+        (["--preset", "rayon"], "`--preset` needs --plant twin; got --plant phenomenological"),
         (["--plant", "twin", "--friction", "textile"], "`--friction` does not apply to --plant twin"),
         (["--plant", "twin", "--load-kg", "-2"], "`load_mass` must lie in [0, 500] kg; got -2"),
     ],

@@ -91,6 +91,10 @@ CASES = [
                  id="out-reproduce-file"),
     pytest.param(["reproduce", "--no-progress", "--out", "/proc/x"], 2, "`out_dir` cannot be created",
                  id="out-reproduce-proc"),
+    pytest.param(["simulate", "--t-end", "1", "--plot", "{tmp}/run.txt"], 2, "`path` must end in a figure format",
+                 id="out-plot-not-a-figure-format"),
+    pytest.param(["identify", "friction", "{tmp}/friction.csv", "--plot", "{tmp}/fit"], 2,
+                 "`path` must end in a figure format", id="out-identify-plot-no-suffix"),
     pytest.param(["identify", "friction", "{tmp}/friction.csv", "--plot", "{tmp}/adir"], 2,
                  "must be a file path, not a folder", id="out-identify-plot-dir"),
     # NaN or extreme numbers reaching the solvers
@@ -111,6 +115,22 @@ CASES = [
     pytest.param(["stability", "--ki", "1e308"], 2, "`k_i` = 1e+308 is too large to linearise", id="huge-ki"),
     pytest.param(["stability", "--ki", "1e308", "--period", "0.01", "--lag", "0"], 2, "is too large",
                  id="huge-ki-sampled"),
+    # a sampling period that leaves no update inside the horizon
+    pytest.param(["simulate", "--period", "1e9"], 2,
+                 "`controller.period` must be shorter than t_end = 10 s (at least one update after t = 0); got 1e+09 s",
+                 id="period-past-horizon"),
+    pytest.param(["simulate", "--plant", "twin", "--period", "2", "--t-end", "1"], 2,
+                 "must be shorter than t_end = 1 s", id="period-past-horizon-twin"),
+    pytest.param([*SWEEP, "--out", "{tmp}/sw-p", "--period", "5"], 2,
+                 "run 0 (ki=5): `period` must be shorter than t_end = 1 s; got 5", id="period-past-horizon-sweep"),
+    pytest.param([*SWEEP, "--out", "{tmp}/sw-p", "--grid", "period=0.01:2:2"], 2,
+                 "(ki=5, period=2): `period` must be shorter than t_end = 1 s; got 2", id="period-grid-past-horizon"),
+    pytest.param(["stability", "--period", "100", "--simulate", "--t-end", "5"], 2,
+                 "must be shorter than t_end = 5 s", id="period-past-horizon-stability"),
+    pytest.param(["muscle", "--preset", "rayon", "--pressure-bar", "-1"], 2, "`--pressure-bar` must be > 0 bar; got -1",
+                 id="negative-pressure-bar"),
+    pytest.param(["muscle", "--preset", "rayon", "--pressure-bar", "nan"], 2,
+                 "`--pressure-bar` must be a finite real number; got nan", id="nan-pressure-bar"),
     pytest.param(["stability", "--ki", "inf"], 2, "`k_i` must be a finite real number; got inf", id="inf-ki"),
     pytest.param(["sweep", "--grid", "ki=1:10:1000000000", "--out", "{tmp}/sw-huge"], 2, "n must be <= 1e+07",
                  id="huge-grid"),
@@ -128,6 +148,13 @@ CASES = [
                  id="ignored-vk-twin"),
     pytest.param(["simulate", "--plant", "twin", "--lag-on", "reference"], 2,
                  "`--lag-on` does not apply to --plant twin", id="ignored-lag-on-twin"),
+    pytest.param(["simulate", "--load-kg", "5"], 2, "`--load-kg` needs --plant twin; got --plant phenomenological",
+                 id="ignored-load-kg"),
+    pytest.param(["simulate", "--file", "{tmp}/ok.toml"], 2, "`--file` needs --plant twin", id="ignored-file"),
+    pytest.param([*SWEEP, "--out", "{tmp}/sw-t", "--preset", "metal"], 2, "`--preset` needs --plant twin",
+                 id="ignored-preset-sweep"),
+    pytest.param([*SWEEP, "--out", "{tmp}/sw-t", "--load-kg", "9"], 2, "`--load-kg` needs --plant twin",
+                 id="ignored-load-kg-sweep"),
     pytest.param(["stability", "--band", "nan"], 2, "`--band` applies only with --simulate", id="ignored-band"),
     pytest.param(["stability", "--t-end", "inf"], 2, "`--t-end` applies only with --simulate", id="ignored-t-end"),
     pytest.param(["stability", "--dt", "0.01"], 2, "`--dt` applies only with --simulate", id="ignored-dt"),
@@ -147,6 +174,9 @@ CASES = [
                  id="sweep-t-end-inf"),
     pytest.param([*SWEEP, "--out", "{tmp}/sw-n", "--plant", "twin", "--lag", "0.1"], 2,
                  "`--lag`/`--anti-windup` do not apply to a twin sweep", id="ignored-lag-twin-sweep"),
+    pytest.param(["simulate", "--reference", "step:0.02:0.05:20"], 2,
+                 "`reference` changes at t = 20 s, at or after t_end = 10 s, so that level is never simulated",
+                 id="reference-change-past-horizon"),
     # a CSV cut mid-number
     pytest.param(["identify", "friction", "{tmp}/cut.csv"], 2, "row 42 has no line end", id="csv-cut-mid-number"),
     pytest.param(["identify", "friction", "{tmp}/wide.csv"], 2, "row 3 has 4 field(s); the header has 3",
@@ -242,13 +272,15 @@ def test_resume_without_manifest_is_refused(tmp_path, capsys):
     assert "has 2 chunk(s) but no manifest.json" in cap.err and len(cap.err.strip().splitlines()) == 1
 
 
-def test_unreadable_manifest_is_named(tmp_path, capsys):
+@pytest.mark.parametrize("content, why", [(GARBAGE, "can't decode"), (b"[1, 2]", "(not a JSON object)")])
+def test_unreadable_manifest_is_named(content, why, tmp_path, capsys):
     out = tmp_path / "s"
     assert main(_sweep(tmp_path, out)) == 0
-    (out / "manifest.json").write_bytes(GARBAGE)
+    (out / "manifest.json").write_bytes(content)
     capsys.readouterr()
     got, cap = _run(_sweep(tmp_path, out), tmp_path, capsys)
-    assert got == 2 and "manifest.json: unreadable sweep manifest" in cap.err
+    assert got == 2 and "manifest.json: unreadable sweep manifest" in cap.err and why in cap.err
+    assert len(cap.err.strip().splitlines()) == 1
 
 
 @pytest.mark.parametrize("damage", ["cut", "garbage", "empty", "wrong-runs"])

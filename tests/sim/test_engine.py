@@ -163,6 +163,9 @@ def test_anti_windup_option():
         (dict(x0=0.2), r"`x0` must lie in \[0, 0.1\] m; got 0.2"),
         (dict(controller=mk.IntegralController(k_i=1.0, period=0.0015)),
          r"`controller.period` must be a whole multiple of dt = 0.001 s; got 0.0015"),
+        (dict(controller=mk.IntegralController(k_i=1.0, period=1e9)),
+         r"`controller.period` must be shorter than t_end = 1 s \(at least one update after t = 0\); got 1e\+09 s"),
+        (dict(controller=mk.IntegralController(k_i=1.0, period=1.0)), r"must be shorter than t_end = 1 s"),
         (dict(reference=lambda t: np.full_like(t, np.nan)), r"`reference` must be finite"),
     ],
 )
@@ -198,3 +201,9 @@ def test_divergence_is_reported_not_hidden(monkeypatch):
     assert res.diverged and res.diverged_at is not None
     assert np.isnan(res.x[-1])
     assert mk.analysis.step_metrics(res, x_target=0.07).diverged
+
+
+def test_the_run_ends_at_the_first_sample_at_or_after_t_end():
+    res = mk.simulate(section22(), CTL, STEP, t_end=1.0, dt=0.3)
+    np.testing.assert_allclose(res.t, [0.0, 0.3, 0.6, 0.9, 1.2])
+    assert mk.simulate(section22(), CTL, STEP, t_end=1.0, dt=0.25).t[-1] == pytest.approx(1.0)

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from .._validate import validate_finite, validate_nonnegative, validate_positive
+from .._validate import validate_finite, validate_interval, validate_nonnegative, validate_positive
 from ..errors import AliasingWarning, ParameterError
 
 __all__ = [
@@ -27,6 +27,8 @@ __all__ = [
     "parse_reference",
     "AliasingWarning",
     "check_sampling",
+    "check_horizon",
+    "check_range",
 ]
 
 
@@ -254,4 +256,65 @@ def check_sampling(ref, *, dt: float, period: float | None = None) -> None:
             f"{name} = {h:g} s: the sampled reference is aliased; use a step below {0.5 / ref.frequency:g} s",
             AliasingWarning,
             stacklevel=2,
+        )
+
+
+def check_horizon(ref, *, t_end: float) -> None:
+    """Refuse a step reference whose last change comes at or after the horizon.
+
+    A level that starts at or after ``t_end`` (s) is never simulated: the
+    run would answer a shorter reference than the one asked for.
+
+    Raises
+    ------
+    ParameterError
+        ``t_end`` not a finite positive number, or a :class:`StepSequence`
+        change time ``>= t_end``.
+    """
+    t_end = validate_positive("t_end", t_end, "s")
+    if isinstance(ref, StepSequence) and ref.times[-1] >= t_end:
+        raise ParameterError(
+            f"`reference` changes at t = {ref.times[-1]:g} s, at or after t_end = {t_end:g} s, so that level is "
+            f"never simulated; lengthen t_end or move the change; got {ref.spec}"
+        )
+
+
+def check_range(ref, values, *, x_max: float) -> None:
+    """Refuse a reference that leaves the stroke ``[0, x_max]`` (m) or is not finite.
+
+    One check for every consumer (``simulate``, the batch engine, the rig
+    loop), so that a reference refused by one is refused by all.
+
+    Parameters
+    ----------
+    ref : reference
+        The reference; a :class:`Step` target must lie in (0, x_max) and
+        every :class:`StepSequence` level in [0, x_max].
+    values : array_like
+        The reference sampled where it will be used, m.
+    x_max : float
+        Upper end of the reachable stroke, m.
+
+    Raises
+    ------
+    ParameterError
+        A level or a sampled value outside the stroke, or a non-finite value.
+
+    References
+    ----------
+    Tondu 2014, Section 2.2 (0 < x_d < x_max).
+    """
+    values = np.asarray(values, dtype=float)
+    if isinstance(ref, Step):
+        validate_interval("x_d", ref.x_d, 0.0, x_max, unit="m", open_lo=True, open_hi=True)
+    if isinstance(ref, StepSequence):
+        for i, lv in enumerate(ref.levels):
+            validate_interval(f"levels[{i}]", lv, 0.0, x_max, unit="m")
+    if not np.all(np.isfinite(values)):
+        raise ParameterError("`reference` must be finite; it returned NaN or infinite values")
+    lo, hi = float(values.min()), float(values.max())
+    if lo < 0.0 or hi > x_max:
+        raise ParameterError(
+            f"`reference` must lie within [0, x_max] = [0, {x_max:g}] m; "
+            f"got values in [{lo:g}, {hi:g}]"
         )

@@ -28,9 +28,8 @@ import numpy as np
 from .._validate import validate_positive
 from ..control.integral import IntegralController
 from ..control.pressure import PressureController
-from ..control.reference import as_reference
+from ..control.reference import as_reference, check_range
 from ..errors import ParameterError
-from ..sim.engine import _check_reference_range
 from .base import Rig, RigError
 from .log import LogWriter
 
@@ -212,7 +211,7 @@ def _check_run(rig: Rig, period: float, duration: float, ref, log_dir) -> None:
             f"`period` must be <= {wd / 2:g} s, half the rig's {wd:g} s watchdog (one late cycle must not trip "
             f"it); got {period:g}")
     t = np.linspace(0.0, duration, int(min(math.ceil(duration / period), 1_000_000)) + 1)
-    _check_reference_range(ref, np.asarray(ref.value(t), dtype=float), rig.stroke_m[1])
+    check_range(ref, np.asarray(ref.value(t), dtype=float), x_max=rig.stroke_m[1])
     if log_dir is not None:
         d = Path(log_dir)
         if d.exists() and not d.is_dir():

@@ -22,7 +22,13 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from ..analysis.metrics import _LATE, _TAIL, LEVEL_TOLERANCE_M, MIN_SEGMENT_SAMPLES, SETTLING_BAND
+from ..analysis.metrics import (
+    INSIDE_BAND_FRACTION,
+    LEVEL_TOLERANCE_M,
+    MIN_SEGMENT_SAMPLES,
+    SETTLED_TAIL_FRACTION,
+    SETTLING_BAND,
+)
 from ..control.integral import IntegralController
 from ..errors import ParameterError, SimulationWarning
 from ..models.plant import MusclePlant
@@ -76,7 +82,7 @@ def _segment(xs, k0, k1, x_from, x_to, dt, res):
             over = b
     if last_out < 0:
         t95 = 0.0
-    elif last_out == k1 or (last_out + 1) * dt > k1 * dt - _LATE * (k1 - k0) * dt:
+    elif last_out == k1 or (last_out + 1) * dt > k1 * dt - INSIDE_BAND_FRACTION * (k1 - k0) * dt:
         t95 = math.nan
     else:
         t95 = (last_out + 1 - k0) * dt
@@ -84,7 +90,7 @@ def _segment(xs, k0, k1, x_from, x_to, dt, res):
     lo = math.inf
     hi = -math.inf
     tail_ok = True
-    for k in range(k0 + min(int((1.0 - _TAIL) * m), m - 2), k1 + 1):
+    for k in range(k0 + min(int((1.0 - SETTLED_TAIL_FRACTION) * m), m - 2), k1 + 1):
         x = xs[k]
         if not math.isfinite(x):
             tail_ok = False
@@ -236,7 +242,7 @@ class BatchResult:
 def _reference_arrays(x_d, reference, t: np.ndarray, N: int, x_max: float):
     """Per-run targets ``XD`` (m), or one shared reference at the left/right ends of the intervals (m)."""
     from ..control.reference import as_reference
-    from .engine import _check_reference_range
+    from ..control.reference import check_range
 
     if (x_d is None) == (reference is None):
         raise ParameterError("give exactly one of `x_d` and `reference`; got "
@@ -247,7 +253,7 @@ def _reference_arrays(x_d, reference, t: np.ndarray, N: int, x_max: float):
     ref = as_reference(reference)
     ra = np.asarray(ref.value(t[:-1]), dtype=float)
     rb = np.asarray(ref.value(np.nextafter(t[1:], -np.inf)), dtype=float)
-    _check_reference_range(ref, np.concatenate([ra, rb]), x_max)
+    check_range(ref, np.concatenate([ra, rb]), x_max=x_max)
     return np.full(N, np.nan), ra[None, :].copy(), rb[None, :].copy()
 
 
@@ -321,7 +327,7 @@ def simulate_batch(plants, controllers, x_d=None, *, reference=None, t_end: floa
             raise ParameterError(f"`controllers[{i}]` must be an IntegralController; got {type(c).__name__}")
         if c.lag_on == "reference" and c.lag > 0 and not c.sampled:
             raise ParameterError("`lag_on='reference'` with a continuous controller is not supported by the batch engine")
-        per = _steps_per_period(c, dt, name=f"controllers[{i}]")
+        per = _steps_per_period(c, dt, t_end, name=f"controllers[{i}]")
         if reference is None and not 0.0 < XD[i] < p.x_max:
             raise ParameterError(f"`x_d[{i}]` must lie in (0, {p.x_max:g}) m; got {XD[i]:g}")
         if not 0.0 <= X0[i] <= p.x_max:

@@ -13,7 +13,7 @@ import numpy as np
 from .._io import write_csv
 from .._validate import validate_choice, validate_interval, validate_positive
 from ..control.integral import IntegralController
-from ..control.reference import Step, StepSequence, as_reference
+from ..control.reference import as_reference, check_range
 from ..errors import ParameterError, SimulationWarning
 from ..models.plant import MusclePlant
 from ..models.rig import TwinPlant
@@ -135,22 +135,6 @@ def _grid(t_end: float, dt: float) -> tuple[np.ndarray, int]:
     return np.arange(n + 1) * dt, n
 
 
-def _check_reference_range(ref, values: np.ndarray, x_max: float) -> None:
-    if isinstance(ref, Step):
-        validate_interval("x_d", ref.x_d, 0.0, x_max, unit="m", open_lo=True, open_hi=True)
-    if isinstance(ref, StepSequence):
-        for i, lv in enumerate(ref.levels):
-            validate_interval(f"levels[{i}]", lv, 0.0, x_max, unit="m")
-    if not np.all(np.isfinite(values)):
-        raise ParameterError("`reference` must be finite; it returned NaN or infinite values")
-    lo, hi = float(values.min()), float(values.max())
-    if lo < 0.0 or hi > x_max:
-        raise ParameterError(
-            f"`reference` must lie within [0, x_max] = [0, {x_max:g}] m; "
-            f"got values in [{lo:g}, {hi:g}]"
-        )
-
-
 def _lag_prefilter(ra: np.ndarray, rb: np.ndarray, dt: float, lag: float, w0: float):
     """Exact first-order response to the piecewise-linear reference, at the grid.
 
@@ -200,11 +184,12 @@ def simulate(
     plant : MusclePlant
     controller : IntegralController
         Continuous (``period=None``) or sampled; ``period`` must be a whole
-        multiple of ``dt``.
+        multiple of ``dt`` and shorter than ``t_end``.
     reference : reference object, float (m) or callable t -> x (m)
         Must stay within [0, x_max]; a :class:`Step` target within (0, x_max).
     t_end : float
-        Horizon, s.
+        Horizon, s. The last output sample is the first multiple of ``dt``
+        at or after ``t_end`` (``t_end=1, dt=0.3`` ends at 1.2 s).
     dt : float
         Output step, s. The hybrid engine resolves events inside a step
         exactly; the Moreau-Jean engine is first order in ``dt``.
@@ -266,9 +251,9 @@ def simulate(
     t_right = np.nextafter(t[1:], -np.inf)
     ra = np.asarray(ref.value(t_left), dtype=float)
     rb = np.asarray(ref.value(t_right), dtype=float)
-    _check_reference_range(ref, np.concatenate([ra, rb]), x_max)
+    check_range(ref, np.concatenate([ra, rb]), x_max=x_max)
 
-    per = _steps_per_period(controller, dt)
+    per = _steps_per_period(controller, dt, t_end)
 
     state0 = controller.init(x0)
     if isinstance(plant, TwinPlant):
@@ -309,10 +294,20 @@ def simulate(
                    event_limit=_kernels._MAX_EVENTS_PER_INTERVAL)
 
 
-def _steps_per_period(controller: IntegralController, dt: float, name: str = "controller") -> int:
-    """Output steps per controller sample (1 for continuous control); the period must be a multiple of dt."""
+def _steps_per_period(controller: IntegralController, dt: float, t_end: float, name: str = "controller") -> int:
+    """Output steps per controller sample (1 for continuous control).
+
+    The period must be a whole multiple of ``dt`` (s) and shorter than the
+    horizon ``t_end`` (s): a controller that never updates after t = 0
+    holds its first output over the whole run, which is no closed loop.
+    """
     if not controller.sampled:
         return 1
+    if not controller.period < t_end:
+        raise ParameterError(
+            f"`{name}.period` must be shorter than t_end = {t_end:g} s (at least one update after t = 0); "
+            f"got {controller.period:g} s"
+        )
     ratio = controller.period / dt
     per = int(round(ratio))
     if per < 1 or abs(ratio - per) > 1e-9 * max(1.0, ratio):
