@@ -246,3 +246,16 @@ def test_simulate_plot_without_ki_uses_the_default_gain(tmp_path, capsys):
     png2 = tmp_path / "twin.png"
     assert main(["simulate", "--plant", "twin", "--t-end", "1", "--plot", str(png2)]) == 0
     assert png2.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_run_json_measures_every_step_segment_as_simulate_does(capsys):
+    ref = "steps:0=0.02,2=0.07,4=0.03"
+    assert main(["run", "--rig", "sim:rayon", "--reference", ref, "--duration", "6", "--json", "--quiet"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    segs = out["segments"]
+    assert [s["x_to_m"] for s in segs] == [0.02, 0.07, 0.03]
+    assert [s["index"] for s in segs] == [0, 1, 2] and out["step_segment"] == 2
+    assert out["overshoot_pct"] == segs[-1]["overshoot_pct"] and out["t95_s"] == segs[-1]["t95_s"]
+    for s in segs:  # each overshoot relative to its own step, never the whole run's span
+        assert 0.0 <= s["overshoot_m"] <= abs(s["step_m"]) and s["overshoot_pct"] < 100.0
+    assert out["segment_summary"]["worst_overshoot_pct"] == max(s["overshoot_pct"] for s in segs)

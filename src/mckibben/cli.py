@@ -667,8 +667,8 @@ def _rig_cmd(args) -> int:
 
 
 def _run_cmd(args) -> int:
-    from .analysis.metrics import step_metrics
-    from .control.reference import Step, StepSequence, parse_reference
+    from .analysis.metrics import segment_metrics
+    from .control.reference import parse_reference
     from .models.presets import load_preset
     from .rig import open_rig
     from .rig.loop import SafetyLimits, run
@@ -689,15 +689,10 @@ def _run_cmd(args) -> int:
               progress=None if args.quiet else show)
     if not args.quiet:
         print(file=sys.stderr)
-    target = float(ref.value(res.t[-1])) if res.t.size else float("nan")
-    x_start, t_step = None, 0.0
-    if isinstance(ref, StepSequence) and len(ref.levels) == 2:
-        x_start, t_step = ref.levels[0], ref.times[1]
-    elif isinstance(ref, Step):
-        x_start = float(res.x[0]) if res.x.size else None
-    met = None
-    if res.x.size > 10 and x_start is not None and target != x_start:
-        met = step_metrics(res, x_target=target, x_start=x_start, t_step=t_step)
+    # The same segment rules as `simulate`: every reference change starts a segment; the top-level
+    # step numbers are those of the last step, from its own change.
+    segs = segment_metrics(res, reference=ref) if res.x.size > 1 else None
+    met = next((s for s in reversed(segs.segments) if not s.zero_size), None) if segs else None
     out = {
         "final_x_m": float(res.x[-1]) if res.x.size else None,
         "max_x_m": float(np.max(res.x)) if res.x.size else None,
@@ -718,6 +713,9 @@ def _run_cmd(args) -> int:
         "cycles": int(res.t.size),
         "timing": res.timing(),
         "log": str(res.log_path) if res.log_path else None,
+        "step_segment": met.index if met else None,
+        "segments": segs.as_dicts() if segs else [],
+        "segment_summary": segs.summary.as_dict() if segs else None,
     }
     if args.json:
         print(json.dumps(_finite(out), allow_nan=False))
