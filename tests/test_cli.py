@@ -259,3 +259,11 @@ def test_run_json_measures_every_step_segment_as_simulate_does(capsys):
     for s in segs:  # each overshoot relative to its own step, never the whole run's span
         assert 0.0 <= s["overshoot_m"] <= abs(s["step_m"]) and s["overshoot_pct"] < 100.0
     assert out["segment_summary"]["worst_overshoot_pct"] == max(s["overshoot_pct"] for s in segs)
+
+
+def test_run_refuses_a_reference_change_past_its_duration_as_simulate_does(capsys):
+    assert main(["simulate", "--reference", "step:0.02:0.05:20", "--t-end", "10"]) == 2
+    sim_err = capsys.readouterr().err
+    assert main(["run", "--rig", "sim:rayon", "--reference", "step:0.02:0.05:20", "--duration", "10"]) == 2
+    run_err = capsys.readouterr().err
+    assert "at or after t_end = 10 s" in run_err and run_err == sim_err

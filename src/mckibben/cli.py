@@ -668,7 +668,7 @@ def _rig_cmd(args) -> int:
 
 def _run_cmd(args) -> int:
     from .analysis.metrics import segment_metrics
-    from .control.reference import parse_reference
+    from .control.reference import check_horizon, parse_reference
     from .models.presets import load_preset
     from .rig import open_rig
     from .rig.loop import SafetyLimits, run
@@ -678,6 +678,7 @@ def _run_cmd(args) -> int:
     preset = load_preset(args.preset)
     ctl = preset.controller(args.ki)
     ref = parse_reference(args.reference)
+    check_horizon(ref, t_end=args.duration)  # as simulate does with --t-end
 
     def show(d):
         print(f"\rt {d['t']:6.2f} s  x {d['x'] * 100:6.2f} cm  error {d['error'] * 1e3:+7.2f} mm  "

@@ -263,16 +263,6 @@ def test_reference_is_checked_against_the_rig_stroke_as_simulate_does():
     assert str(rig_err.value).split(";")[0] == str(sim_err.value).split(";")[0]
 
 
-def test_a_reference_change_past_the_duration_is_refused_as_simulate_does():
-    pre = load_preset("rayon")
-    ref = mk.control.parse_reference("step:0.02:0.05:20")
-    with pytest.raises(mk.ParameterError) as sim_err:
-        mk.simulate(pre.plant(1.0), pre.controller(), ref, t_end=10.0)
-    with pytest.raises(mk.ParameterError) as rig_err:
-        run(SimulatedRig(pre.plant(1.0)), pre.controller(), ref, period=0.01, duration=10.0)
-    assert str(rig_err.value) == str(sim_err.value)
-
-
 def test_long_duration_allocates_only_what_it_records():
     pre = load_preset("rayon")
     flag = StopFlag()

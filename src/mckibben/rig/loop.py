@@ -28,7 +28,7 @@ import numpy as np
 from .._validate import validate_positive
 from ..control.integral import IntegralController
 from ..control.pressure import PressureController
-from ..control.reference import as_reference, check_horizon, check_range
+from ..control.reference import as_reference, check_range
 from ..errors import ParameterError
 from .base import Rig, RigError
 from .log import LogWriter
@@ -212,7 +212,6 @@ def _check_run(rig: Rig, period: float, duration: float, ref, log_dir) -> None:
             f"it); got {period:g}")
     t = np.linspace(0.0, duration, int(min(math.ceil(duration / period), 1_000_000)) + 1)
     check_range(ref, np.asarray(ref.value(t), dtype=float), x_max=rig.stroke_m[1])
-    check_horizon(ref, t_end=duration)
     if log_dir is not None:
         d = Path(log_dir)
         if d.exists() and not d.is_dir():
