@@ -266,4 +266,5 @@ def test_run_refuses_a_reference_change_past_its_duration_as_simulate_does(capsy
     sim_err = capsys.readouterr().err
     assert main(["run", "--rig", "sim:rayon", "--reference", "step:0.02:0.05:20", "--duration", "10"]) == 2
     run_err = capsys.readouterr().err
-    assert "at or after t_end = 10 s" in run_err and run_err == sim_err
+    assert "at or after t_end = 10 s" in sim_err and "at or after duration = 10 s" in run_err
+    assert run_err.replace("duration", "t_end") == sim_err

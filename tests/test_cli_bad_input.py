@@ -175,7 +175,7 @@ CASES = [
     pytest.param([*SWEEP, "--out", "{tmp}/sw-n", "--plant", "twin", "--lag", "0.1"], 2,
                  "`--lag`/`--anti-windup` do not apply to a twin sweep", id="ignored-lag-twin-sweep"),
     pytest.param(["simulate", "--reference", "step:0.02:0.05:20"], 2,
-                 "`reference` changes at t = 20 s, at or after t_end = 10 s, so that level is never simulated",
+                 "`reference` changes at t = 20 s, at or after t_end = 10 s, so that level is never reached",
                  id="reference-change-past-horizon"),
     # a CSV cut mid-number
     pytest.param(["identify", "friction", "{tmp}/cut.csv"], 2, "row 42 has no line end", id="csv-cut-mid-number"),

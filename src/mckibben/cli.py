@@ -678,7 +678,7 @@ def _run_cmd(args) -> int:
     preset = load_preset(args.preset)
     ctl = preset.controller(args.ki)
     ref = parse_reference(args.reference)
-    check_horizon(ref, t_end=args.duration)  # as simulate does with --t-end
+    check_horizon(ref, t_end=args.duration, name="duration")  # as simulate does with --t-end
 
     def show(d):
         print(f"\rt {d['t']:6.2f} s  x {d['x'] * 100:6.2f} cm  error {d['error'] * 1e3:+7.2f} mm  "

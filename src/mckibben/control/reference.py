@@ -259,11 +259,12 @@ def check_sampling(ref, *, dt: float, period: float | None = None) -> None:
         )
 
 
-def check_horizon(ref, *, t_end: float) -> None:
+def check_horizon(ref, *, t_end: float, name: str = "t_end") -> None:
     """Refuse a step reference whose last change comes at or after the horizon.
 
     A level that starts at or after ``t_end`` (s) is never simulated: the
-    run would answer a shorter reference than the one asked for.
+    run would answer a shorter reference than the one asked for. ``name``
+    is the horizon's name in the message (``"duration"`` for a rig run).
 
     Raises
     ------
@@ -271,11 +272,11 @@ def check_horizon(ref, *, t_end: float) -> None:
         ``t_end`` not a finite positive number, or a :class:`StepSequence`
         change time ``>= t_end``.
     """
-    t_end = validate_positive("t_end", t_end, "s")
+    t_end = validate_positive(name, t_end, "s")
     if isinstance(ref, StepSequence) and ref.times[-1] >= t_end:
         raise ParameterError(
-            f"`reference` changes at t = {ref.times[-1]:g} s, at or after t_end = {t_end:g} s, so that level is "
-            f"never simulated; lengthen t_end or move the change; got {ref.spec}"
+            f"`reference` changes at t = {ref.times[-1]:g} s, at or after {name} = {t_end:g} s, so that level is "
+            f"never reached; lengthen {name} or move the change; got {ref.spec}"
         )
 
 
