@@ -6,20 +6,15 @@ Starts ``mckibben rig serve-sim`` and times 1400 cycles of read() + write() + fe
 Run: python benchmarks/bench_rig_cycle.py
 """
 
-import dataclasses
 import statistics
-import subprocess
-import sys
 import time
 
-from mckibben.rig import ModbusRig, load_register_map
+from mckibben.rig import ModbusRig
+from simrig import serve_sim
 
 
 def main() -> None:
-    proc = subprocess.Popen([sys.executable, "-m", "mckibben.cli", "rig", "serve-sim", "--load-kg", "5"],
-                            stdout=subprocess.PIPE, text=True)
-    host, port = proc.stdout.readline().strip().rsplit(" ", 1)[1].rsplit(":", 1)
-    regmap = dataclasses.replace(load_register_map(None), host=host, port=int(port))
+    proc, regmap = serve_sim()
     try:
         with ModbusRig(regmap) as rig:
             ts = []

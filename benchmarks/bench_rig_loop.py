@@ -8,21 +8,11 @@ Run: python benchmarks/bench_rig_loop.py [--duration S] [--quick]
 """
 
 import argparse
-import dataclasses
-import subprocess
-import sys
 
 import mckibben as mk
 from mckibben.models.presets import load_preset
-from mckibben.rig import ModbusRig, SimulatedRig, load_register_map, run
-
-
-def _serve():
-    proc = subprocess.Popen([sys.executable, "-m", "mckibben.cli", "rig", "serve-sim", "--load-kg", "5"],
-                            stdout=subprocess.PIPE, text=True)
-    line = proc.stdout.readline()
-    host, port = line.strip().rsplit(" ", 1)[1].rsplit(":", 1)
-    return proc, dataclasses.replace(load_register_map(None), host=host, port=int(port))
+from mckibben.rig import ModbusRig, SimulatedRig, run
+from simrig import serve_sim
 
 
 def main() -> None:
@@ -33,7 +23,7 @@ def main() -> None:
     dur = 2.0 if args.quick else args.duration
     pre = load_preset("rayon")
     ref = mk.StepSequence((0.0, 1.0), (0.02, 0.09))
-    proc, regmap = _serve()
+    proc, regmap = serve_sim()
     try:
         cases = [
             ("in-process, 100 Hz", lambda: SimulatedRig(pre.plant(5.0)), 0.01),

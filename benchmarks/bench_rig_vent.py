@@ -11,7 +11,6 @@ Run: python benchmarks/bench_rig_vent.py [--trials N]
 """
 
 import argparse
-import dataclasses
 import os
 import signal
 import subprocess
@@ -19,15 +18,8 @@ import sys
 import tempfile
 import time
 
-from mckibben.rig import ModbusRig, load_register_map, read_log
-
-
-def _serve():
-    proc = subprocess.Popen([sys.executable, "-m", "mckibben.cli", "rig", "serve-sim", "--load-kg", "5"],
-                            stdout=subprocess.PIPE, text=True)
-    line = proc.stdout.readline()
-    host, port = line.strip().rsplit(" ", 1)[1].rsplit(":", 1)
-    return proc, dataclasses.replace(load_register_map(None), host=host, port=int(port))
+from mckibben.rig import ModbusRig, read_log
+from simrig import serve_sim
 
 
 def _trial(regmap, sig, logdir):
@@ -67,7 +59,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=3, help="trials per signal (3)")
     args = ap.parse_args()
-    proc, regmap = _serve()
+    proc, regmap = serve_sim()
     try:
         print(f"watchdog timeout {regmap.wd_timeout_ms} ms")
         print(f"{'signal':8s} {'output 0 after':>15s} {'p < 0.05 bar after':>19s} {'log loss':>9s}")
