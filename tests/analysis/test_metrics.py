@@ -215,3 +215,14 @@ def test_rig_like_result_gets_pressure_saturation_per_segment():
     assert len(segs) == 2 and not segs[0].saturated and segs[1].saturated
     assert segs[1].limit_contact is False and segs[1].stick_slip_transitions == 0
     assert segs[1].t95_s == pytest.approx(-0.3 * np.log(0.05), abs=0.01)
+
+
+def test_only_slip_stick_changes_count_as_switches():
+    from types import SimpleNamespace
+
+    from mckibben.analysis.metrics import _sample_flags
+
+    rest_then_diverged = SimpleNamespace(mode=np.array([2, 2, -1, -1]))
+    assert _sample_flags(rest_then_diverged, 0, 3)[2] == 0  # 2 + (-1) == 1 is not a stick <-> slip switch
+    slip_stick = SimpleNamespace(mode=np.array([0, 1, 1, 0, 2, 0]))
+    assert _sample_flags(slip_stick, 0, 5)[2] == 2

@@ -142,7 +142,7 @@ def _core(t: np.ndarray, x: np.ndarray, x_from: float, x_to: float) -> _Core:
     band = SETTLING_BAND * abs(step)
     finite = np.isfinite(x)
     diverged = not bool(np.all(finite))
-    outside = np.where(~finite | (np.abs(np.where(finite, x, np.inf) - x_to) > band))[0]
+    outside = np.nonzero(np.abs(np.where(finite, x, np.inf) - x_to) > band)[0]  # non-finite counts as outside
     if diverged:
         t95 = None
     elif outside.size == 0:
@@ -195,7 +195,7 @@ def step_metrics(result, *, x_target: float | None = None, x_start: float | None
     if np.count_nonzero(after) < 2:
         raise ParameterError(f"`t_step` must leave at least 2 samples before the end {t[-1]:g} s; got {t_step:g}")
     c = _core(t[after], x[after], x_start, x_target)
-    diverged = bool(result.diverged) or c.diverged or not np.all(np.isfinite(x))
+    diverged = bool(result.diverged) or not np.all(np.isfinite(x))
     err = np.asarray(result.x_ref) - x
     return StepMetrics(
         final_x_m=float(x[-1]),
@@ -400,8 +400,10 @@ def _sample_flags(result, k0: int, k1: int) -> tuple[bool, bool, int]:
         return sat, False, 0
     m = np.asarray(mode)[max(k0 - 1, 0):k1 + 1]  # with the sample before, to see a switch at k0
     landed = np.any((m[1:] == 2) & (m[:-1] != 2))
-    limit = bool(np.any(m[1:] == 3) or landed) if k0 > 0 else bool(np.any(m == 3) or landed)
-    switches = int(np.count_nonzero((m[1:] + m[:-1] == 1) & (m[1:] != m[:-1])))
+    cur = m[1:] if k0 > 0 else m
+    limit = bool(np.any(cur == 3) or landed)
+    a, b = m[:-1], m[1:]  # slip (0) <-> stick (1) only: rest (2) -> diverged (-1) also sums to 1
+    switches = int(np.count_nonzero(((a == 0) & (b == 1)) | ((a == 1) & (b == 0))))
     return sat, limit, switches
 
 

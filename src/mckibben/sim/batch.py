@@ -30,11 +30,12 @@ from ..analysis.metrics import (
     SETTLING_BAND,
 )
 from ..control.integral import IntegralController
+from ..control.reference import as_reference
 from ..errors import ParameterError, SimulationWarning
 from ..models.plant import MusclePlant
 from ..models.rig import TwinPlant
 from . import _kernels, _twin
-from .engine import _controller_array, _steps_per_period, _substeps, _twin_substeps
+from .engine import _controller_array, _sample_reference, _steps_per_period, _substeps, _twin_substeps
 
 __all__ = ["METRICS", "BatchResult", "simulate_batch"]
 
@@ -241,19 +242,13 @@ class BatchResult:
 
 def _reference_arrays(x_d, reference, t: np.ndarray, N: int, x_max: float):
     """Per-run targets ``XD`` (m), or one shared reference at the left/right ends of the intervals (m)."""
-    from ..control.reference import as_reference
-    from ..control.reference import check_range
-
     if (x_d is None) == (reference is None):
         raise ParameterError("give exactly one of `x_d` and `reference`; got "
                              + ("both" if reference is not None else "neither"))
     empty = np.empty((0, t.size - 1))
     if reference is None:
         return np.broadcast_to(np.asarray(x_d, dtype=float), (N,)).copy(), empty, empty
-    ref = as_reference(reference)
-    ra = np.asarray(ref.value(t[:-1]), dtype=float)
-    rb = np.asarray(ref.value(np.nextafter(t[1:], -np.inf)), dtype=float)
-    check_range(ref, np.concatenate([ra, rb]), x_max=x_max)
+    ra, rb = _sample_reference(as_reference(reference), t, x_max)
     return np.full(N, np.nan), ra[None, :].copy(), rb[None, :].copy()
 
 

@@ -135,6 +135,14 @@ def _grid(t_end: float, dt: float) -> tuple[np.ndarray, int]:
     return np.arange(n + 1) * dt, n
 
 
+def _sample_reference(ref, t: np.ndarray, x_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """The reference at the left and right ends of the output intervals ``t`` (s), m, checked against the stroke."""
+    ra = np.asarray(ref.value(t[:-1]), dtype=float)
+    rb = np.asarray(ref.value(np.nextafter(t[1:], -np.inf)), dtype=float)
+    check_range(ref, np.concatenate([ra, rb]), x_max=x_max)
+    return ra, rb
+
+
 def _lag_prefilter(ra: np.ndarray, rb: np.ndarray, dt: float, lag: float, w0: float):
     """Exact first-order response to the piecewise-linear reference, at the grid.
 
@@ -248,10 +256,7 @@ def simulate(
     x0 = validate_interval("x0", x0, 0.0, x_max, unit="m")
 
     t_left = t[:-1]
-    t_right = np.nextafter(t[1:], -np.inf)
-    ra = np.asarray(ref.value(t_left), dtype=float)
-    rb = np.asarray(ref.value(t_right), dtype=float)
-    check_range(ref, np.concatenate([ra, rb]), x_max=x_max)
+    ra, rb = _sample_reference(ref, t, x_max)
 
     per = _steps_per_period(controller, dt, t_end)
 
