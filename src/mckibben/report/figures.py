@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .._io import write_csv
+from .._io import output_file, write_csv
 from ..errors import ParameterError
 
 __all__ = [
@@ -172,11 +172,11 @@ def _legend_outside(ax) -> None:
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
 
 
-def _save_with_data(fig, columns: dict, out_dir, stem: str) -> Path:
-    """Write ``stem``.png and the data drawn as ``stem``.csv into ``out_dir``; return the PNG's path."""
-    out = Path(out_dir)
-    write_csv(columns, out / f"{stem}.csv")
-    return _save(fig, out / f"{stem}.png")
+def _save_with_data(fig, columns: dict, path) -> Path:
+    """Write the figure as PNG at ``path`` and the data drawn beside it as CSV (same stem); return the PNG's path."""
+    p = Path(path)
+    write_csv(columns, p.with_suffix(".csv"))
+    return _save(fig, p.with_suffix(".png"))
 
 
 def _stack(parts: list[dict]) -> dict:
@@ -187,8 +187,6 @@ def _stack(parts: list[dict]) -> dict:
 def _save(fig, path) -> Path:
     """Write ``fig`` to ``path`` in the format its suffix names (matplotlib would append ``.png`` to a path
     without one, and raise a bare ValueError for a suffix it cannot write)."""
-    from .._io import output_file
-
     formats = fig.canvas.get_supported_filetypes()
     p = Path(path)
     if str(path) and not p.is_dir() and p.suffix[1:].lower() not in formats:  # before any folder is created
@@ -341,7 +339,7 @@ def plot_near_bound(results, path, *, x_max: float, detail: str) -> Path:
     first = next(iter(results.values()))
     ax1.axhline(first.x_ref[-1] * 100, color="k", ls="--", lw=0.8, label="x_d")
     _two_rows(ax1, ax2, title=f"{pf.title}\n{detail}", lower="activation u (-)")
-    return _save_with_data(fig, _stack(parts), Path(path).parent, pf.stem)
+    return _save_with_data(fig, _stack(parts), path)
 
 
 def plot_twin_steps(steps, path, *, detail: str) -> Path:
@@ -369,19 +367,7 @@ def plot_twin_steps(steps, path, *, detail: str) -> Path:
     r0 = steps[0].result
     ax1.plot(r0.t, r0.x_ref * 100, "k--", lw=0.8, label="x_d")
     _two_rows(ax1, ax2, title=f"{pf.title}\n{detail}", lower="muscle pressure (bar)")
-    return _save_with_data(fig, _stack(parts), Path(path).parent, pf.stem)
-
-
-def _two_rows_done(fig, ax1, ax2, path, *, title: str, lower: str) -> Path:
-    """Shared labels of the position-over-signal figures, then save."""
-    ax1.set_ylabel("contraction x (cm)")
-    ax1.legend(fontsize=8, loc="lower right")
-    ax1.grid(alpha=0.3)
-    ax1.set_title(title, fontsize=10)
-    ax2.set_ylabel(lower)
-    ax2.set_xlabel("time (s)")
-    ax2.grid(alpha=0.3)
-    return _save(fig, path)
+    return _save_with_data(fig, _stack(parts), path)
 
 
 def _two_rows(ax1, ax2, *, title: str, lower: str) -> None:
@@ -441,8 +427,6 @@ def plot_friction_fit(fit, path, *, normal_force_N: float | None = None, title: 
 
 def plot_static_fit(fit, columns, path) -> Path:
     """Static data by pressure with the fitted Tondu-Lopez curves."""
-    import numpy as np
-
     fig, ax = _subplots(figsize=(7, 4.2))
     p, e, f = columns["pressure_bar"], columns["contraction"], columns["force_N"]
     for i, pb in enumerate(np.unique(p)):
@@ -498,7 +482,7 @@ def plot_step_experiment(ex, path, *, closeup: bool = False) -> Path:
     ax.set_xlabel("time (s)")
     ax.grid(alpha=0.3)
     _legend_outside(ax)
-    return _save_with_data(fig, cols, Path(path).parent, pf.stem)
+    return _save_with_data(fig, cols, path)
 
 
 def _closeup_window(ex):
@@ -572,7 +556,7 @@ def plot_sine_experiment(ex, path, *, load_kg: float | None = None) -> Path:
     ax.grid(alpha=0.3)
     _legend_outside(ax)
     _note(fig, pf.paper_says)
-    return _save_with_data(fig, _stack(parts), Path(path).parent, pf.stem)
+    return _save_with_data(fig, _stack(parts), path)
 
 
 _PAPER_ERROR_RANGE_M = {"plastic": (-0.007, 0.004), "metal": (-0.004, 0.003)}
@@ -614,7 +598,7 @@ def plot_sine_errors(experiments, path) -> Path:
         ax.legend(fontsize=7, loc="lower left")
     fig.suptitle(pf.title, fontsize=10)
     _note(fig, pf.paper_says)
-    return _save_with_data(fig, _stack(parts), Path(path).parent, pf.stem)
+    return _save_with_data(fig, _stack(parts), path)
 
 
 def plot_perturbation(run, path) -> Path:
@@ -647,7 +631,7 @@ def plot_perturbation(run, path) -> Path:
     _note(fig, pf.paper_says)
     cols = {"t_s": d.t, "x_m": d.x, "x_undisturbed_m": n.x, "x_d_m": d.x_ref, "deviation_m": run.deviation,
             "load_held": held.astype(int)}
-    return _save_with_data(fig, cols, Path(path).parent, pf.stem)
+    return _save_with_data(fig, cols, path)
 
 
 def plot_run_log(log, path) -> Path:
@@ -657,15 +641,16 @@ def plot_run_log(log, path) -> Path:
     ax1.plot(c["t_s"], c["x_m"] * 100, label="x")
     ax1.plot(c["t_s"], c["x_ref_m"] * 100, "k--", lw=0.8, label="x_d")
     ax2.plot(c["t_s"], c["p_cmd_bar"], color="C3", label="command")
-    if not all(map(lambda v: v != v, c["p_meas_bar"])):
+    if not np.all(np.isnan(c["p_meas_bar"])):
         ax2.plot(c["t_s"], c["p_meas_bar"], color="C2", label="measured")
     ax2.legend(fontsize=8, loc="upper right")
     for t, msg in log.faults:
         ax1.axvline(t, color="r", lw=1.0)
         ax1.annotate(msg, (t, ax1.get_ylim()[1]), fontsize=7, color="r", va="top", rotation=90)
     end = log.end or {"stop_reason": "killed (no end line)"}
-    return _two_rows_done(fig, ax1, ax2, path, title=f"{log.path.name}: {end.get('stop_reason')}",
-                          lower="pressure (bar)")
+    _two_rows(ax1, ax2, title=f"{log.path.name}: {end.get('stop_reason')}", lower="pressure (bar)")
+    ax1.legend(fontsize=8, loc="lower right")  # replaces the outside legend: a log plot has two lines
+    return _save(fig, path)
 
 
 _SWEEP_PANELS = (

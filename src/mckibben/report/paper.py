@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..experiments import fig1
 from ..experiments import identification as eid
 from ..experiments import section3 as s3
 from ..experiments import stability as stab
@@ -173,16 +174,19 @@ class _Excess:
                 f"peak {peak * 100:.2f} cm for a {s.x_to_m * 100:g} cm target")
 
 
+def _segment_pcts(seg, open_loop: bool) -> list[tuple[str, float]]:
+    """The excesses judged on one segment, % of its step: the rebound, and the overshoot unless the
+    segment starts with an open-loop descent (whose fall below the level is the single effect, not an overshoot)."""
+    kinds = [("rebound", seg.rebound_m / abs(seg.step_m) * 100.0)]
+    if not open_loop:
+        kinds.append(("overshoot", seg.overshoot_pct))
+    return kinds
+
+
 def _excesses(entries, limit_pct: float) -> list[_Excess]:
-    out = []
-    for group, label, seg, open_loop in entries:
-        if seg.zero_size:
-            continue
-        kinds = [("rebound", seg.rebound_m / abs(seg.step_m) * 100.0)]
-        if not open_loop:
-            kinds.append(("overshoot", seg.overshoot_pct))
-        out += [_Excess(group, label, k, pct, seg) for k, pct in kinds if pct > limit_pct]
-    return out
+    return [_Excess(group, label, k, pct, seg)
+            for group, label, seg, open_loop in entries if not seg.zero_size
+            for k, pct in _segment_pcts(seg, open_loop) if pct > limit_pct]
 
 
 def judge_overshoot(entries, *, limit_pct: float = QUASI_NONE_PCT, causes: dict) -> Judgement:
@@ -220,7 +224,6 @@ def judge_overshoot(entries, *, limit_pct: float = QUASI_NONE_PCT, causes: dict)
     return DIFFERS, f"paper quasi-absent (<= {limit_pct:g} %); ours " + "; ".join(parts)
 
 
-SECTION22_XD = 0.07  # m, the step of Fig. 1
 _FIG1_CAUSE_1B = ("at r_M = 0.01 the holding activation u_d, hence Eq. (13)'s damping coefficient "
                   "k_I Int(x_3) F_max / ((m + M) x_max) ~ u_d F_max / ((m + M) x_max), is small: the loop "
                   "is lightly damped and still rings at the end of the 10 s window")
@@ -248,7 +251,7 @@ def _fig1a_row(a) -> Verdict:
         f"{m.overshoot_pct:.2f} %, t95 {_g(m.t95_s, ' s')}",
         *judge_claim(stable and m.overshoot_pct <= QUASI_NONE_PCT and m.settled,
                      ours=(f"ours: k_I = 10 overshoots {m.overshoot_pct:.2f} % "
-                           f"({m.overshoot_pct / 100 * SECTION22_XD * 1e3:.1f} mm) vs paper none "
+                           f"({m.overshoot_pct / 100 * fig1.SECTION22['x_d'] * 1e3:.1f} mm) vs paper none "
                            f"(<= {QUASI_NONE_PCT:g} %)"),
                      cause="a millimetre on the 7 cm step, below what the paper's plot resolves; the lag T = 0.05 s "
                            "on the control adds a little overshoot"),
@@ -415,8 +418,7 @@ def _overshoot_ours(entries) -> str:
     for group, label, seg, open_loop in entries:
         if seg.zero_size:
             continue
-        val = seg.rebound_m / abs(seg.step_m) * 100 if open_loop else max(
-            seg.overshoot_pct, seg.rebound_m / abs(seg.step_m) * 100)
+        val = max(pct for _, pct in _segment_pcts(seg, open_loop))
         what = "rebound" if open_loop else "overshoot or rebound"
         if group not in best or val > best[group][0]:
             best[group] = (val, label, what)

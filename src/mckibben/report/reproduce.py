@@ -9,6 +9,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from .._io import output_dir, write_csv
+
 from ..experiments import fig1
 from ..experiments import stability as stab
 from ..experiments import twin as etwin
@@ -321,10 +323,7 @@ def _twin_section(out: Path, bar) -> list[str]:
 
 def _write_verdicts_csv(verdicts, path: Path) -> None:
     """The paper-vs-ours table as CSV, one column per field of ``Verdict`` (read by the docs)."""
-    with path.open("w", newline="") as fh:
-        wr = csv.writer(fh)
-        wr.writerow([f.name for f in dataclasses.fields(verdicts[0])])
-        wr.writerows(dataclasses.astuple(v) for v in verdicts)
+    write_csv({f.name: [getattr(v, f.name) for v in verdicts] for f in dataclasses.fields(verdicts[0])}, path)
 
 
 def reproduce(out_dir, *, progress: bool = True) -> Path:
@@ -334,8 +333,6 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
     ``paper_vs_ours.csv`` (columns claim, figure, paper, ours, verdict, why),
     the table the documentation's "paper vs ours" page is rendered from.
     """
-    from .._io import output_dir
-
     out = output_dir(out_dir)
     start = time.perf_counter()
     jobs = [
