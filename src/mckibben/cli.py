@@ -334,7 +334,7 @@ def _simulate(args) -> int:
         res = simulate(plant, ctl, ref, t_end=args.t_end, dt=args.dt, method=args.method)
     segs = segment_metrics(res, reference=ref)
     # The top-level step numbers are those of the last step, from its own change; `segments` has them all.
-    met = next((s for s in reversed(segs.segments) if not s.zero_size), None)
+    met = segs.last_step
     out = {
         "final_x_m": float(res.x[-1]),
         "max_x_m": float(res.x.max()),
@@ -693,7 +693,7 @@ def _run_cmd(args) -> int:
     # The same segment rules as `simulate`: every reference change starts a segment; the top-level
     # step numbers are those of the last step, from its own change.
     segs = segment_metrics(res, reference=ref) if res.x.size > 1 else None
-    met = next((s for s in reversed(segs.segments) if not s.zero_size), None) if segs else None
+    met = segs.last_step if segs else None
     out = {
         "final_x_m": float(res.x[-1]) if res.x.size else None,
         "max_x_m": float(np.max(res.x)) if res.x.size else None,

@@ -226,3 +226,15 @@ def test_only_slip_stick_changes_count_as_switches():
     assert _sample_flags(rest_then_diverged, 0, 3)[2] == 0  # 2 + (-1) == 1 is not a stick <-> slip switch
     slip_stick = SimpleNamespace(mode=np.array([0, 1, 1, 0, 2, 0]))
     assert _sample_flags(slip_stick, 0, 5)[2] == 2
+
+
+def test_last_step_is_the_last_segment_with_a_step():
+    t = np.linspace(0.0, 9.0, 901)
+    ref = mk.StepSequence((0.0, 3.0, 6.0), (0.02, 0.07, 0.07))  # the last change is of zero size
+    x = np.asarray(ref.value(t), dtype=float)
+    from types import SimpleNamespace
+
+    res = SimpleNamespace(t=t, x=x, x_ref=x, diverged=False)
+    segs = mk.analysis.segment_metrics(res, reference=ref)
+    assert segs.last_step is not None and not segs.last_step.zero_size
+    assert segs.last_step.index == max(s.index for s in segs.segments if not s.zero_size)

@@ -292,3 +292,15 @@ def test_a_stall_past_the_watchdog_stops_the_run():
     res = run(rig, pre.controller(), mk.Step(0.05), period=0.01, duration=5.0)
     assert res.stop_reason == "overruns" and "longer than the rig's 0.3 s watchdog" in res.fault_detail
     assert res.t[-1] < 1.0 and rig.writes[-1] == 0.0
+
+
+def test_the_record_keeps_every_sample_across_its_blocks():
+    from mckibben.rig.loop import _Record
+
+    rec = _Record(10)
+    n = 2 * _Record.BLOCK + 5
+    for i in range(n):
+        rec.add((i, 0.1, 0.2, 0.3, np.nan, 0.0, 0.01))
+    cols = rec.columns()
+    assert set(cols) == set(_Record.KEYS) and len(rec.blocks) == 3
+    assert np.array_equal(cols["t"], np.arange(n)) and np.all(cols["x"] == 0.2) and np.all(np.isnan(cols["p_meas"]))

@@ -357,6 +357,11 @@ class RunSegments:
         """One JSON-ready dictionary per segment."""
         return [s.as_dict() for s in self.segments]
 
+    @property
+    def last_step(self) -> SegmentMetrics | None:
+        """The last segment with a step (the one a run's headline numbers describe), or None."""
+        return next((s for s in reversed(self.segments) if not s.zero_size), None)
+
 
 def segment_bounds(r: np.ndarray) -> tuple[list[tuple[int, int, bool]], np.ndarray]:
     """Cut a sampled reference into step segments.

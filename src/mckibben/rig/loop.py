@@ -185,22 +185,32 @@ class RunResult:
 
 
 class _Record:
-    """Per-cycle samples in arrays that grow by doubling (a long run allocates only what it records)."""
+    """Per-cycle samples in fixed-size blocks, joined once at the end.
+
+    A long run allocates only what it records, and no cycle ever copies what
+    was recorded before (a doubling buffer would stall the loop for hundreds
+    of ms at a few 10^5 samples).
+    """
 
     KEYS = ("t", "x_ref", "x", "p_cmd", "p_meas", "lateness", "cycle")
+    BLOCK = 1 << 16
 
     def __init__(self, n_expected: int) -> None:
         self.n = 0
-        self.a = np.full((len(self.KEYS), max(16, min(n_expected, 1 << 16))), np.nan)
+        self._i = 0
+        self.blocks = [np.empty((len(self.KEYS), max(16, min(n_expected, self.BLOCK))))]
 
     def add(self, values: tuple) -> None:
-        if self.n == self.a.shape[1]:
-            self.a = np.concatenate([self.a, np.full_like(self.a, np.nan)], axis=1)
-        self.a[:, self.n] = values
+        if self._i == self.blocks[-1].shape[1]:
+            self.blocks.append(np.empty((len(self.KEYS), self.BLOCK)))
+            self._i = 0
+        self.blocks[-1][:, self._i] = values
+        self._i += 1
         self.n += 1
 
     def columns(self) -> dict[str, np.ndarray]:
-        return {k: self.a[i, :self.n].copy() for i, k in enumerate(self.KEYS)}
+        a = np.concatenate(self.blocks, axis=1)[:, :self.n]
+        return {k: a[i].copy() for i, k in enumerate(self.KEYS)}
 
 
 def _check_run(rig: Rig, period: float, duration: float, ref, log_dir) -> None:

@@ -178,7 +178,7 @@ class ModbusRig(Rig):
         out = {
             "position_m": r.position_m,
             "pressure_bar": r.pressure_bar,
-            "output_bar": self.commanded_bar(),
+            "output_bar": r.command_bar,  # read with the sample (or read back by _read)
             "watchdog_ok": bool(wd.registers[0]),
             "watchdog_timeout_ms": int(ms.registers[0]),
             "sequence": r.sequence,

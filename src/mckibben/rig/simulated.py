@@ -20,6 +20,7 @@ from ..models.rig import TwinPlant
 from ..sim import _twin
 from ..sim._kernels import REST_LOW
 from .base import Reading, Rig, RigError
+from .regmap import RegisterMap
 
 __all__ = ["TwinStepper", "SimulatedRig"]
 
@@ -98,7 +99,7 @@ class SimulatedRig(Rig):
         self.stepper: TwinStepper | None = None
         self._t_last = 0.0
         self._seq = 0
-        self.watchdog_s = 0.3
+        self.watchdog_s = RegisterMap.wd_timeout_ms / 1000.0  # the preset map's watchdog, s
         self._fed: float | None = None
 
     def _open(self) -> None:
