@@ -14,6 +14,7 @@ cores, through numba) or a Dask cluster.
 from __future__ import annotations
 
 import hashlib
+import io
 import itertools
 import json
 import math
@@ -284,23 +285,28 @@ def _write_chunk(path: Path, cols: dict[str, list]) -> None:
     os.replace(tmp, path)
 
 
-def _read_chunk(path: Path) -> dict[str, np.ndarray]:
-    with path.open() as fh:
-        names = fh.readline().strip().split(",")
-        data = np.loadtxt(fh, delimiter=",", ndmin=2)
+def _parse_chunk(text: str) -> dict[str, np.ndarray]:
+    fh = io.StringIO(text)
+    names = fh.readline().strip().split(",")
+    data = np.loadtxt(fh, delimiter=",", ndmin=2)
     return {n: data[:, j] for j, n in enumerate(names)}
 
 
-def _chunk_ok(path: Path, columns: list[str], start: int, stop: int) -> bool:
-    """Whether a chunk on disk is whole: the expected header, one row per run, runs start..stop-1."""
+def _read_chunk(path: Path) -> dict[str, np.ndarray]:
+    return _parse_chunk(path.read_text(encoding="utf-8"))
+
+
+def _load_whole_chunk(path: Path, columns: list[str], start: int, stop: int) -> dict[str, np.ndarray] | None:
+    """A chunk on disk, read once, if it is whole (the expected header, one row per run, runs start..stop-1)."""
     try:
         text = path.read_text(encoding="utf-8")
         if not text.endswith("\n") or text.splitlines()[0].split(",") != columns:
-            return False
-        got = _read_chunk(path)
+            return None
+        got = _parse_chunk(text)
     except (OSError, UnicodeDecodeError, ValueError, IndexError):
-        return False
-    return got["run"].shape == (stop - start,) and bool(np.all(got["run"] == np.arange(start, stop)))
+        return None
+    ok = got["run"].shape == (stop - start,) and bool(np.all(got["run"] == np.arange(start, stop)))
+    return got if ok else None
 
 
 def _check_manifest(out: Path, chunks_dir: Path, spec: SweepSpec, n_runs: int) -> None:
@@ -387,12 +393,13 @@ def run_sweep(spec: SweepSpec, out_dir, *, executor: str = "local", scheduler: s
     columns = ["run", *names, *METRICS, "stable"]
     bounds = [(s, min(s + spec.chunk, n_runs)) for s in range(0, n_runs, spec.chunk)]
     path_of = {b: chunks_dir / f"chunk-{b[0]:08d}-{b[1]:08d}.csv" for b in bounds}
-    damaged = [b for b in bounds if path_of[b].exists() and not _chunk_ok(path_of[b], columns, *b)]
-    todo = [b for b in bounds if b in damaged or not path_of[b].exists()]
+    loaded = {b: _load_whole_chunk(path_of[b], columns, *b) for b in bounds if path_of[b].exists()}
+    damaged = [b for b, got in loaded.items() if got is None]
+    todo = [b for b in bounds if loaded.get(b) is None]
     reused = len(bounds) - len(todo)
     from tqdm import tqdm
 
-    bar = tqdm(total=n_runs, initial=sum(b[1] - b[0] for b in bounds if b not in todo), unit="run",
+    bar = tqdm(total=n_runs, initial=sum(b[1] - b[0] for b in loaded if loaded[b] is not None), unit="run",
                desc="sweep", disable=not progress)
     spec_dict = asdict(spec)
     try:
@@ -409,7 +416,7 @@ def run_sweep(spec: SweepSpec, out_dir, *, executor: str = "local", scheduler: s
         ) from None
     finally:
         bar.close()
-    parts = [_read_chunk(path_of[b]) for b in bounds]
+    parts = [loaded.get(b) or _read_chunk(path_of[b]) for b in bounds]  # kept chunks were read above
     cols = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     if cols["run"].size != n_runs or np.any(np.diff(cols["run"]) != 1):
         raise SimulationError(f"{out}: chunks do not cover runs 0..{n_runs - 1} exactly once")
