@@ -280,8 +280,8 @@ def check_horizon(ref, *, t_end: float, name: str = "t_end") -> None:
         )
 
 
-def check_range(ref, values, *, x_max: float) -> None:
-    """Refuse a reference that leaves the stroke ``[0, x_max]`` (m) or is not finite.
+def check_range(ref, values, *, x_max: float, x_min: float = 0.0) -> None:
+    """Refuse a reference that leaves the stroke ``[x_min, x_max]`` (m; rad on a joint) or is not finite.
 
     One check for every consumer (``simulate``, the batch engine, the rig
     loop), so that a reference refused by one is refused by all.
@@ -294,7 +294,9 @@ def check_range(ref, values, *, x_max: float) -> None:
     values : array_like
         The reference sampled where it will be used, m.
     x_max : float
-        Upper end of the reachable stroke, m.
+        Upper end of the reachable stroke, m (rad on a joint).
+    x_min : float
+        Lower end, m (0 for a muscle; the lower end of the range of motion, rad, on a joint).
 
     Raises
     ------
@@ -307,17 +309,17 @@ def check_range(ref, values, *, x_max: float) -> None:
     """
     values = np.asarray(values, dtype=float)
     if isinstance(ref, Step):
-        validate_interval("x_d", ref.x_d, 0.0, x_max, unit="m", open_lo=True, open_hi=True)
+        validate_interval("x_d", ref.x_d, x_min, x_max, unit="m", open_lo=True, open_hi=True)
     if isinstance(ref, StepSequence):
         for i, lv in enumerate(ref.levels):
-            validate_interval(f"levels[{i}]", lv, 0.0, x_max, unit="m")
+            validate_interval(f"levels[{i}]", lv, x_min, x_max, unit="m")
     lo, hi = float(values.min()), float(values.max())
-    if lo >= 0.0 and hi <= x_max:  # NaN fails both comparisons; an infinity the second or the first
+    if lo >= x_min and hi <= x_max:  # NaN fails both comparisons; an infinity the second or the first
         return
     if not np.all(np.isfinite(values)):
         raise ParameterError("`reference` must be finite; it returned NaN or infinite values")
-    if lo < 0.0 or hi > x_max:
+    if lo < x_min or hi > x_max:
         raise ParameterError(
-            f"`reference` must lie within [0, x_max] = [0, {x_max:g}] m; "
+            f"`reference` must lie within [x_min, x_max] = [{x_min:g}, {x_max:g}] m; "
             f"got values in [{lo:g}, {hi:g}]"
         )

@@ -42,7 +42,21 @@ class Plant:
     PARAMS: ClassVar[Layout] = Layout()
     STATE: ClassVar[Layout] = Layout()
     EXTERNAL_FORCE: ClassVar[bool] = False
-    """True if the plant's ``advance`` takes an external force on the load (N)."""
+    """True if the plant's ``advance`` takes an external force on the load (N; a torque, N m, on a joint)."""
+    POSITION_UNIT: ClassVar[str] = "m"
+    """Unit of the position ``x`` the sensor reads and the reference gives ("m"; "rad" on a joint)."""
+    EQUILIBRIUM_START: ClassVar[bool] = False
+    """True if a run starts at rest at the equilibrium of its initial reference (:meth:`equilibrium_start`),
+    the controller in the state that holds it; False: at rest at ``x0``, vented, the controller empty."""
+
+    @property
+    def x_min(self) -> float:
+        """Lower end of the position range (0 m for a muscle: its rest stop)."""
+        return 0.0
+
+    def equilibrium_start(self, x: float) -> tuple[np.ndarray, float]:
+        """``(state, u)``: the state at rest at ``x`` and the command holding it (plants with ``EQUILIBRIUM_START``)."""
+        raise NotImplementedError
 
     @property
     def methods(self) -> tuple[str, ...]:

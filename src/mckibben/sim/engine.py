@@ -142,7 +142,7 @@ def _grid(t_end: float, dt: float) -> tuple[np.ndarray, int]:
     return np.arange(n + 1) * dt, n
 
 
-def _sample_reference(ref, t: np.ndarray, x_max: float) -> tuple[np.ndarray, np.ndarray]:
+def _sample_reference(ref, t: np.ndarray, x_max: float, x_min: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """The reference at the left and right ends of the output intervals ``t`` (s), m, checked against the stroke."""
     n = t.size - 1
     if type(ref) in _LOOKUP_REFERENCES:  # exactly elementwise (a lookup): one call on both ends
@@ -155,7 +155,7 @@ def _sample_reference(ref, t: np.ndarray, x_max: float) -> tuple[np.ndarray, np.
         ra = np.asarray(ref.value(t[:-1]), dtype=float)
         rb = np.asarray(ref.value(np.nextafter(t[1:], -np.inf)), dtype=float)
         both = np.concatenate([ra, rb])
-    check_range(ref, both, x_max=x_max)
+    check_range(ref, both, x_max=x_max, x_min=x_min)
     return ra, rb
 
 
@@ -177,13 +177,15 @@ def lag_prefilter(ra: np.ndarray, rb: np.ndarray, dt: float, lag: float, w0: flo
 
 
 
-def prepare(plant, controller) -> tuple[Plant, Controller]:
+def prepare(plant, controller, dt: float | None = None) -> tuple[Plant, Controller]:
     """Check the pair and bring the controller to the plant's terms.
 
     A controller with a ``normalised(plant)`` method (the pressure
     controller in bar) is converted; a controller without ``period`` takes
     the plant's :attr:`~mckibben.models.base.Plant.default_period` unless the
-    plant runs it in continuous time (``plant.CONTINUOUS``).
+    plant runs it in continuous time (``plant.CONTINUOUS``); a plant with no
+    default period but ``SAMPLES_AT_DT`` (the ideal joint) samples it at the
+    output step ``dt`` (s).
     """
     if not isinstance(plant, Plant):
         raise ParameterError(f"`plant` must follow the Plant protocol (models.base.Plant); got {type(plant).__name__}")
@@ -195,6 +197,8 @@ def prepare(plant, controller) -> tuple[Plant, Controller]:
         )
     if controller.period is None and controller.name not in plant.CONTINUOUS:
         period = plant.default_period
+        if period is None and dt is not None and getattr(plant, "SAMPLES_AT_DT", False):
+            period = float(dt)
         if period is None:
             raise ParameterError(
                 f"`controller.period` must be set: the {controller.name!r} controller has no continuous-time form "
@@ -213,7 +217,7 @@ def simulate(
     t_end: float,
     dt: float = DEFAULT_DT,
     method: str = "hybrid",
-    x0: float = 0.0,
+    x0: float | None = None,
     external_force=None,
 ) -> SimulationResult:
     """Simulate the closed loop of ``plant`` under ``controller`` tracking ``reference``.
@@ -243,12 +247,17 @@ def simulate(
     method : {"hybrid", "moreau"}
         ``"moreau"``: the independent first-order oracle, for the integral
         controller on the muscle plant only.
-    x0 : float
-        Initial contraction, m, at rest (v = 0).
+    x0 : float or None
+        Initial position at rest (v = 0): contraction in m (default 0, the
+        muscle vented, the controller empty). On a plant with
+        ``EQUILIBRIUM_START`` (the joint: angle in rad) the run starts at
+        rest at the equilibrium of ``x0`` (default: the reference at t = 0),
+        with the pressures and the controller state that hold it there.
     external_force : callable t -> N, optional
         A force on the load (N, positive upward: it helps the muscle), e.g.
-        an operator catching the load. Read at the start of each output
-        step and held over it; plants whose kernels take it (the twin).
+        an operator catching the load; on a joint a torque (N m, positive
+        raising the angle). Read at the start of each output step and held
+        over it; plants whose kernels take it (the twins, the joint).
 
     Returns
     -------
@@ -273,12 +282,14 @@ def simulate(
     ----------
     Tondu 2014, Eq. (3)-(7).
     """
-    plant, controller = prepare(plant, controller)
+    plant, controller = prepare(plant, controller, dt)
     method = validate_choice("method", method, METHODS)
     ref = as_reference(reference)
     t, n = _grid(t_end, dt)
-    x0 = validate_interval("x0", x0, 0.0, plant.x_max, unit="m")
-    ra, rb = _sample_reference(ref, t, plant.x_max)
+    ra, rb = _sample_reference(ref, t, plant.x_max, plant.x_min)
+    if x0 is None:
+        x0 = float(ra[0]) if plant.EQUILIBRIUM_START else 0.0
+    x0 = validate_interval("x0", x0, plant.x_min, plant.x_max, unit=plant.POSITION_UNIT)
     per = steps_per_period(controller, dt, t_end)
     continuous = controller.period is None
     if method == "moreau" and not ("moreau" in plant.methods and controller.name in plant.CONTINUOUS):
@@ -289,7 +300,7 @@ def simulate(
         )
     if external_force is not None and not plant.EXTERNAL_FORCE:
         raise ParameterError(
-            "`external_force` is supported for a TwinPlant only (plants whose kernels take a force on the load); "
+            "`external_force` is supported for the twins and the joint only (plants whose kernels take a force); "
             f"got a {type(plant).__name__}"
         )
     if continuous or method == "moreau":
@@ -332,11 +343,28 @@ def _external_force(fn, t_left: np.ndarray) -> np.ndarray:
     return fe
 
 
+def start_states(plant, controller, x0: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(plant state, controller state)`` at the start of a run at ``x0`` (m, or rad on a joint).
+
+    At rest and vented with an empty controller; on a plant with
+    ``EQUILIBRIUM_START`` at rest at the equilibrium of ``x0``, with the
+    controller in the state that holds the equilibrium command (its
+    ``equilibrium_state``; its initial state where the command is clipped).
+    """
+    if not plant.EQUILIBRIUM_START:
+        return plant.initial_state(x0), controller.initial_state(x0)
+    ps, u = plant.equilibrium_start(x0)
+    try:
+        cs = np.asarray(controller.equilibrium_state(x0, u), dtype=np.float64)
+    except ParameterError:
+        cs = controller.initial_state(x0)
+    return ps, cs
+
+
 def _run_driver(plant, controller, ra, rb, fe, t, n, dt, per, x0) -> SimulationResult:
     """A sampled controller on any plant, through the one compiled driver."""
     p_layout, s_layout = plant.layouts()
-    cs = controller.initial_state(x0)
-    ps = plant.initial_state(x0)
+    ps, cs = start_states(plant, controller, x0)
     rec_p = np.empty((n + 1, ps.size))
     rec_c = np.empty((n + 1, cs.size))
     us = np.empty(n + 1)
