@@ -141,36 +141,46 @@ def _model_values(args, *, twin: bool) -> None:
         flag = "--" + name.replace("_", "-")
         given = getattr(args, name) is not None
         if given and twin:
-            raise ParameterError(f"`{flag}` does not apply to --plant twin: the preset or --file sets the muscle")
+            raise ParameterError(f"`{flag}` does not apply to --plant {args.plant}: the preset or --file sets the muscle")
         laws = _law_flags(name)
         if given and laws and args.friction not in laws:
             raise ParameterError(f"`{flag}` applies to the {'/'.join(laws)} law only; got --friction {args.friction}")
         if not given:
             setattr(args, name, default)
     if twin and getattr(args, "lag_on", None) is not None:
-        raise ParameterError("`--lag-on` does not apply to --plant twin: its lag acts on the control")
+        raise ParameterError(f"`--lag-on` does not apply to --plant {args.plant}: its lag acts on the control")
 
 
 def _twin_flags(p: argparse.ArgumentParser) -> None:
-    t = p.add_argument_group("rig twin (--plant twin)")
-    t.add_argument("--plant", choices=("phenomenological", "twin"), default="phenomenological",
-                   help="Section 2 model (default) or the Section 3 rig twin")
+    t = p.add_argument_group("rig twin (--plant twin) and antagonistic joint (--plant joint)")
+    t.add_argument("--plant", choices=("phenomenological", "twin", "joint"), default="phenomenological",
+                   help="Section 2 model (default), the Section 3 rig twin, or the antagonistic joint")
     src = t.add_mutually_exclusive_group()
-    src.add_argument("--preset", choices=("rayon", "plastic", "metal"), default=None,
-                     help="one of the paper's prototypes (Table 1)")
-    src.add_argument("--file", metavar="RIG.toml", default=None, help="a muscle or rig TOML file")
-    t.add_argument("--load-kg", type=float, default=None, help="load on the chain, kg (1)")
+    src.add_argument("--preset", default=None,
+                     help="twin: one of the paper's prototypes (rayon, plastic, metal); joint: laas-elbow, rayon-joint")
+    src.add_argument("--file", metavar="FILE.toml", default=None, help="a muscle or rig TOML file (a joint file for --plant joint)")
+    t.add_argument("--load-kg", type=float, default=None,
+                   help="twin: load on the chain, kg (1); joint: a mass at the link's load arm, kg (the file's, 0)")
+    t.add_argument("--p0", type=float, default=None, help="joint: co-contraction pressure P0, bar (the file's)")
+    t.add_argument("--pressure", choices=("lag", "twin"), default=None,
+                   help="joint: ideal pressure lag or the pneumatic twin (the file's)")
 
 
 def _twin_values(args) -> None:
-    """Refuse the twin's flags without --plant twin (they would be ignored); fill in the default load."""
+    """Refuse the twin's and the joint's flags where they would be ignored; fill in the default load."""
     from .errors import ParameterError
 
-    if args.plant != "twin":
+    if args.plant == "phenomenological":
         for flag, value in (("--preset", args.preset), ("--file", args.file), ("--load-kg", args.load_kg)):
             if value is not None:
-                raise ParameterError(f"`{flag}` needs --plant twin; got --plant {args.plant}")
-    if args.load_kg is None:
+                raise ParameterError(f"`{flag}` needs --plant twin or joint; got --plant {args.plant}")
+    if args.plant != "joint":
+        for flag, value in (("--p0", getattr(args, "p0", None)), ("--pressure", getattr(args, "pressure", None))):
+            if value is not None:
+                raise ParameterError(f"`{flag}` needs --plant joint; got --plant {args.plant}")
+    if args.plant == "twin" and args.preset is not None and args.preset not in ("rayon", "plastic", "metal"):
+        raise ParameterError(f"`--preset` must be one of 'rayon', 'plastic', 'metal' for --plant twin; got {args.preset!r}")
+    if args.load_kg is None and args.plant != "joint":
         args.load_kg = 1.0
 
 
@@ -486,7 +496,9 @@ def _simulate(args) -> int:
         check_sampling(ref, dt=args.dt, period=ctl.period)
         res = simulate(plant, ctl, ref, t_end=args.t_end, dt=args.dt, method=args.method)
     out = _simulate_metrics(res, segment_metrics(res, reference=ref), ctl)
-    if rig is not None:
+    if args.plant == "joint":
+        out = _joint_metrics(args, rig, plant, ctl, res, out)
+    elif rig is not None:
         out.update(_twin_metrics(args, rig, ctl, res))
     _simulate_files(args, res, rig, ctl)
     _print_simulate(out, as_json=args.json)
@@ -499,12 +511,45 @@ def _simulate(args) -> int:
 
 
 def _simulate_loop(args):
-    """``(rig, plant, controller)`` of ``simulate``: the rig twin's (``rig`` None for the Section 2 model)."""
-    _model_values(args, twin=args.plant == "twin")
+    """``(rig, plant, controller)`` of ``simulate``: the rig twin's or the joint's (``rig`` None for the Section 2
+    model; the joint's preset for the joint)."""
+    _model_values(args, twin=args.plant != "phenomenological")
     _twin_values(args)
     if args.plant == "twin":
         return _twin_setup(args)
+    if args.plant == "joint":
+        return _joint_setup(args)
     return None, _plant(args), _controller(args)
+
+
+def _joint_preset(args):
+    """The joint file (``--file``) or preset (``--preset``, default laas-elbow)."""
+    from .models.joint_presets import load_joint_file, load_joint_preset
+
+    if args.file is not None:
+        return load_joint_file(args.file)
+    return load_joint_preset(args.preset or "laas-elbow")
+
+
+def _joint_setup(args):
+    """``(preset, plant, controller)`` on the joint: ``--ki`` of the integral law in bar/(rad s), no controller
+    lag unless ``--lag`` (the pressure lag is the transmission's), sampled at the twin's period or at ``--dt``."""
+    import dataclasses
+
+    from .errors import ParameterError
+    from .models.mckibben import BAR
+
+    if args.friction != "viscous":
+        raise ParameterError("`--friction` does not apply to --plant joint: the joint file's [friction] sets it")
+    preset = _joint_preset(args)
+    plant = preset.plant(p0_bar=args.p0, load_kg=args.load_kg, pressure=args.pressure)
+    ctl = _controller(args)
+    if args.controller == "integral":
+        k = args.ki if args.ki is not None else getattr(preset, "k_i", None)
+        if k is None:
+            raise ParameterError(f"{preset.source}: no tuned gain in the joint file; pass --ki (bar/(rad s))")
+        ctl = dataclasses.replace(ctl, k_i=plant.controller_gain(k * BAR), lag=0.0 if args.lag is None else args.lag)
+    return preset, plant, ctl
 
 
 def _simulate_metrics(res, segs, ctl) -> dict:
@@ -547,6 +592,36 @@ def _twin_metrics(args, rig, ctl, res) -> dict:
     )
 
 
+def _rad_keys(obj):
+    """The metrics with lengths renamed to angles (``*_m`` -> ``*_rad``): on a joint the position is an angle."""
+    if isinstance(obj, dict):
+        return {(k[:-2] + "_rad" if k.endswith("_m") else k): _rad_keys(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_rad_keys(v) for v in obj]
+    return obj
+
+
+def _joint_metrics(args, preset, plant, ctl, res, out) -> dict:
+    """The joint's ``simulate`` object: the muscle's metrics in rad, then the joint's own entries (bar, kg, N m)."""
+    from .models.mckibben import BAR
+
+    out = _rad_keys(out)
+    p1, p2 = res.extras["p1_bar"], res.extras["p2_bar"]
+    out.update(
+        plant="joint",
+        preset=preset.name,
+        pressure_model="twin" if plant.twin else "lag",
+        p0_bar=float(plant.p0_at(0.0)) / BAR,
+        load_kg=plant.joint.load_mass,
+        **({"k_i_bar_per_rad_s": plant.joint_gain(ctl.k_i) / BAR} if args.controller == "integral" else {}),
+        final_p1_bar=float(p1[-1]),
+        final_p2_bar=float(p2[-1]),
+        max_pressure_bar=float(max(p1.max(), p2.max())),
+        stiffness_final_Nm_per_rad=float(plant.joint.stiffness(res.x[-1], p1[-1] * BAR, p2[-1] * BAR)),
+    )
+    return out
+
+
 def _simulate_files(args, res, rig, ctl) -> None:
     """Write the trajectory CSV (``--csv``) and the figure (``--plot``) of ``simulate``."""
     if args.csv is not None:
@@ -556,7 +631,7 @@ def _simulate_files(args, res, rig, ctl) -> None:
 
         gains = ", ".join(f"{k} = {v:g}" for k, v in _controller_json(ctl)["parameters"].items()
                           if k.startswith("k_") and isinstance(v, float))
-        label = f"{'twin ' + rig.name if rig else args.friction}, {_controller_json(ctl)['name']}: {gains}"
+        label = f"{args.plant + ' ' + rig.name if rig else args.friction}, {_controller_json(ctl)['name']}: {gains}"
         plot_result(res, args.plot, title=label)
 
 
@@ -578,12 +653,12 @@ def _sweep(args) -> int:
     from .errors import ParameterError
     from .experiments.sweep import SweepSpec, parse_dist, parse_grid, run_sweep
 
-    _model_values(args, twin=args.plant == "twin")
+    _model_values(args, twin=args.plant != "phenomenological")
     _twin_values(args)
-    if args.plant == "twin" and args.controller != "integral":
-        raise ParameterError("`--controller` must be integral for a twin sweep: it runs the preset's controller")
-    if args.plant == "twin" and (args.lag is not None or args.anti_windup):
-        raise ParameterError("`--lag`/`--anti-windup` do not apply to a twin sweep: it runs the preset's controller")
+    if args.plant != "phenomenological" and args.controller != "integral":
+        raise ParameterError(f"`--controller` must be integral for a {args.plant} sweep: it runs the integral law")
+    if args.plant != "phenomenological" and (args.lag is not None or args.anti_windup):
+        raise ParameterError(f"`--lag`/`--anti-windup` do not apply to a {args.plant} sweep")
     if args.chunk < 1:
         raise ParameterError(f"`--chunk` must be >= 1; got {args.chunk}")
     grids = {}
@@ -601,6 +676,9 @@ def _sweep(args) -> int:
     if args.plant == "twin":
         base = {"ki": args.ki, "period": args.period, "xd": args.xd, "load-kg": args.load_kg,
                 "preset": args.preset, "file": args.file}
+    elif args.plant == "joint":
+        base = {"ki": args.ki, "period": args.period, "xd": args.xd, "load-kg": args.load_kg, "p0": args.p0,
+                "pressure": args.pressure, "preset": args.preset, "file": args.file}
     else:
         base = {"xd": args.xd, "xmax": args.xmax, "load-ratio": args.load_ratio,
                 "mass-ratio": args.mass_ratio, "viscous-ratio": args.viscous_ratio, "fs-ratio": args.fs_ratio,

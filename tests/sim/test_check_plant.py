@@ -10,10 +10,12 @@ from mckibben.models.friction import friction_names
 from mckibben.models.plant import MusclePlant
 from mckibben.models.presets import load_preset
 from mckibben.sim.check import check_plant
+from tests.joint_plants import every_joint_plant
 
 PLANTS = [pytest.param(MusclePlant.from_ratios(friction=law), id=f"muscle-{law}")
           for law in friction_names()]
 PLANTS += [pytest.param(load_preset(name).plant(2.0), id=f"twin-{name}") for name in ("rayon", "plastic", "metal")]
+PLANTS += [pytest.param(plant, id=name) for name, plant in every_joint_plant()]
 
 
 @pytest.mark.parametrize("plant", PLANTS)

@@ -319,7 +319,8 @@ def check_range(ref, values, *, x_max: float, x_min: float = 0.0) -> None:
     if not np.all(np.isfinite(values)):
         raise ParameterError("`reference` must be finite; it returned NaN or infinite values")
     if lo < x_min or hi > x_max:
+        label = "[0, x_max]" if x_min == 0.0 else "[x_min, x_max]"
         raise ParameterError(
-            f"`reference` must lie within [x_min, x_max] = [{x_min:g}, {x_max:g}] m; "
+            f"`reference` must lie within {label} = [{x_min:g}, {x_max:g}] m (rad on a joint); "
             f"got values in [{lo:g}, {hi:g}]"
         )

@@ -56,6 +56,9 @@ PLANT_PARAMS = ("xd", "xmax", "load-ratio", "mass-ratio", "viscous-ratio", "fs-r
 """The phenomenological plant's sweepable parameters (and the target x_d)."""
 TWIN_PARAMS = ("ki", "period", "xd", "load-kg")
 """Parameters a twin sweep may vary: k_I (bar/(m s)), period (s), x_d (m), load (kg)."""
+JOINT_SWEEP_PARAMS = ("ki", "period", "xd", "load-kg", "p0")
+"""Parameters a joint sweep may vary: k_I (bar/(rad s)), period (s), the target angle x_d (rad), the load at
+the link (kg), the co-contraction pressure P0 (bar)."""
 MAX_RUNS = 10_000_000
 """Most runs one sweep may hold (its table of swept values is built in memory up front)."""
 
@@ -106,7 +109,7 @@ class SweepSpec:
 
     Parameters
     ----------
-    plant : {"phenomenological", "twin"}
+    plant : {"phenomenological", "twin", "joint"}
     base : dict
         Base values of every parameter (flag names, SI or the flag's unit).
     grids : dict
@@ -140,7 +143,7 @@ class SweepSpec:
     chunk: int = 500
 
     def __post_init__(self) -> None:
-        validate_choice("plant", self.plant, ("phenomenological", "twin"))
+        validate_choice("plant", self.plant, ("phenomenological", "twin", "joint"))
         for name in ("samples", "seed", "chunk"):
             v = getattr(self, name)
             low = 1 if name == "chunk" else 0
@@ -161,6 +164,8 @@ class SweepSpec:
         """The parameters this sweep may vary: the plant's and its controller's numeric flags."""
         if self.plant == "twin":
             return TWIN_PARAMS
+        if self.plant == "joint":
+            return JOINT_SWEEP_PARAMS
         return _controller_flags(self.base.get("controller", "integral")) + PLANT_PARAMS
 
     def key(self) -> str:
@@ -213,6 +218,8 @@ def _objects(spec: SweepSpec, values: dict):
 
             ctl = dataclasses.replace(ctl, period=v["period"])
         return plant, ctl, v["xd"]
+    if spec.plant == "joint":
+        return _joint_objects(v)
     from ..models.plant import MusclePlant
 
     plant = MusclePlant.from_ratios(
@@ -220,6 +227,21 @@ def _objects(spec: SweepSpec, values: dict):
         viscous_ratio=v["viscous-ratio"], fs_ratio=v["fs-ratio"], fk_ratio=v["fk-ratio"], vk=v["vk"],
     )
     return plant, _controller(v), v["xd"]
+
+
+def _joint_objects(v: dict):
+    """(plant, controller, x_d) of one joint run: the integral law, ``ki`` in bar/(rad s), no controller lag."""
+    from ..control.integral import IntegralController
+    from ..models.joint_presets import load_joint_file, load_joint_preset
+    from ..models.mckibben import BAR
+
+    preset = load_joint_file(v["file"]) if v.get("file") else load_joint_preset(v.get("preset") or "laas-elbow")
+    plant = preset.plant(p0_bar=v.get("p0"), load_kg=v.get("load-kg"), pressure=v.get("pressure"))
+    k = v["ki"] if v.get("ki") is not None else getattr(preset, "k_i", None)
+    if k is None:
+        raise ParameterError(f"{preset.source}: no tuned gain in the joint file; give `ki` (bar/(rad s))")
+    period = v.get("period") or plant.default_period
+    return plant, IntegralController(k_i=plant.controller_gain(k * BAR), lag=0.0, period=period), v["xd"]
 
 
 def _controller_flags(name: str) -> tuple[str, ...]:
@@ -253,8 +275,8 @@ def _build(spec: SweepSpec, names, table, start: int, stop: int):
         values = dict(zip(names, map(float, table[i])))
         try:
             p, c, xd = _objects(spec, values)
-            if not 0.0 < xd < p.x_max:
-                raise ParameterError(f"`xd` must lie in (0, {p.x_max:g}) m; got {xd:g}")
+            if not p.x_min < xd < p.x_max:
+                raise ParameterError(f"`xd` must lie in ({p.x_min:g}, {p.x_max:g}) {p.POSITION_UNIT}; got {xd:g}")
             if c.period is not None and abs(c.period / spec.dt - round(c.period / spec.dt)) > 1e-9:
                 raise ParameterError(f"`period` must be a whole multiple of dt = {spec.dt:g} s; got {c.period:g}")
             if c.period is not None and not c.period < spec.t_end:

@@ -26,7 +26,7 @@ from ..errors import ParameterError, SimulationWarning
 from ._batch_metrics import segment_cuts
 from ._specialise import specialise
 from .counters import MAX_EVENTS_PER_INTERVAL
-from .engine import _grid, _sample_reference, prepare, steps_per_period
+from .engine import _grid, _sample_reference, prepare, start_states, steps_per_period
 from . import _batch_metrics
 from .kernels import driver_for, plant_kernels
 
@@ -53,7 +53,7 @@ class BatchResult:
         return len(next(iter(self.table.values())))
 
 
-def _reference_arrays(x_d, reference, t: np.ndarray, N: int, x_max: float):
+def _reference_arrays(x_d, reference, t: np.ndarray, N: int, x_max: float, x_min: float = 0.0):
     """Per-run targets ``XD`` (m), or one shared reference at the left/right ends of the intervals (m)."""
     if (x_d is None) == (reference is None):
         raise ParameterError("give exactly one of `x_d` and `reference`; got "
@@ -61,7 +61,7 @@ def _reference_arrays(x_d, reference, t: np.ndarray, N: int, x_max: float):
     empty = np.empty((0, t.size - 1))
     if reference is None:
         return np.broadcast_to(np.asarray(x_d, dtype=float), (N,)).copy(), empty, empty
-    ra, rb = _sample_reference(as_reference(reference), t, x_max)
+    ra, rb = _sample_reference(as_reference(reference), t, x_max, x_min)
     return np.full(N, np.nan), ra[None, :].copy(), rb[None, :].copy()
 
 
@@ -95,7 +95,7 @@ def simulate_batch(plants, controllers, x_d=None, *, reference=None, t_end: floa
     t_end, dt : float
         Horizon and output step, s.
     x0 : float or sequence of float
-        Start positions, m.
+        Start positions, m (rad on a joint, which starts at rest at the equilibrium of ``x0``).
 
     Warns
     -----
@@ -113,9 +113,10 @@ def simulate_batch(plants, controllers, x_d=None, *, reference=None, t_end: floa
     N = len(plants)
     if N == 0 or len(controllers) != N:
         raise ParameterError(f"`plants` and `controllers` must be non-empty and of equal length; got {N} and {len(controllers)}")
-    pairs = [prepare(p, c) for p, c in zip(plants, controllers)]
+    pairs = [prepare(p, c, dt) for p, c in zip(plants, controllers)]
     t, n = _grid(t_end, dt)
-    XD, RA, RB = _reference_arrays(x_d, reference, t, N, min(p.x_max for p, _ in pairs))
+    XD, RA, RB = _reference_arrays(x_d, reference, t, N, min(p.x_max for p, _ in pairs),
+                                   max(p.x_min for p, _ in pairs))
     X0 = np.broadcast_to(np.asarray(x0, dtype=float), (N,)).copy()
     groups: dict[tuple, list[int]] = {}
     for i, (p, c) in enumerate(pairs):
@@ -143,10 +144,11 @@ def _check_run(i, p, c, XD, X0, reference, dt, t_end) -> None:
     if c.period is None and getattr(c, "lag_on", "control") == "reference" and getattr(c, "lag", 0.0) > 0:
         raise ParameterError("`lag_on='reference'` with a continuous controller is not supported by the batch engine")
     steps_per_period(c, dt, t_end, name=f"controllers[{i}]")
-    if reference is None and not 0.0 < XD[i] < p.x_max:
-        raise ParameterError(f"`x_d[{i}]` must lie in (0, {p.x_max:g}) m; got {XD[i]:g}")
-    if not 0.0 <= X0[i] <= p.x_max:
-        raise ParameterError(f"`x0[{i}]` must lie in [0, {p.x_max:g}] m; got {X0[i]:g}")
+    unit = p.POSITION_UNIT
+    if reference is None and not p.x_min < XD[i] < p.x_max:
+        raise ParameterError(f"`x_d[{i}]` must lie in ({p.x_min:g}, {p.x_max:g}) {unit}; got {XD[i]:g}")
+    if not p.x_min <= X0[i] <= p.x_max:
+        raise ParameterError(f"`x0[{i}]` must lie in [{p.x_min:g}, {p.x_max:g}] {unit}; got {X0[i]:g}")
 
 
 def _cuts(RA, RB, n: int) -> np.ndarray:
@@ -180,9 +182,10 @@ def _run_group(pairs, idx, XD, RA, RB, cuts, X0, t_end, dt, n, continuous) -> np
         return out
     loops = specialise("mckibben.sim._batch_loops", _bindings(p0, c0, plant_kernels(p0)))
     PP = np.stack([p.pack() for p, _ in pairs])
-    PS0 = np.stack([p.initial_state(x) for (p, _), x in zip(pairs, x0)])
+    starts = [start_states(p, c, x) for (p, c), x in zip(pairs, x0)]
+    PS0 = np.stack([ps for ps, _ in starts])
     CP = np.stack([c.pack() for _, c in pairs])
-    CS0 = np.stack([c.initial_state(x) for (_, c), x in zip(pairs, x0)])
+    CS0 = np.stack([cs for _, cs in starts])
     PER = np.array([steps_per_period(c, dt, t_end) for _, c in pairs], dtype=np.int64)
     PERIOD = np.array([float(c.period) for _, c in pairs])
     HSUB = np.array([dt / p.substeps(dt) for p, _ in pairs])

@@ -31,7 +31,9 @@ def check_plant(plant, *, horizon: float = 4.0) -> None:
     * the packed parameters round-trip through their layout (by name) and
       packing twice gives the same array;
     * its kernels module names the engine's pieces (``start``, ``measure``, ``advance``);
-    * at rest on the rest stop with no drive (u = 0) it stays at rest for ``horizon`` s;
+    * at rest on the rest stop with no drive (u = 0) it stays at rest for ``horizon`` s
+      (a plant with ``EQUILIBRIUM_START``, the joint: at rest at its equilibrium at
+      ``x = 0`` under the holding command, it stays there within 1e-9 of its range);
     * friction dissipates energy: the power its compiled friction takes
       (piece ``friction_power``) is >= 0 at every activation and speed tried,
       and under a held command from rest at mid-stroke the swing of x about
@@ -95,17 +97,19 @@ def _check_friction_power(plant, samples: int = 400) -> None:
 
 def _check_rest(plant, horizon: float) -> None:
     st = PlantStepper(plant)
-    st.command(0.0)
+    if not plant.EQUILIBRIUM_START:
+        st.command(0.0)
     st.advance(horizon)
     x, v = st.state("x"), st.state("v")
-    if st.diverged or x != 0.0 or v != 0.0:
+    tol = 1e-9 * (plant.x_max - plant.x_min) if plant.EQUILIBRIUM_START else 0.0
+    if st.diverged or abs(x) > tol or abs(v) > tol:
         raise ProtocolError(
             f"a plant at rest with no drive must stay at rest: after {horizon:g} s, x = {x:g} m, v = {v:g} m/s"
         )
 
 
 def _check_dissipation(plant, horizon: float) -> None:
-    st = PlantStepper(plant, x0=0.5 * plant.x_max)
+    st = PlantStepper(plant, x0=0.5 * (plant.x_min + plant.x_max), equilibrium=False)
     st.command(0.5)
     n = max(2, int(round(horizon)))
     xs = []
@@ -119,7 +123,7 @@ def _check_dissipation(plant, horizon: float) -> None:
         raise ProtocolError("the free response under a held command must stay finite")
     final = xs[-1][-1]
     swings = [max(abs(x - final) for x in w) for w in xs]
-    tol = 1e-6 * plant.x_max
+    tol = 1e-6 * (plant.x_max - plant.x_min)
     for a, b in zip(swings, swings[1:]):
         if b > a * 1.01 + tol:
             raise ProtocolError(

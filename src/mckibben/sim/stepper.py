@@ -27,22 +27,30 @@ class PlantStepper:
     plant : Plant
         Any plant of :mod:`mckibben.models` (it names its compiled pieces).
     x0 : float
-        Start at rest at this contraction, m.
+        Start at rest at this contraction, m (or angle, rad, on a joint).
     max_step : float
         Longest single call of the compiled ``advance``, s (a long interval is split).
+    equilibrium : bool
+        On a plant with ``EQUILIBRIUM_START`` (the joint): start at rest at
+        the equilibrium of ``x0`` with the holding command (default); False:
+        its ``initial_state(x0)`` and the command 0.
     """
 
-    def __init__(self, plant, *, x0: float = 0.0, max_step: float = 0.01) -> None:
+    def __init__(self, plant, *, x0: float = 0.0, max_step: float = 0.01, equilibrium: bool = True) -> None:
         self.plant = plant
         self._kern = plant_kernels(plant)
         self.layout = plant.layouts()[1]
         self.pp = plant.pack()
-        self.ps = plant.initial_state(x0)
+        u0 = 0.0
+        if equilibrium and plant.EQUILIBRIUM_START:
+            self.ps, u0 = plant.equilibrium_start(x0)
+        else:
+            self.ps = plant.initial_state(x0)
         self._kern.start(self.pp, self.ps)
         self.cnt = np.zeros(COUNTERS.size, dtype=np.int64)
         self.hsub = 0.5 / plant.fastest_rate()
         self.max_step = float(max_step)
-        self.u = 0.0
+        self.u = float(u0)
         self.force_n = 0.0
         self.t = 0.0
         self.diverged = False
@@ -55,7 +63,7 @@ class PlantStepper:
         self._fresh = True
 
     def set_external_force(self, force_n: float) -> None:
-        """An upward force on the load, N (e.g. a hand holding it)."""
+        """An upward force on the load, N (e.g. a hand holding it); on a joint a torque, N m."""
         self.force_n = float(force_n)
 
     def advance(self, dt: float) -> None:
@@ -74,5 +82,5 @@ class PlantStepper:
 
     @property
     def position(self) -> float:
-        """Contraction, m."""
+        """Contraction, m (angle, rad, on a joint)."""
         return float(self.ps[self._x])
