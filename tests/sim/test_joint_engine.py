@@ -58,7 +58,7 @@ def test_held_command_matches_an_independent_ode_solve():
 @pytest.mark.parametrize("friction", ["none", "viscous", "textile", "coulomb", "lugre"])
 def test_a_constant_reference_holds_the_equilibrium_start(friction):
     plant = joint_plant(friction)
-    res = simulate(plant, _integral(plant), 0.4, t_end=2.0)
+    res = simulate(plant, _integral(plant), StepSequence((0.0,), (0.4,)), t_end=2.0)
     assert abs(res.x[0] - 0.4) < 1e-12
     assert np.max(np.abs(res.x - 0.4)) < 1e-6
     p1, p2 = res.extras["p1_bar"][0] * BAR, res.extras["p2_bar"][0] * BAR

@@ -367,9 +367,7 @@ class JointPlant(Plant):
         rate = math.sqrt(stiff / inertia) + j.viscous / inertia
         if self.friction is not None:
             g_lin = self.f_ref * r2 / inertia
-            rate += 2.0 * self.friction.fastest_rate(g_lin, xm, self.f_ref)
-            slope = abs(self.friction.damping_slope(1.0, self.f_ref)) * self.f_ref * r2 / inertia
-            rate += 2.0 * slope
+            rate += 2.0 * self.friction.fastest_rate(g_lin, xm, self.f_ref)  # two muscles, each at u <= 1
         if self.twin:
             pn, m = self.pneumatics, j.muscle
             orf = pn.orifice

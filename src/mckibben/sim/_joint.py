@@ -132,61 +132,75 @@ def _activation(q, p):
 
 
 @njit(cache=True, error_model="numpy")
-def _deriv(q, y, s, m1, m2, moving, out):
-    """Rates of ``y = (th, om, p1, p2, c1, c2, z1, z2)`` into ``out``; ``m1``, ``m2``: pressure commands, Pa."""
-    th, om, p1, p2, c1, c2, z1, z2 = y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7]
+def _deriv(q, th, om, p1, p2, c1, c2, z1, z2, s, m1, m2, moving):
+    """Rates of ``(th, om, p1, p2, c1, c2, z1, z2)``; ``m1``, ``m2``: the pressure commands, Pa."""
     r = q[R]
     x1 = q[X0] + r * th
     x2 = q[X0] - r * th
     w = r * om if moving else 0.0
     if q[TWIN] != 0.0:
-        out[4] = (m1 - c1) / q[T_CONV]
-        out[5] = (m2 - c2) / q[T_CONV]
-        out[2] = _pressure_rate(q, x1, w, p1, c1)
-        out[3] = _pressure_rate(q, x2, -w, p2, c2)
+        dc1 = (m1 - c1) / q[T_CONV]
+        dc2 = (m2 - c2) / q[T_CONV]
+        dp1 = _pressure_rate(q, x1, w, p1, c1)
+        dp2 = _pressure_rate(q, x2, -w, p2, c2)
     else:
-        out[4] = 0.0
-        out[5] = 0.0
+        dc1 = 0.0
+        dc2 = 0.0
         if q[LAG] > 0.0:
-            out[2] = (m1 - p1) / q[LAG]
-            out[3] = (m2 - p2) / q[LAG]
+            dp1 = (m1 - p1) / q[LAG]
+            dp2 = (m2 - p2) / q[LAG]
         else:
-            out[2] = 0.0
-            out[3] = 0.0
-    out[6] = 0.0
-    out[7] = 0.0
+            dp1 = 0.0
+            dp2 = 0.0
     if not moving:
-        out[0] = 0.0
-        out[1] = 0.0
-        return
+        return 0.0, 0.0, dp1, dp2, dc1, dc2, 0.0, 0.0
     fp = q[F0:]
     u1 = _activation(q, p1)
     u2 = _activation(q, p2)
     fr = friction_force(fp, u1, w, s, z1) - friction_force(fp, u2, -w, -s, z2)
-    tau = static_torque(q, th, p1, p2) - q[VISC] * om - r * q[F_REF] * fr
-    out[0] = om
-    out[1] = tau / q[INERTIA]
+    tau = r * (muscle_force(q, x1, p1) - muscle_force(q, x2, p2)) - q[GRAV] * math.sin(th) + q[TAU_EXT] \
+        - q[VISC] * om - r * q[F_REF] * fr
+    dz1 = 0.0
+    dz2 = 0.0
     if FRICTION_NSTATE > 0:
-        out[6] = friction_state_rate(fp, u1, w, z1)
-        out[7] = friction_state_rate(fp, u2, -w, z2)
+        dz1 = friction_state_rate(fp, u1, w, z1)
+        dz2 = friction_state_rate(fp, u2, -w, z2)
+    return om, tau / q[INERTIA], dp1, dp2, dc1, dc2, dz1, dz2
 
 
 @njit(cache=True, error_model="numpy")
-def _rk4(q, y, h, s, m1, m2, moving, out, k1, k2, k3, k4, tmp):
-    """One RK4 step of ``h`` (s) from ``y`` into ``out``."""
-    _deriv(q, y, s, m1, m2, moving, k1)
-    for i in range(8):
-        tmp[i] = y[i] + 0.5 * h * k1[i]
-    _deriv(q, tmp, s, m1, m2, moving, k2)
-    for i in range(8):
-        tmp[i] = y[i] + 0.5 * h * k2[i]
-    _deriv(q, tmp, s, m1, m2, moving, k3)
-    for i in range(8):
-        tmp[i] = y[i] + h * k3[i]
-    _deriv(q, tmp, s, m1, m2, moving, k4)
+def _rk4(q, y, h, s, m1, m2, moving):
+    """One RK4 step of ``h`` (s) from the state tuple ``y``; returns the new tuple."""
+    a0, a1, a2, a3, a4, a5, a6, a7 = y
+    k1 = _deriv(q, a0, a1, a2, a3, a4, a5, a6, a7, s, m1, m2, moving)
+    g = 0.5 * h
+    k2 = _deriv(q, a0 + g * k1[0], a1 + g * k1[1], a2 + g * k1[2], a3 + g * k1[3], a4 + g * k1[4],
+                a5 + g * k1[5], a6 + g * k1[6], a7 + g * k1[7], s, m1, m2, moving)
+    k3 = _deriv(q, a0 + g * k2[0], a1 + g * k2[1], a2 + g * k2[2], a3 + g * k2[3], a4 + g * k2[4],
+                a5 + g * k2[5], a6 + g * k2[6], a7 + g * k2[7], s, m1, m2, moving)
+    k4 = _deriv(q, a0 + h * k3[0], a1 + h * k3[1], a2 + h * k3[2], a3 + h * k3[3], a4 + h * k3[4],
+                a5 + h * k3[5], a6 + h * k3[6], a7 + h * k3[7], s, m1, m2, moving)
     c = h / 6.0
-    for i in range(8):
-        out[i] = y[i] + c * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    return (a0 + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            a1 + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            a2 + c * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+            a3 + c * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            a4 + c * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]),
+            a5 + c * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]),
+            a6 + c * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6]),
+            a7 + c * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7]))
+
+
+@njit(cache=True, error_model="numpy")
+def _held(y, th, om):
+    """``y`` with the angle and rate replaced (the pressures and friction states kept)."""
+    return th, om, y[2], y[3], y[4], y[5], y[6], y[7]
+
+
+@njit(cache=True, error_model="numpy")
+def _with_pressures(y, y1):
+    """``y`` with the pressures of ``y1`` (the link at rest: angle, rate and friction states kept)."""
+    return y[0], y[1], y1[2], y1[3], y1[4], y1[5], y[6], y[7]
 
 
 @njit(cache=True, error_model="numpy")
@@ -228,15 +242,10 @@ def _event_value(q, kind, y, s):
 
 
 @njit(cache=True, error_model="numpy")
-def _load(st, y):
-    y[0] = st[S_X]
-    y[1] = st[S_V]
-    y[2] = st[S_P1]
-    y[3] = st[S_P2]
-    y[4] = st[S_PC1]
-    y[5] = st[S_PC2]
-    y[6] = st[S_Z1] if FRICTION_NSTATE > 0 else 0.0
-    y[7] = st[S_Z2] if FRICTION_NSTATE > 0 else 0.0
+def _load(st):
+    z1 = st[S_Z1] if FRICTION_NSTATE > 0 else 0.0
+    z2 = st[S_Z2] if FRICTION_NSTATE > 0 else 0.0
+    return st[S_X], st[S_V], st[S_P1], st[S_P2], st[S_PC1], st[S_PC2], z1, z2
 
 
 @njit(cache=True, error_model="numpy")
@@ -253,20 +262,56 @@ def _store(st, y):
 
 
 @njit(cache=True, error_model="numpy")
+def _finite(y):
+    return math.isfinite(y[0]) and math.isfinite(y[1]) and math.isfinite(y[2]) and math.isfinite(y[3])
+
+
+@njit(cache=True, error_model="numpy")
+def _first_event(q, y, y1, hs, s, m1, m2, rev, out_lo, out_hi):
+    """``(fraction, kind)`` of the earliest event in a slip substep (kind 0: om = 0, 1: lower stop, 2: upper)."""
+    th_best = 1.0
+    kind_best = -1
+    for kk in range(3):
+        if (kk == 0 and not rev) or (kk == 1 and not out_lo) or (kk == 2 and not out_hi):
+            continue
+        a = 0.0
+        b = 1.0
+        for _ in range(_BISECT):
+            mid = 0.5 * (a + b)
+            ym = _rk4(q, y, hs * mid, s, m1, m2, True)
+            if _event_value(q, kk, ym, s) > 0.0:
+                a = mid
+            else:
+                b = mid
+        if b < th_best or kind_best < 0:
+            th_best = b
+            kind_best = kk
+    return th_best, kind_best
+
+
+@njit(cache=True, error_model="numpy")
+def _breakaway(q, y, hs, m1, m2, at_low, at_high):
+    """Fraction of a stuck substep at which the static torque first beats stiction."""
+    a = 0.0
+    b = 1.0
+    for _ in range(_BISECT):
+        mid = 0.5 * (a + b)
+        ym = _rk4(q, y, hs * mid, 0.0, m1, m2, False)
+        gm, _ = _margin(q, y[0], ym[2], ym[3], at_low, at_high)
+        if gm > 0.0:
+            b = mid
+        else:
+            a = mid
+    return b
+
+
+@njit(cache=True, error_model="numpy")
 def advance_pressures(q, st, m1, m2, dt, hsub, cnt):
     """Advance ``st`` by ``dt`` (s) under held pressure commands ``m1``, ``m2`` (Pa): RK4 substeps of at most
     ``hsub`` (s) with events. ``q[TAU_EXT]`` holds the external torque (N m). Returns False if not finite."""
-    y = np.empty(8)
-    y1 = np.empty(8)
-    k1 = np.empty(8)
-    k2 = np.empty(8)
-    k3 = np.empty(8)
-    k4 = np.empty(8)
-    tmp = np.empty(8)
-    _load(st, y)
+    y = _load(st)
     if q[TWIN] == 0.0 and q[LAG] <= 0.0:
-        y[2] = m1
-        y[3] = m2
+        y = (y[0], y[1], m1, m2, y[4], y[5], y[6], y[7])
     mode = int(st[S_MODE])
     s = st[S_S]
     lo = q[TH_LO]
@@ -278,7 +323,7 @@ def advance_pressures(q, st, m1, m2, dt, hsub, cnt):
         if tau + hs > dt:
             hs = dt - tau
         if mode == SLIP:
-            _rk4(q, y, hs, s, m1, m2, True, y1, k1, k2, k3, k4, tmp)
+            y1 = _rk4(q, y, hs, s, m1, m2, True)
             cnt[C_SUBSTEPS] += 1
             rev = FRICTION_STICTION and s * y1[1] <= 0.0
             if not FRICTION_STICTION:
@@ -289,47 +334,29 @@ def advance_pressures(q, st, m1, m2, dt, hsub, cnt):
                 if rev:
                     # Fresh slip whose first substep ends with the wrong sign: rounding at the
                     # breakaway root; decide again at rest.
-                    y1[1] = 0.0
+                    y1 = _held(y1, y1[0], 0.0)
                     g, d = _margin(q, y1[0], y1[2], y1[3], y1[0] <= lo, y1[0] >= hi)
                     if g <= 0.0:
                         mode = _rest_mode(q, y1[0])
                         cnt[C_STICK_SLIP] += 1
-                for i in range(8):
-                    y[i] = y1[i]
+                y = y1
                 tau += hs
-                if not (math.isfinite(y[0]) and math.isfinite(y[1]) and math.isfinite(y[2])):
+                if not _finite(y):
                     break
                 continue
-            th_best = 1.0
-            kind_best = -1
-            for kk in range(3):
-                if (kk == 0 and not rev) or (kk == 1 and not out_lo) or (kk == 2 and not out_hi):
-                    continue
-                a = 0.0
-                b = 1.0
-                for _ in range(_BISECT):
-                    mid = 0.5 * (a + b)
-                    _rk4(q, y, hs * mid, s, m1, m2, True, tmp, k1, k2, k3, k4, y1)
-                    if _event_value(q, kk, tmp, s) > 0.0:
-                        a = mid
-                    else:
-                        b = mid
-                if b < th_best or kind_best < 0:
-                    th_best = b
-                    kind_best = kk
-            _rk4(q, y, hs * th_best, s, m1, m2, True, y1, k1, k2, k3, k4, tmp)
-            for i in range(8):
-                y[i] = y1[i]
-            tau += hs * th_best
+            frac, kind = _first_event(q, y, y1, hs, s, m1, m2, rev, out_lo, out_hi)
+            y = _rk4(q, y, hs * frac, s, m1, m2, True)
+            tau += hs * frac
             cnt[C_EVENTS] += 1
             events += 1
-            y[1] = 0.0
-            if kind_best == 1:
-                y[0] = lo
+            th = y[0]
+            if kind == 1:
+                th = lo
                 cnt[C_LANDINGS] += 1
-            elif kind_best == 2:
-                y[0] = hi
+            elif kind == 2:
+                th = hi
                 cnt[C_HARD_STOP] += 1
+            y = _held(y, th, 0.0)
             g, d = _margin(q, y[0], y[2], y[3], y[0] <= lo, y[0] >= hi)
             if g > 0.0:
                 if d != s:
@@ -340,32 +367,20 @@ def advance_pressures(q, st, m1, m2, dt, hsub, cnt):
                 if mode == STICK:
                     cnt[C_STICK_SLIP] += 1
         else:
-            _rk4(q, y, hs, 0.0, m1, m2, False, y1, k1, k2, k3, k4, tmp)
+            y1 = _rk4(q, y, hs, 0.0, m1, m2, False)
             cnt[C_SUBSTEPS] += 1
             at_low = y[0] <= lo
             at_high = y[0] >= hi
-            g1, d1 = _margin(q, y[0], y1[2], y1[3], at_low, at_high)
+            g1, _ = _margin(q, y[0], y1[2], y1[3], at_low, at_high)
             if g1 <= 0.0:
-                for i in range(2, 6):
-                    y[i] = y1[i]
+                y = _with_pressures(y, y1)
                 tau += hs
                 if not math.isfinite(y[2]):
                     break
                 continue
-            a = 0.0
-            b = 1.0
-            for _ in range(_BISECT):
-                mid = 0.5 * (a + b)
-                _rk4(q, y, hs * mid, 0.0, m1, m2, False, tmp, k1, k2, k3, k4, y1)
-                gm, _ = _margin(q, y[0], tmp[2], tmp[3], at_low, at_high)
-                if gm > 0.0:
-                    b = mid
-                else:
-                    a = mid
-            _rk4(q, y, hs * b, 0.0, m1, m2, False, y1, k1, k2, k3, k4, tmp)
-            for i in range(2, 6):
-                y[i] = y1[i]
-            tau += hs * b
+            frac = _breakaway(q, y, hs, m1, m2, at_low, at_high)
+            y = _with_pressures(y, _rk4(q, y, hs * frac, 0.0, m1, m2, False))
+            tau += hs * frac
             _, d = _margin(q, y[0], y[2], y[3], at_low, at_high)
             if mode == STICK:
                 cnt[C_STICK_SLIP] += 1
@@ -373,24 +388,21 @@ def advance_pressures(q, st, m1, m2, dt, hsub, cnt):
                 cnt[C_LIFT_OFFS] += 1
             mode = SLIP
             s = d
-            y[1] = 0.0
+            y = _held(y, y[0], 0.0)
             cnt[C_EVENTS] += 1
             events += 1
         if events > _MAX_EVENTS:
             cnt[C_STORMS] += 1
             mode = _rest_mode(q, y[0])
-            y[1] = 0.0
-            _rk4(q, y, dt - tau, 0.0, m1, m2, False, y1, k1, k2, k3, k4, tmp)
-            for i in range(2, 6):
-                y[i] = y1[i]
+            y = _held(y, y[0], 0.0)
+            y = _with_pressures(y, _rk4(q, y, dt - tau, 0.0, m1, m2, False))
             tau = dt
     if q[TWIN] == 0.0:
-        y[4] = y[2]
-        y[5] = y[3]
+        y = (y[0], y[1], y[2], y[3], y[2], y[3], y[6], y[7])
     _store(st, y)
     st[S_MODE] = mode
     st[S_S] = s
-    return math.isfinite(y[0]) and math.isfinite(y[1]) and math.isfinite(y[2]) and math.isfinite(y[3])
+    return _finite(y)
 
 
 @njit(cache=True, error_model="numpy")
@@ -436,8 +448,11 @@ def measure(q, st):
 
 @njit(cache=True, error_model="numpy")
 def rates(q, y, s, m1, m2, out):
-    """The sliding field (for the linearisation): rates of ``y = (th, om, p1, p2, c1, c2, z1, z2)`` into ``out``."""
-    _deriv(q, y, s, m1, m2, True, out)
+    """The sliding field (for the linearisation): rates of ``y = (th, om, p1, p2, c1, c2, z1, z2)`` (an array)
+    into ``out``, with the sliding sign ``s`` and the pressure commands ``m1``, ``m2`` (Pa)."""
+    d = _deriv(q, y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], s, m1, m2, True)
+    for i in range(8):
+        out[i] = d[i]
 
 
 @njit(cache=True, error_model="numpy")

@@ -251,7 +251,8 @@ def simulate(
         Initial position at rest (v = 0): contraction in m (default 0, the
         muscle vented, the controller empty). On a plant with
         ``EQUILIBRIUM_START`` (the joint: angle in rad) the run starts at
-        rest at the equilibrium of ``x0`` (default: the reference at t = 0),
+        rest at the equilibrium of ``x0`` (default: a step's level before
+        the step, else the reference at t = 0),
         with the pressures and the controller state that hold it there.
     external_force : callable t -> N, optional
         A force on the load (N, positive upward: it helps the muscle), e.g.
@@ -288,7 +289,7 @@ def simulate(
     t, n = _grid(t_end, dt)
     ra, rb = _sample_reference(ref, t, plant.x_max, plant.x_min)
     if x0 is None:
-        x0 = float(ra[0]) if plant.EQUILIBRIUM_START else 0.0
+        x0 = initial_level(ref, ra) if plant.EQUILIBRIUM_START else 0.0
     x0 = validate_interval("x0", x0, plant.x_min, plant.x_max, unit=plant.POSITION_UNIT)
     per = steps_per_period(controller, dt, t_end)
     continuous = controller.period is None
@@ -341,6 +342,16 @@ def _external_force(fn, t_left: np.ndarray) -> np.ndarray:
     if not np.all(np.isfinite(fe)):
         raise ParameterError("`external_force` must be finite; it returned NaN or infinite values")
     return fe
+
+
+def initial_level(ref, ra: np.ndarray) -> float:
+    """Where a run on a plant with ``EQUILIBRIUM_START`` begins: a step's level before it (``Step.x0``, a
+    sequence's first level), else the reference at t = 0 (m, or rad on a joint)."""
+    if isinstance(ref, Step):
+        return float(ref.x0)
+    if isinstance(ref, StepSequence):
+        return float(ref.levels[0])
+    return float(ra[0])
 
 
 def start_states(plant, controller, x0: float) -> tuple[np.ndarray, np.ndarray]:
