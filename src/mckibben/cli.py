@@ -221,6 +221,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     _add_stability_parser(sub, full=full)
     _add_sweep_parser(sub, full=full)
     _add_muscle_parser(sub)
+    _add_joint_parser(sub)
     _add_identify_parser(sub)
     _add_rig_parser(sub)
     _add_run_parser(sub)
@@ -285,6 +286,25 @@ def _add_muscle_parser(sub) -> None:
     msrc.add_argument("--file", metavar="MUSCLE.toml", help="a muscle or rig TOML file")
     mus.add_argument("--pressure-bar", type=float, default=5.0, help="pressure for the force figures, bar (5)")
     mus.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+_JOINT_PRESETS = ("laas-elbow", "rayon-joint")
+"""The shipped joints (``models.joint_presets.JOINT_PRESET_NAMES``; named here so parsing imports no model)."""
+
+
+def _add_joint_parser(sub) -> None:
+    """``mckibben joint static``: torque, stiffness and equilibrium of an antagonistic joint."""
+    jnt = sub.add_parser("joint", help="the antagonistic joint: static torque, stiffness, equilibrium")
+    jsub = jnt.add_subparsers(dest="joint_cmd", required=True)
+    st = jsub.add_parser("static", help="torque and stiffness at an angle and two pressures; --equilibrium")
+    src = st.add_mutually_exclusive_group(required=True)
+    src.add_argument("--preset", choices=_JOINT_PRESETS, help="a shipped joint")
+    src.add_argument("--file", metavar="JOINT.toml", help="a joint TOML file")
+    st.add_argument("--p1", type=float, required=True, help="pressure of muscle 1 (raises theta), bar gauge")
+    st.add_argument("--p2", type=float, required=True, help="pressure of muscle 2, bar gauge")
+    st.add_argument("--theta", type=float, default=0.0, help="joint angle, rad (0)")
+    st.add_argument("--equilibrium", action="store_true", help="also the static angle theta_eq where tau = 0")
+    st.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def _add_identify_parser(sub) -> None:
@@ -659,6 +679,32 @@ def _muscle(args) -> int:
     else:
         for k, v in out.items():
             print(f"{k:30s} {v}")
+    return 0
+
+
+def _joint_cmd(args) -> int:
+    """``joint static``: torque (N m) and stiffness (N m/rad) at --theta, --p1, --p2; --equilibrium: theta_eq."""
+    from ._validate import validate_interval
+    from .models.joint_presets import load_joint_file, load_joint_preset
+    from .models.mckibben import BAR
+
+    preset = load_joint_preset(args.preset) if args.preset else load_joint_file(args.file)
+    j, top = preset.joint, preset.p_max_bar
+    p1 = validate_interval("--p1", args.p1, 0.0, top, unit="bar (0 to the joint's max_bar)") * BAR
+    p2 = validate_interval("--p2", args.p2, 0.0, top, unit="bar (0 to the joint's max_bar)") * BAR
+    lo, hi = j.theta_range
+    theta = validate_interval("--theta", args.theta, lo, hi, unit="rad (the joint's range of motion)")
+    out = {"name": preset.name, "source": preset.source, "p1_bar": args.p1, "p2_bar": args.p2,
+           "theta_rad": theta, "torque_Nm": float(j.torque(theta, p1, p2)),
+           "stiffness_Nm_per_rad": float(j.stiffness(theta, p1, p2)), "theta_min_rad": lo, "theta_max_rad": hi}
+    if args.equilibrium:
+        out["theta_eq_rad"] = j.equilibrium(p1, p2)
+        out["stiffness_at_eq_Nm_per_rad"] = float(j.stiffness(out["theta_eq_rad"], p1, p2))
+    if args.json:
+        print(json.dumps(_finite(out), allow_nan=False))
+    else:
+        for k, v in out.items():
+            print(f"{k:28s} {v}")
     return 0
 
 
@@ -1079,6 +1125,8 @@ def _dispatch(args) -> int:
             return _stability(args)
         if args.command == "muscle":
             return _muscle(args)
+        if args.command == "joint":
+            return _joint_cmd(args)
         if args.command == "sweep":
             return _sweep(args)
         if args.command == "identify":
