@@ -204,6 +204,8 @@ def parse_reference(text: str) -> Reference:
             if len(parts) == 2:
                 return StepSequence((0.0, 1.0), (parts[0], parts[1]))
             if len(parts) == 3:
+                if parts[2] == 0.0:  # from X0 at t = 0 (where a joint starts) straight to X1
+                    return Step(parts[1], 0.0, parts[0])
                 return StepSequence((0.0, parts[2]), (parts[0], parts[1]))
         elif kind == "steps":
             pairs = [p.split("=") for p in rest.split(",")]
