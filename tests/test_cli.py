@@ -165,7 +165,7 @@ def test_simulate_twin(capsys):
 @pytest.mark.parametrize(
     "argv, msg",
     [
-        (["--preset", "rayon"], "`--preset` needs --plant twin; got --plant phenomenological"),
+        (["--preset", "rayon"], "`--preset` needs --plant twin or joint; got --plant phenomenological"),
         (["--plant", "twin", "--friction", "textile"], "`--friction` does not apply to --plant twin"),
         (["--plant", "twin", "--load-kg", "-2"], "`load_mass` must lie in [0, 500] kg; got -2"),
     ],

@@ -113,7 +113,7 @@ def test_external_force_is_an_operator_holding_the_load():
     # Unloaded, the loop lowers the pressure to what the bladder alone needs.
     assert held.extras["p_muscle_bar"][during][-1] < 0.6 * free.extras["p_muscle_bar"][during][-1]
     assert abs(held.x[-1] - 0.05) < 1e-3  # back on target after the release
-    with pytest.raises(mk.ParameterError, match="`external_force` is supported for a TwinPlant only"):
+    with pytest.raises(mk.ParameterError, match="`external_force` is supported for the twins and the joint only"):
         mk.simulate(mk.MusclePlant.from_ratios(), mk.IntegralController(10.0), ref, t_end=1.0, external_force=hand)
     with pytest.raises(mk.ParameterError, match="`external_force` must be a callable"):
         mk.simulate(plant, mk.PressureController.from_preset(p), ref, t_end=1.0, external_force=3.0)
