@@ -1,0 +1,275 @@
+"""The real LAAS-CNRS elbow against the joint's static model: settled angles of the open-loop logs.
+
+The logs (``t_s, p1_bar, p2_bar, theta_rad`` at 100 Hz; see the data folder's
+README) hold pressure plateaus: steps of ``P1 - P2`` at constant ``P1 + P2``
+(``simwithinitpres*``) and steps of ``P0`` at constant ``P1 - P2``
+(``compliancetest*``). :func:`settled_points` cuts a log at its pressure
+changes and keeps the settled angle at the end of each plateau, tagged by the
+branch it lies on; :func:`compare_static` sets the model's
+``joint.equilibrium(p1, p2)`` beside them.
+
+Two frames: the logs' angle zero is not the muscles' symmetric point (equal
+pressures hold the arm near 0.85 rad of the logs), so the model's angle is
+shifted by one offset ``theta_log = theta_model + offset``, fitted (the mean
+residual over the pressurised plateaus) unless given.
+
+References
+----------
+Tondu 2014, Section 4; data: gkharish/pneumaticarm_dentification (``ident_data/``), converted to CSV.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._validate import validate_nonnegative, validate_positive
+from ..errors import DataError
+from ..models.mckibben import BAR
+
+__all__ = ["LOG_FILES", "DATA_ENV", "data_dir", "read_log", "settled_points", "all_settled_points",
+           "StaticComparison", "compare_static", "model_paths"]
+
+LOG_FILES = (
+    "simwithinitpres2step.csv", "simwithinitpres4step1.csv", "simwithinitpres6step1.csv",
+    "simwithinitpres8step1.csv", "simwithinitpres10step1.csv",
+    "compliancetestinitpres2step15.csv", "compliancetestinitpres3step15.csv",
+)
+"""The seven logs of the LAAS elbow."""
+DATA_ENV = "MCKIBBEN_LAAS_ELBOW_DATA"
+"""Environment variable naming the logs' folder (else ``shared/data/laas-elbow`` in the project or a folder above)."""
+COLUMNS = ("t_s", "p1_bar", "p2_bar", "theta_rad")
+VENTED_BAR = 0.05
+"""Both pressures below this (bar): the muscles are vented, the arm rests on its stop."""
+
+
+def data_dir(path=None) -> Path:
+    """The folder of the logs: ``path``, else ``$MCKIBBEN_LAAS_ELBOW_DATA``, else ``shared/data/laas-elbow`` in
+    the project's folder or the nearest folder above it that has one.
+
+    Raises
+    ------
+    DataError
+        If the folder does not exist.
+    """
+    if path is None and os.environ.get(DATA_ENV):
+        path = os.environ[DATA_ENV]
+    if path is not None:
+        p = Path(path)
+        if not p.is_dir():
+            raise DataError(f"`path` of the LAAS elbow logs must be a folder; got {str(p)!r}")
+        return p
+    root = Path(__file__).resolve().parents[3]
+    for folder in (root, *root.parents):
+        cand = folder / "shared" / "data" / "laas-elbow"
+        if cand.is_dir():
+            return cand
+    raise DataError(f"the LAAS elbow logs were not found: pass `path` or set ${DATA_ENV}")
+
+
+def read_log(csv) -> dict:
+    """The columns of one log (``t_s`` s, ``p1_bar``, ``p2_bar`` bar gauge, ``theta_rad`` rad) as arrays.
+
+    Lines starting with ``#`` are comments. Raises :class:`DataError` for a
+    missing file, other columns, non-finite values or fewer than 2 rows.
+    """
+    p = Path(csv)
+    try:
+        with p.open(encoding="utf-8") as fh:
+            lines = [ln for ln in fh if ln.strip() and not ln.startswith("#")]
+    except OSError as exc:
+        raise DataError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+    header = tuple(h.strip() for h in lines[0].split(",")) if lines else ()
+    if header != COLUMNS:
+        raise DataError(f"{p}: columns must be {', '.join(COLUMNS)}; got {', '.join(header) or 'none'}")
+    try:
+        data = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+    except ValueError as exc:
+        raise DataError(f"{p}: not a table of numbers ({exc})") from None
+    if data.shape[0] < 2 or data.shape[1] != len(COLUMNS) or not np.all(np.isfinite(data)):
+        raise DataError(f"{p}: needs at least 2 rows of {len(COLUMNS)} finite numbers; got shape {data.shape}")
+    return {name: data[:, i] for i, name in enumerate(COLUMNS)}
+
+
+def _plateaus(log: dict, tol_bar: float, min_s: float) -> list[tuple[int, int]]:
+    """``(start, stop)`` row ranges where both pressures stay within ``tol_bar`` of the plateau's start."""
+    p1, p2, t = log["p1_bar"], log["p2_bar"], log["t_s"]
+    edges = np.flatnonzero((np.abs(np.diff(p1)) > tol_bar) | (np.abs(np.diff(p2)) > tol_bar)) + 1
+    bounds = zip(np.r_[0, edges], np.r_[edges, t.size])
+    return [(int(a), int(b)) for a, b in bounds if t[b - 1] - t[a] >= min_s]
+
+
+def _driver(p1: np.ndarray, p2: np.ndarray) -> tuple[str, np.ndarray]:
+    """What the log steps: ``P0 = (P1 + P2) / 2`` where ``P1 - P2`` stays put over the pressurised plateaus,
+    else ``P1 - P2`` (bar)."""
+    on = (p1 > VENTED_BAR) | (p2 > VENTED_BAR)
+    diff = p1 - p2
+    if on.sum() >= 2 and np.ptp(diff[on]) < 0.2:
+        return "p0", 0.5 * (p1 + p2)
+    return "difference", diff
+
+
+def settled_points(csv, *, settle_s: float = 1.0, tol_bar: float = 0.05, min_plateau_s: float = 2.0) -> dict:
+    """The settled angle at the end of each pressure plateau of one log, tagged by branch.
+
+    Parameters
+    ----------
+    csv : path-like
+        A log (:func:`read_log`).
+    settle_s : float
+        The plateau's last seconds averaged for its settled angle, s.
+    tol_bar : float
+        A pressure change between samples larger than this (bar) starts a new plateau.
+    min_plateau_s : float
+        Shorter plateaus (transitions) are dropped, s.
+
+    Returns
+    -------
+    dict of arrays
+        ``file``, ``plateau`` (order), ``t_start_s``, ``t_end_s``, ``p1_bar``, ``p2_bar`` (plateau medians),
+        ``driver`` (``"difference"``: the log steps ``P1 - P2``; ``"p0"``: it steps ``P0``), ``x_bar`` (the
+        driver's value, bar), ``theta_rad`` (mean over the last ``settle_s``), ``theta_sd_rad`` and
+        ``branch``: ``"up"`` when the plateau was reached by raising the driver or by pressurising
+        from rest, ``"down"`` by lowering it, ``"vented"`` for both pressures under 0.05 bar.
+    """
+    settle_s = validate_positive("settle_s", settle_s, "s")
+    tol_bar = validate_positive("tol_bar", tol_bar, "bar")
+    min_plateau_s = validate_nonnegative("min_plateau_s", min_plateau_s, "s")
+    log = read_log(csv)
+    t, th = log["t_s"], log["theta_rad"]
+    spans = _plateaus(log, tol_bar, max(min_plateau_s, settle_s))
+    if not spans:
+        raise DataError(f"{csv}: no pressure plateau of at least {max(min_plateau_s, settle_s):g} s")
+    p1 = np.array([np.median(log["p1_bar"][a:b]) for a, b in spans])
+    p2 = np.array([np.median(log["p2_bar"][a:b]) for a, b in spans])
+    driver, x = _driver(p1, p2)
+    vented = (p1 < VENTED_BAR) & (p2 < VENTED_BAR)
+    branch = []
+    for i in range(len(spans)):
+        rising = i == 0 or vented[i - 1] or x[i] >= x[i - 1]
+        branch.append("vented" if vented[i] else ("up" if rising else "down"))
+    tails = [(th[a:b][t[a:b] >= t[b - 1] - settle_s]) for a, b in spans]
+    return {
+        "file": np.array([Path(csv).name] * len(spans)), "plateau": np.arange(len(spans)),
+        "t_start_s": t[[a for a, _ in spans]], "t_end_s": t[[b - 1 for _, b in spans]],
+        "p1_bar": p1, "p2_bar": p2, "driver": np.array([driver] * len(spans)), "x_bar": x,
+        "theta_rad": np.array([np.mean(s) for s in tails]), "theta_sd_rad": np.array([np.std(s) for s in tails]),
+        "branch": np.array(branch),
+    }
+
+
+def all_settled_points(path=None, files=LOG_FILES, **kw) -> dict:
+    """:func:`settled_points` of every log in the folder :func:`data_dir` finds, stacked."""
+    folder = data_dir(path)
+    tables = [settled_points(folder / f, **kw) for f in files]
+    return {k: np.concatenate([tb[k] for tb in tables]) for k in tables[0]}
+
+
+@dataclass(frozen=True)
+class StaticComparison:
+    """The model's static equilibria beside the logs' settled angles.
+
+    Attributes
+    ----------
+    points : dict of arrays
+        The measured plateaus (:func:`settled_points`) with ``model_theta_rad`` (the model's
+        ``equilibrium(p1, p2)`` in the logs' frame, rad) and ``error_rad`` (measured - model).
+    offset_rad : float
+        ``theta_log - theta_model``, rad.
+    rms_rad : dict
+        Model rms error per branch (``"up"``, ``"down"``) and per log kind (``"difference"``, ``"p0"``), rad,
+        over the pressurised plateaus.
+    hysteresis : dict of arrays
+        Per pressure pair visited on both branches of a log: ``file``, ``p1_bar``, ``p2_bar``,
+        ``up_rad``, ``down_rad``, ``up_minus_down_rad`` (negative: friction stops the way up short).
+    """
+
+    points: dict
+    offset_rad: float
+    rms_rad: dict
+    hysteresis: dict
+
+    @property
+    def mean_abs_hysteresis_rad(self) -> float:
+        """Mean ``|up - down|`` over the pairs, rad."""
+        h = self.hysteresis["up_minus_down_rad"]
+        return float(np.mean(np.abs(h))) if h.size else float("nan")
+
+
+def _hysteresis(points: dict, tol_bar: float) -> dict:
+    """Pairs of an up and a down plateau of one log at the same pressures (within ``tol_bar``)."""
+    rows = []
+    n = points["theta_rad"].size
+    for i in range(n):
+        if points["branch"][i] != "up":
+            continue
+        for k in range(n):
+            same = points["file"][k] == points["file"][i] and points["branch"][k] == "down"
+            if same and abs(points["p1_bar"][k] - points["p1_bar"][i]) <= tol_bar \
+                    and abs(points["p2_bar"][k] - points["p2_bar"][i]) <= tol_bar:
+                rows.append((points["file"][i], points["p1_bar"][i], points["p2_bar"][i],
+                             points["theta_rad"][i], points["theta_rad"][k]))
+    cols = list(zip(*rows)) if rows else [[]] * 5
+    out = {"file": np.array(cols[0], dtype=str)}
+    for name, col in zip(("p1_bar", "p2_bar", "up_rad", "down_rad"), cols[1:]):
+        out[name] = np.array(col, dtype=float)
+    out["up_minus_down_rad"] = out["up_rad"] - out["down_rad"]
+    return out
+
+
+def compare_static(points: dict, joint, *, theta_offset: float | None = None, tol_bar: float = 0.1
+                   ) -> StaticComparison:
+    """The model's ``joint.equilibrium(p1, p2)`` at the logs' plateau pressures, its error and the hysteresis.
+
+    Parameters
+    ----------
+    points : dict of arrays
+        From :func:`settled_points` or :func:`all_settled_points`.
+    joint : AntagonisticJoint
+        The model (e.g. ``load_joint_preset("laas-elbow").joint``).
+    theta_offset : float or None
+        ``theta_log - theta_model``, rad; None: the mean residual over the pressurised plateaus.
+    tol_bar : float
+        Pressures equal within this (bar) pair an up and a down plateau.
+
+    References
+    ----------
+    Tondu 2014, Section 4 (the static equilibrium of the antagonistic joint).
+    """
+    on = points["branch"] != "vented"
+    if not np.any(on):
+        raise DataError("`points` has no pressurised plateau to compare")
+    model = joint.static_map(points["p1_bar"] * BAR, points["p2_bar"] * BAR)
+    offset = float(np.mean(points["theta_rad"][on] - model[on])) if theta_offset is None else float(theta_offset)
+    table = dict(points, model_theta_rad=model + offset, error_rad=points["theta_rad"] - model - offset)
+    rms = {}
+    for key, sel in (("up", points["branch"] == "up"), ("down", points["branch"] == "down"),
+                     ("difference", on & (points["driver"] == "difference")), ("p0", on & (points["driver"] == "p0"))):
+        rms[key] = float(np.sqrt(np.mean(table["error_rad"][sel] ** 2))) if np.any(sel) else float("nan")
+    return StaticComparison(points=table, offset_rad=offset, rms_rad=rms,
+                            hysteresis=_hysteresis(points, validate_positive("tol_bar", tol_bar, "bar")))
+
+
+def model_paths(points: dict, joint, offset_rad: float, n: int = 30) -> dict:
+    """The model's equilibrium along each log's pressure path (straight lines between its plateaus), in the
+    logs' frame: ``file``, ``driver``, ``x_bar``, ``p1_bar``, ``p2_bar``, ``theta_rad`` (rad)."""
+    parts = []
+    for name in dict.fromkeys(points["file"]):
+        sel = (points["file"] == name) & (points["branch"] != "vented")
+        p1, p2 = points["p1_bar"][sel], points["p2_bar"][sel]
+        if p1.size < 2:
+            continue
+        w = np.linspace(0.0, 1.0, n)
+        q1 = np.concatenate([a + w * (b - a) for a, b in zip(p1[:-1], p1[1:])])
+        q2 = np.concatenate([a + w * (b - a) for a, b in zip(p2[:-1], p2[1:])])
+        driver = points["driver"][sel][0]
+        x = 0.5 * (q1 + q2) if driver == "p0" else q1 - q2
+        parts.append({"file": np.full(q1.size, name), "driver": np.full(q1.size, driver), "x_bar": x,
+                      "p1_bar": q1, "p2_bar": q2,
+                      "theta_rad": joint.static_map(q1 * BAR, q2 * BAR) + offset_rad})
+    if not parts:
+        raise DataError("`points` has no log with two pressurised plateaus")
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

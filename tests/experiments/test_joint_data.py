@@ -1,0 +1,128 @@
+"""Settled angles of the LAAS elbow's logs, the model beside them, and the figure.
+
+Uses tests/data/laas_elbow_excerpt.csv (every 50th row of shared/data/laas-elbow/simwithinitpres4step1.csv,
+its source named in its header) and synthetic logs whose plateaus are known by construction.
+"""
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mckibben.errors import DataError, ParameterError
+from mckibben.experiments.joint_data import (
+    compare_static, data_dir, model_paths, read_log, settled_points,
+)
+from mckibben.models.joint_presets import load_joint_preset
+from mckibben.models.mckibben import BAR
+from mckibben.report.joint_data import figure_static_map
+
+EXCERPT = Path(__file__).resolve().parents[1] / "data" / "laas_elbow_excerpt.csv"
+
+
+def _synthetic(path, plateaus, *, dt=0.01, seconds=5.0, tau=0.3):
+    """A log whose angle settles exponentially (time constant tau, s) to each plateau's target."""
+    rows, t, th = [], 0.0, 0.0
+    for p1, p2, target in plateaus:
+        for _ in range(int(round(seconds / dt))):
+            th += (target - th) * (1.0 - np.exp(-dt / tau))
+            rows.append((t, p1, p2, th))
+            t += dt
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t_s", "p1_bar", "p2_bar", "theta_rad"])
+        w.writerows(rows)
+    return path
+
+
+def test_synthetic_plateaus_branches_and_settled_angles(tmp_path):
+    plan = [(0.0, 0.0, -0.01), (1.0, 3.0, 0.3), (3.0, 1.0, 1.2), (2.0, 2.0, 0.8), (1.0, 3.0, 0.35), (0.0, 0.0, 0.0)]
+    pts = settled_points(_synthetic(tmp_path / "s.csv", plan), settle_s=0.5)
+    assert list(pts["branch"]) == ["vented", "up", "up", "down", "down", "vented"]
+    assert np.allclose(pts["p1_bar"], [p[0] for p in plan]) and np.allclose(pts["p2_bar"], [p[1] for p in plan])
+    # after 5 s = 16 time constants the angle is at its target to within 1e-6 of each step
+    assert np.allclose(pts["theta_rad"], [p[2] for p in plan], atol=1e-5)
+    assert set(pts["driver"]) == {"difference"} and np.allclose(pts["x_bar"], [0, -2, 2, 0, -2, 0])
+    assert np.allclose(pts["t_start_s"], np.arange(6) * 5.0, atol=0.011)
+
+
+def test_a_compliance_log_is_driven_by_p0(tmp_path):
+    plan = [(0.0, 0.0, 0.0), (1.0, 2.0, 0.3), (2.5, 3.5, 0.8), (1.0, 2.0, 0.37)]
+    pts = settled_points(_synthetic(tmp_path / "c.csv", plan))
+    assert set(pts["driver"]) == {"p0"} and np.allclose(pts["x_bar"], [0.0, 1.5, 3.0, 1.5])
+    assert list(pts["branch"]) == ["vented", "up", "up", "down"]
+
+
+def test_the_excerpt_of_a_real_log():
+    log = read_log(EXCERPT)
+    assert log["t_s"].size <= 200
+    pts = settled_points(EXCERPT, settle_s=1.0)
+    assert list(pts["branch"]) == ["vented", "up", "up", "down", "vented"]
+    assert np.allclose(pts["p1_bar"], [0.0, 1.1, 2.1, 1.1, 0.0], atol=0.05)
+    assert np.allclose(pts["p2_bar"], [0.0, 3.1, 2.1, 3.1, 0.0], atol=0.05)
+    # the settled angle: the mean of the plateau's samples in its last second, read here from the raw rows
+    for i in range(5):
+        a, b = pts["t_start_s"][i], pts["t_end_s"][i]
+        sel = (log["t_s"] >= b - 1.0) & (log["t_s"] <= b) & (log["t_s"] >= a)
+        assert pts["theta_rad"][i] == pytest.approx(np.mean(log["theta_rad"][sel]))
+    # the README's static hysteresis: the way back settles 0.03-0.07 rad above the way up
+    c = compare_static(pts, load_joint_preset("laas-elbow").joint)
+    (h,) = c.hysteresis["up_minus_down_rad"]
+    assert -0.07 <= h <= -0.03
+    assert c.mean_abs_hysteresis_rad == pytest.approx(-h)
+
+
+def test_compare_static_against_the_model():
+    j = load_joint_preset("laas-elbow").joint
+    pts = settled_points(EXCERPT, settle_s=1.0)
+    c = compare_static(pts, j)
+    on = pts["branch"] != "vented"
+    expected = np.array([j.equilibrium(p1 * BAR, p2 * BAR) for p1, p2 in zip(pts["p1_bar"], pts["p2_bar"])])
+    assert np.allclose(c.points["model_theta_rad"], expected + c.offset_rad)
+    assert np.mean(c.points["error_rad"][on]) == pytest.approx(0.0, abs=1e-12)  # the fitted offset
+    up = on & (pts["branch"] == "up")
+    assert c.rms_rad["up"] == pytest.approx(np.sqrt(np.mean(c.points["error_rad"][up] ** 2)))
+    assert np.isnan(c.rms_rad["p0"])  # no compliance log in the excerpt
+    fixed = compare_static(pts, j, theta_offset=0.9)
+    assert fixed.offset_rad == 0.9
+    assert np.allclose(fixed.points["error_rad"], pts["theta_rad"] - expected - 0.9)
+    # the model is near the data within its rough hand choice (the README's hysteresis is ~0.05 rad)
+    assert c.rms_rad["difference"] < 0.1
+
+
+def test_the_figure_and_its_csv(tmp_path):
+    j = load_joint_preset("laas-elbow").joint
+    c = compare_static(settled_points(EXCERPT), j)
+    model = model_paths(c.points, j, c.offset_rad, n=10)
+    assert model["theta_rad"].size == 2 * 10  # two legs between three pressurised plateaus
+    assert np.allclose(model["theta_rad"][0], c.points["model_theta_rad"][1])
+    png = figure_static_map(c.points, model, tmp_path / "map.png", note="test")
+    assert png.stat().st_size > 1000
+    with open(png.with_suffix(".csv")) as fh:
+        rows = list(csv.DictReader(fh))
+    series = {r["series"] for r in rows}
+    assert series == {"model", "measured_up", "measured_down"}
+    assert sum(r["series"] == "measured_up" for r in rows) == 2
+
+
+def test_refusals(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,p\n0,1\n")
+    with pytest.raises(DataError, match="columns"):
+        read_log(bad)
+    with pytest.raises(DataError, match="cannot be read"):
+        read_log(tmp_path / "none.csv")
+    with pytest.raises(DataError, match="path"):
+        data_dir(tmp_path / "nowhere")
+    with pytest.raises(ParameterError, match="settle_s"):
+        settled_points(EXCERPT, settle_s=0.0)
+    with pytest.raises(DataError, match="plateau"):
+        settled_points(EXCERPT, min_plateau_s=1000.0)
+    with pytest.raises(ParameterError, match="model_points"):
+        figure_static_map(settled_points(EXCERPT), {}, tmp_path / "x.png")
+
+
+def test_data_dir_from_the_environment(tmp_path, monkeypatch):
+    monkeypatch.setenv("MCKIBBEN_LAAS_ELBOW_DATA", str(tmp_path))
+    assert data_dir() == tmp_path
