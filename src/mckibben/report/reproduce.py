@@ -16,6 +16,7 @@ from ..experiments import stability as stab
 from ..experiments import twin as etwin
 from ..models.presets import load_preset
 from .figures import plot_near_bound, plot_panel, plot_stability_map, plot_twin_steps
+from .joint import joint_section
 from .paper import experiments_section, fig1_verdicts, static_verdicts, verdict_table, write_html
 
 __all__ = ["reproduce"]
@@ -29,7 +30,7 @@ class _Progress:
     into the next section's share.
     """
 
-    SECTIONS = {"fig1": 4, "stability": 3, "twin": 2, "experiments": 4}
+    SECTIONS = {"fig1": 4, "stability": 3, "twin": 2, "experiments": 4, "joint": 2}
 
     def __init__(self, *, enabled: bool) -> None:
         self.total = sum(self.SECTIONS.values())
@@ -375,7 +376,8 @@ def _write_verdicts_csv(verdicts, path: Path) -> None:
 def reproduce(out_dir, *, progress: bool = True) -> Path:
     """Compute every reproduced figure into ``out_dir``; returns the path of ``report.md``.
 
-    Beside it: each figure as PNG with its data as CSV, ``report.html``, and
+    The antagonistic joint's section (:mod:`mckibben.report.joint`) comes last. Beside the report: each
+    figure as PNG with its data as CSV, ``report.html``, and
     ``paper_vs_ours.csv`` (columns claim, figure, paper, ours, verdict, why),
     the table the documentation's "paper vs ours" page is rendered from.
     """
@@ -390,7 +392,9 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
     twin_lines = _twin_section(out, bar)
     bar.section("experiments")
     exp_lines, verdicts = experiments_section(out, bar)
-    verdicts = fig1_verdicts(panels) + static_verdicts(numbers, claims_hold) + verdicts
+    bar.section("joint")
+    joint_lines, joint_rows = joint_section(out, bar)
+    verdicts = fig1_verdicts(panels) + static_verdicts(numbers, claims_hold) + verdicts + joint_rows
     _write_verdicts_csv(verdicts, out / "paper_vs_ours.csv")
     bar.close()
     elapsed = time.perf_counter() - start
@@ -399,6 +403,7 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
     lines += stability_lines
     lines += twin_lines
     lines += exp_lines
+    lines += joint_lines
     lines += [f"Run time of the whole `reproduce`: {elapsed:.1f} s.", ""]
     report = out / "report.md"
     text = "\n".join(lines)

@@ -1,0 +1,408 @@
+"""The report's "Antagonistic joint" section: figures, their data and tables as CSV, and the markdown.
+
+Runs the scenarios of :mod:`mckibben.experiments.joint` on the joint twin
+and writes, per scenario, a PNG with the drawn data beside it as CSV (same
+stem) and a table of the measured numbers as CSV (``*_table.csv``); returns
+the section's markdown lines and its row of the paper-vs-ours table. The
+paper only announces the joint (Tondu 2014, Section 2.2 and the
+conclusion): it has no joint figure and no joint number, so every figure
+here says "not a figure of the paper" and nothing is judged against it.
+
+Angles in rad, torques in N m, stiffness in N m/rad, pressures in bar,
+gains ``k_I`` in bar/(rad s).
+
+References
+----------
+Tondu 2014, Section 4 (the antagonistic actuator as the next step); Section 3.2, Figs. 6-10 (the
+single-muscle experiments these scenarios mirror).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .._io import write_csv
+from ..experiments import joint as ej
+from .figures import _legend_outside, _save_with_data, _stack, _subplots
+from .paper import NO_DATA, Verdict
+
+__all__ = [
+    "JOINT_STEMS",
+    "run_joint_experiments",
+    "plot_joint_steps",
+    "plot_joint_sines",
+    "plot_joint_perturbation",
+    "plot_joint_stiffness",
+    "write_joint_tables",
+    "joint_lines",
+    "joint_verdicts",
+    "joint_section",
+]
+
+JOINT_STEMS = ("joint_steps", "joint_sines", "joint_perturbation", "joint_stiffness")
+"""File stems of the section's figures (each ``.png`` with its ``.csv``; the tables ``<stem>_table.csv``)."""
+_NOT_PAPER = "(not a figure of the paper)"
+_EVERY = 10
+"""Every 10th output sample (10 ms) goes to a figure's CSV."""
+
+
+def run_joint_experiments(progress=None) -> dict:
+    """Every scenario of the section, with the gain tuned first: a dict of the experiments' data.
+
+    Keys: ``tuning`` (:class:`~mckibben.experiments.joint.GainTuning`), ``steps``, ``sines``,
+    ``perturbation``, ``stiffness``. ``progress``: an optional callable given each stage's name.
+    """
+    say = progress or (lambda text: None)
+    say("joint: gain")
+    tuning = ej.tune_joint_gain()
+    k = tuning.k_bar
+    say("joint: steps")
+    steps = ej.step_experiment(k_bar=k)
+    say("joint: sinusoids")
+    sines = ej.sine_experiment(k_bar=k)
+    say("joint: perturbation")
+    pert = ej.perturbation_experiment(k_bar=k)
+    say("joint: stiffness")
+    stiff = ej.stiffness_experiment(k_bar=k)
+    return {"tuning": tuning, "steps": steps, "sines": sines, "perturbation": pert, "stiffness": stiff}
+
+
+def _title(ax, text: str) -> None:
+    ax.set_title(f"{text} {_NOT_PAPER}", fontsize=9.5)
+
+
+def plot_joint_steps(runs, path) -> Path:
+    """The steps of :func:`~mckibben.experiments.joint.step_experiment`: one panel per step size, a curve
+    per load (angle in rad against time in s); PNG and its data as CSV."""
+    sizes = list(dict.fromkeys(r.step for r in runs))
+    fig, axes = _subplots(len(sizes), 1, figsize=(8, 2.8 * len(sizes)), sharex=True, squeeze=False)
+    parts = []
+    for ax, step in zip(axes[:, 0], sizes):
+        mine = [r for r in runs if r.step == step]
+        for i, r in enumerate(mine):
+            res = r.result
+            ax.plot(res.t, res.x, color=f"C{i}", label=f"{r.load_kg:g} kg")
+            parts.append(_trace(res, step_low_rad=step[0], step_high_rad=step[1], load_kg=r.load_kg))
+        ax.plot(mine[0].result.t, mine[0].result.x_ref, "k--", lw=0.8, label="theta_d")
+        ax.set_ylabel("angle theta (rad)")
+        ax.grid(alpha=0.3)
+        _legend_outside(ax)
+        _title(ax, f"Joint twin: step {step[0]:g} -> {step[1]:g} -> {step[0]:g} rad, k_I = {mine[0].k_bar:.2f} "
+                   "bar/(rad s)")
+    axes[-1, 0].set_xlabel("time (s)")
+    return _save_with_data(fig, _stack(parts), path)
+
+
+def _trace(res, **const) -> dict:
+    """Every :data:`_EVERY`-th sample of a run as columns (time s, angle and reference rad), with constants."""
+    sl = slice(None, None, _EVERY)
+    n = res.t[sl].size
+    cols = {k: np.full(n, v, dtype=float) for k, v in const.items()}
+    cols.update({"t_s": res.t[sl], "theta_rad": res.x[sl], "theta_d_rad": res.x_ref[sl]})
+    return cols
+
+
+def plot_joint_sines(runs, path) -> Path:
+    """Sinusoid tracking: one panel per frequency (angle and reference, rad, against time, s); PNG and CSV."""
+    fig, axes = _subplots(len(runs), 1, figsize=(8, 2.4 * len(runs)), squeeze=False)
+    parts = []
+    for ax, r in zip(axes[:, 0], runs):
+        res = r.result
+        ax.plot(res.t, res.x_ref, "k--", lw=0.8, label="theta_d")
+        ax.plot(res.t, res.x, color="C0", label="theta")
+        ax.axvline(r.t_hold_s + 1.0 / r.frequency_hz, color="0.6", lw=0.8, label="analysed from")
+        ax.set_ylabel("angle (rad)")
+        ax.set_xlabel("time (s)")
+        ax.grid(alpha=0.3)
+        _legend_outside(ax)
+        _title(ax, f"Joint twin: tracking at {r.frequency_hz:g} Hz, {r.load_kg:g} kg: gain {r.gain:.2f}, "
+                   f"lag {r.phase_lag_deg:.0f} deg")
+        parts.append(_trace(res, frequency_hz=r.frequency_hz, load_kg=r.load_kg))
+    return _save_with_data(fig, _stack(parts), path)
+
+
+def plot_joint_perturbation(p, path) -> Path:
+    """The torque caught and released: angle (rad) and the hand's torque (N m) against time (s); PNG and CSV."""
+    fig, (ax1, ax2) = _subplots(2, 1, figsize=(8, 5), sharex=True, height_ratios=(3, 1.4))
+    res = p.result
+    ax1.plot(res.t, res.x, label="theta")
+    ax1.plot(res.t, res.x_ref, "k--", lw=0.8, label="theta_d")
+    ax1.axhline(p.theta_rad + p.open_loop_deflection_rad, color="C3", ls=":", lw=1.0,
+                label="open loop, static")
+    for ax in (ax1, ax2):
+        ax.axvspan(*p.hold, color="C1", alpha=0.15)
+        ax.grid(alpha=0.3)
+    held = np.where((res.t >= p.hold[0]) & (res.t < p.hold[1]), p.torque_Nm, 0.0)
+    ax2.plot(res.t, held, color="C1")
+    ax1.set_ylabel("angle (rad)")
+    ax2.set_ylabel("hand torque (N m)")
+    ax2.set_xlabel("time (s)")
+    _legend_outside(ax1)
+    _title(ax1, f"Joint twin: {p.torque_Nm:g} N m held {p.hold[0]:g}-{p.hold[1]:g} s at {p.theta_rad:g} rad, "
+                f"k_I = {p.k_bar:.2f} bar/(rad s)")
+    cols = _trace(res)
+    cols["torque_Nm"] = held[::_EVERY]
+    return _save_with_data(fig, cols, path)
+
+
+def plot_joint_stiffness(rows, path) -> Path:
+    """Left: angle (rad) against the ramp's torque (N m), open and closed loop, per ``P0``; right: stiffness
+    (N m/rad) against ``P0`` (bar), closed form, open loop and closed loop (apparent). PNG and CSV."""
+    fig, (ax1, ax2) = _subplots(1, 2, figsize=(10, 4))
+    parts = []
+    for i, r in enumerate(rows):
+        ax1.plot(r.torque, r.open_loop.x, color=f"C{i}", label=f"{r.p0_bar:g} bar, open loop")
+        ax1.plot(r.torque, r.closed_loop.x, color=f"C{i}", ls="--", lw=0.9, label=f"{r.p0_bar:g} bar, closed loop")
+        sl = slice(None, None, _EVERY)
+        parts.append({"p0_bar": np.full(r.torque[sl].size, r.p0_bar), "t_s": r.open_loop.t[sl],
+                      "torque_Nm": r.torque[sl], "theta_open_loop_rad": r.open_loop.x[sl],
+                      "theta_closed_loop_rad": r.closed_loop.x[sl]})
+    ax1.set_xlabel("external torque (N m)")
+    ax1.set_ylabel("angle (rad)")
+    ax1.grid(alpha=0.3)
+    ax1.legend(fontsize=6.5)
+    _title(ax1, "Joint twin: slow torque ramp")
+    p0 = [r.p0_bar for r in rows]
+    ax2.plot(p0, [r.closed_form_Nm_per_rad for r in rows], "k-", label="closed form 2 K2 P0 + G")
+    ax2.plot(p0, [r.open_loop_Nm_per_rad for r in rows], "o", label="open loop, measured")
+    ax2.plot(p0, [r.closed_loop_apparent_Nm_per_rad for r in rows], "s", label="closed loop, apparent at ramp end")
+    ax2.set_xlabel("P0 (bar)")
+    ax2.set_ylabel("stiffness (N m/rad)")
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=7)
+    _title(ax2, "Stiffness against co-contraction")
+    return _save_with_data(fig, _stack(parts), path)
+
+
+def _cell(v):
+    """A table cell: None (not measured) as an empty string, the rest unchanged."""
+    return "" if v is None else v
+
+
+def _step_table(runs) -> dict:
+    rows = [(r, name, seg) for r in runs for name, seg in (("rise", r.rise), ("fall", r.fall))]
+    return {
+        "step_low_rad": [r.step[0] for r, _, _ in rows], "step_high_rad": [r.step[1] for r, _, _ in rows],
+        "load_kg": [r.load_kg for r, _, _ in rows], "segment": [n for _, n, _ in rows],
+        "k_bar_per_rad_s": [r.k_bar for r, _, _ in rows],
+        "overshoot_pct": [s.overshoot_pct for _, _, s in rows], "t95_s": [_cell(s.t95_s) for _, _, s in rows],
+        "steady_error_rad": [s.steady_state_error_m for _, _, s in rows],
+        "settled": [str(bool(s.settled)) for _, _, s in rows],
+        "encoder_resolution_rad": [r.resolution_rad for r, _, _ in rows],
+    }
+
+
+def _sine_table(runs) -> dict:
+    return {
+        "frequency_hz": [r.frequency_hz for r in runs], "load_kg": [r.load_kg for r in runs],
+        "k_bar_per_rad_s": [r.k_bar for r in runs], "amplitude_rad": [r.amplitude_rad for r in runs],
+        "max_abs_error_rad": [r.max_abs_error_rad for r in runs], "rms_error_rad": [r.rms_error_rad for r in runs],
+        "gain": [r.gain for r in runs], "phase_lag_deg": [r.phase_lag_deg for r in runs],
+    }
+
+
+def _perturbation_table(p) -> dict:
+    return {
+        "theta_rad": [p.theta_rad], "torque_Nm": [p.torque_Nm], "hold_start_s": [p.hold[0]],
+        "hold_end_s": [p.hold[1]], "load_kg": [p.load_kg], "k_bar_per_rad_s": [p.k_bar], "p0_bar": [p.p0_bar],
+        "open_loop_deflection_rad": [p.open_loop_deflection_rad], "peak_held_rad": [p.peak_held_rad],
+        "peak_after_release_rad": [p.peak_after_release_rad], "recovery_held_s": [_cell(p.recovery_held_s)],
+        "recovery_release_s": [_cell(p.recovery_release_s)], "recovery_band_rad": [ej.RECOVERY_BAND_RAD],
+        "stable": [str(p.stable)],
+    }
+
+
+def _stiffness_table(rows) -> dict:
+    return {
+        "p0_bar": [r.p0_bar for r in rows], "torque_max_Nm": [r.torque_max_Nm for r in rows],
+        "friction_torque_Nm": [r.friction_torque_Nm for r in rows],
+        "closed_form_Nm_per_rad": [r.closed_form_Nm_per_rad for r in rows],
+        "open_loop_Nm_per_rad": [r.open_loop_Nm_per_rad for r in rows],
+        "open_loop_error": [r.open_loop_error for r in rows],
+        "closed_loop_deviation_rad": [r.closed_loop_deviation_rad for r in rows],
+        "closed_loop_apparent_Nm_per_rad": [r.closed_loop_apparent_Nm_per_rad for r in rows],
+        "closed_loop_steady_rad": [r.closed_loop_steady_rad for r in rows],
+    }
+
+
+def write_joint_tables(data: dict, out) -> list[Path]:
+    """Each scenario's table as ``<stem>_table.csv`` in ``out`` (units in the column names); returns the paths."""
+    out = Path(out)
+    tables = {"joint_steps": _step_table(data["steps"]), "joint_sines": _sine_table(data["sines"]),
+              "joint_perturbation": _perturbation_table(data["perturbation"]),
+              "joint_stiffness": _stiffness_table(data["stiffness"])}
+    return [write_csv(cols, out / f"{stem}_table.csv") for stem, cols in tables.items()]
+
+
+def _draw(data: dict, out: Path) -> None:
+    plot_joint_steps(data["steps"], out / "joint_steps.png")
+    plot_joint_sines(data["sines"], out / "joint_sines.png")
+    plot_joint_perturbation(data["perturbation"], out / "joint_perturbation.png")
+    plot_joint_stiffness(data["stiffness"], out / "joint_stiffness.png")
+
+
+def joint_section(out, bar=None) -> tuple[list[str], list[Verdict]]:
+    """Run the joint's scenarios, write their figures and tables into ``out``; return the markdown lines and
+    the section's row of the paper-vs-ours table. ``bar``: the reproduce progress bar (or None)."""
+    say = bar.set_postfix_str if bar is not None else None
+    data = run_joint_experiments(say)
+    if bar is not None:
+        bar.update()
+    out = Path(out)
+    _draw(data, out)
+    write_joint_tables(data, out)
+    if bar is not None:
+        bar.update()
+    return joint_lines(data), joint_verdicts(data)
+
+
+def joint_verdicts(data: dict) -> list[Verdict]:
+    """The one row of the paper-vs-ours table: the paper announces the joint and reports nothing on it."""
+    rows = data["stiffness"]
+    ours = (f"twin predictions only: k_I = {data['tuning'].k_bar:.2f} bar/(rad s); open-loop stiffness "
+            f"{rows[0].open_loop_Nm_per_rad:.2f} to {rows[-1].open_loop_Nm_per_rad:.2f} N m/rad over P0 = "
+            f"{rows[0].p0_bar:g} to {rows[-1].p0_bar:g} bar")
+    return [Verdict("Extension to a pair of antagonistic muscles (double effect)", "Conclusion",
+                    "announced as the next step; no experiment, no number", ours, NO_DATA,
+                    "the paper has no joint data to compare with")]
+
+
+def _f(v, digits: int = 3, scale: float = 1.0) -> str:
+    return "-" if v is None else f"{v * scale:.{digits}f}"
+
+
+def joint_lines(data: dict) -> list[str]:
+    """The markdown of the "Antagonistic joint" section from the experiments' data (see :func:`joint_section`)."""
+    return (_intro_lines(data["tuning"]) + _step_lines(data["steps"]) + _sine_lines(data["sines"])
+            + _perturbation_lines(data["perturbation"]) + _stiffness_lines(data["stiffness"]) + _assumption_lines())
+
+
+def _intro_lines(tuning) -> list[str]:
+    return [
+        "## Antagonistic joint (a prediction: the paper has no joint data)",
+        "",
+        "The paper ends by announcing the next step, \"a pair of antagonistic artificial muscles\" as a "
+        "double-effect actuator; it reports no joint experiment and no joint number. Everything in this "
+        "section is therefore a prediction of our model, on the joint twin, and nothing in it is judged "
+        "against the paper.",
+        "",
+        f"The twin: {ej.TWIN_SOURCE}. Sampled single integral action on the pressure difference, "
+        f"dP = k_I int (theta_d - theta) dt, P1 = P0 + dP, P2 = P0 - dP (clipped to [0, 5] bar), period "
+        f"{ej.CONTROL_PERIOD_S * 1e3:g} ms, no lag of its own (the pneumatic chains are the lag), P0 = 2 bar "
+        "unless said.",
+        "",
+        f"The gain, tuned as on the single-muscle twin (fastest 95 % time on the +-0.2 rad step at no load "
+        f"with at most {ej.OVERSHOOT_LIMIT_PCT:g} % overshoot, still so at {ej.GAIN_MARGIN:g}x the gain): "
+        f"k_I = {tuning.k_bar:.2f} bar/(rad s) (t95 {_f(tuning.t95_s, 2)} s, overshoot "
+        f"{tuning.overshoot_pct:.2f} %), used in every run below.",
+        "",
+    ]
+
+
+def _step_lines(runs) -> list[str]:
+    lines = [
+        "### Steps of +-0.2 and +-0.5 rad under load",
+        "",
+        "![joint steps](joint_steps.png)",
+        "",
+        "Up at 1 s, back down 8 s later; metrics per segment (t95 from the segment's start; steady error "
+        f"at its end; encoder resolution {runs[0].resolution_rad * 1e3:.2f} mrad). Data: `joint_steps.csv`, "
+        "table `joint_steps_table.csv`.",
+        "",
+        "| step (rad) | load (kg) | segment | overshoot (%) | t95 (s) | steady error (mrad) | settled |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in runs:
+        for name, s in (("up", r.rise), ("down", r.fall)):
+            lines.append(f"| {r.step[0]:g} <-> {r.step[1]:g} | {r.load_kg:g} | {name} | {s.overshoot_pct:.2f} | "
+                         f"{_f(s.t95_s, 2)} | {s.steady_state_error_m * 1e3:+.2f} | {'yes' if s.settled else 'no'} |")
+    worst = max(abs(s.steady_state_error_m) for r in runs for s in (r.rise, r.fall))
+    lines += ["", f"Both directions are driven (double effect): unlike the single muscle, the way down is "
+              f"closed-loop too. Largest steady error {worst * 1e3:.2f} mrad, "
+              f"{worst / runs[0].resolution_rad:.1f} encoder counts.", ""]
+    return lines
+
+
+def _sine_lines(runs) -> list[str]:
+    lines = [
+        "### Sinusoid tracking",
+        "",
+        "![joint sinusoids](joint_sines.png)",
+        "",
+        f"theta_d = {runs[0].offset_rad:g} + {runs[0].amplitude_rad:g} sin(2 pi f t) rad after a 1 s hold, "
+        "three periods, analysed after the first. Gain and lag of theta at f by least squares. "
+        "Data: `joint_sines.csv`, table `joint_sines_table.csv`.",
+        "",
+        "| f (Hz) | load (kg) | max abs error (rad) | rms error (rad) | gain | phase lag (deg) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in runs:
+        lines.append(f"| {r.frequency_hz:g} | {r.load_kg:g} | {r.max_abs_error_rad:.3f} | {r.rms_error_rad:.3f} | "
+                     f"{r.gain:.3f} | {r.phase_lag_deg:.0f} |")
+    lines += ["", "The integral action alone, at the gain that steps without overshoot, is a low-pass loop: "
+              "its bandwidth lies well below 0.5 Hz, so the faster sinusoids are tracked with a small gain "
+              "and a large lag. (The paper retunes its gain for tracking; we keep the step gain here.)", ""]
+    return lines
+
+
+def _perturbation_lines(p) -> list[str]:
+    return [
+        "### A torque caught and released",
+        "",
+        "![joint perturbation](joint_perturbation.png)",
+        "",
+        f"Holding {p.theta_rad:g} rad, a hand applies {p.torque_Nm:g} N m from {p.hold[0]:g} to {p.hold[1]:g} s. "
+        f"Without control the joint would give {abs(p.open_loop_deflection_rad):.3f} rad (torque over the "
+        f"closed-form stiffness at the holding pressures); with it the peak deviation is {p.peak_held_rad:.3f} rad "
+        f"while held and {p.peak_after_release_rad:.3f} rad after the release. Back within "
+        f"{ej.RECOVERY_BAND_RAD * 1e3:g} mrad: {_f(p.recovery_held_s, 2)} s after the catch (`-`: not before the "
+        f"release), {_f(p.recovery_release_s, 2)} s after the release. Stable: {'yes' if p.stable else 'no'}. "
+        "Data: `joint_perturbation.csv`, table `joint_perturbation_table.csv`.",
+        "",
+    ]
+
+
+def _stiffness_lines(rows) -> list[str]:
+    lines = [
+        "### Stiffness against the co-contraction pressure",
+        "",
+        "![joint stiffness](joint_stiffness.png)",
+        "",
+        "A slow external torque ramp at theta_d = 0 (from 1 s, over 5 s, to the sleeves' static friction "
+        "torque plus 0.3 N m, then held 10 s). Open loop (both muscles held at P0) the stiffness is the "
+        "inverse slope of theta against the torque while the link slides; the closed form is "
+        "S = 2 K2 P0 + G at theta = 0. Closed loop the integral action's steady stiffness is infinite in "
+        "theory; we report the apparent stiffness at the end of the ramp (torque over deviation) and what "
+        "is left after the hold. Data: `joint_stiffness.csv`, table `joint_stiffness_table.csv`.",
+        "",
+        "| P0 (bar) | ramp to (N m) | friction torque (N m) | closed form (N m/rad) | open loop (N m/rad) | "
+        "difference | closed loop, apparent (N m/rad) | closed loop, after the hold (mrad) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(f"| {r.p0_bar:g} | {r.torque_max_Nm:.3f} | {r.friction_torque_Nm:.3f} | "
+                     f"{r.closed_form_Nm_per_rad:.3f} | {r.open_loop_Nm_per_rad:.3f} | {r.open_loop_error * 100:+.2f} % | "
+                     f"{r.closed_loop_apparent_Nm_per_rad:.1f} | {r.closed_loop_steady_rad * 1e3:.2f} |")
+    lines += ["", "The sleeves' stiction holds the closed-loop link until the pressures have turned the static "
+              "torque through twice the friction torque, which scales with P0: the higher P0, the longer the "
+              "integral takes to bring the angle back.", ""]
+    return lines
+
+
+def _assumption_lines() -> list[str]:
+    return [
+        "### What is modelled and what is assumed",
+        "",
+        "- Modelled: two Tondu-Lopez muscles on a pulley (force quadratic in the contraction), gravity on the "
+        "link and its load, joint viscous friction, sleeve friction per muscle scaled by its own pressure "
+        "(Eq. (6) form, with true stiction), per muscle the single-muscle twin's pneumatic chain (I/P converter "
+        "lag, orifice filling the varying volume), inelastic stops, a quantising encoder, a sampled controller.",
+        "- Assumed (no source): the link's mass, centre of mass and viscous friction, the stops, the sleeve "
+        "friction ratios, the encoder, and that the elbow's pneumatics equal the single-muscle rig's.",
+        "- Not modelled: the real elbow's static hysteresis beyond what stiction gives, muscle-to-muscle "
+        "differences, valve dead-zones, cable or pulley compliance.",
+        "- No number here can be checked against the paper; none is.",
+        "",
+    ]
