@@ -53,7 +53,8 @@ class _Progress:
         self._bar.set_postfix_str(text)
 
     def close(self) -> None:
-        """Complete the last section and close the bar."""
+        """Complete the last section (and any section never started) and close the bar."""
+        self._end = self.total
         self.update(self._end - self.n)
         self._bar.close()
 

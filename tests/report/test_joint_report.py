@@ -1,0 +1,104 @@
+"""The report's "Antagonistic joint" section: figures with their data, tables, markdown, the reproduce hook."""
+
+import csv
+import importlib
+import re
+
+import pytest
+
+from mckibben.experiments import joint as ej
+from mckibben.report import joint as rj
+from mckibben.report.paper import NO_DATA
+
+rep = importlib.import_module("mckibben.report.reproduce")
+
+
+@pytest.fixture(scope="module")
+def section(tmp_path_factory):
+    """The whole section, run once (about 2 s): its folder, lines, verdicts and the figures drawn."""
+    out = tmp_path_factory.mktemp("joint")
+    drawn = []
+    real = rj._save_with_data
+
+    def spy(fig, columns, path):
+        drawn.append(fig)
+        return real(fig, columns, path)
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(rj, "_save_with_data", spy)
+    try:
+        lines, verdicts = rj.joint_section(out)
+    finally:
+        mp.undo()
+    return out, lines, verdicts, drawn
+
+
+def _rows(path):
+    with path.open() as fh:
+        return list(csv.reader(fh))
+
+
+def test_every_scenario_writes_a_figure_its_data_and_its_table(section):
+    out = section[0]
+    for stem in rj.JOINT_STEMS:
+        assert (out / f"{stem}.png").read_bytes()[:4] == b"\x89PNG"
+        for name in (f"{stem}.csv", f"{stem}_table.csv"):
+            rows = _rows(out / name)
+            assert len(rows) >= 2 and all(len(r) == len(rows[0]) for r in rows), name
+    assert "theta_rad" in _rows(out / "joint_steps.csv")[0]
+    assert _rows(out / "joint_stiffness_table.csv")[0][:5] == [
+        "p0_bar", "torque_max_Nm", "friction_torque_Nm", "closed_form_Nm_per_rad", "open_loop_Nm_per_rad"]
+    assert len(_rows(out / "joint_stiffness_table.csv")) == 1 + len(ej.P0_LEVELS_BAR)
+    assert len(_rows(out / "joint_steps_table.csv")) == 1 + 2 * len(ej.STEPS_RAD) * len(ej.JOINT_LOADS)
+    assert len(_rows(out / "joint_sines_table.csv")) == 1 + len(ej.SINE_FREQUENCIES)
+
+
+def test_every_figure_says_it_is_not_the_papers_and_labels_its_axes(section):
+    drawn = section[3]
+    assert len(drawn) == len(rj.JOINT_STEMS)
+    for fig in drawn:
+        titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
+        assert titles and all("not a figure of the paper" in t for t in titles)
+        for ax in fig.axes:
+            assert ax.get_ylabel()
+            assert ax.get_xlabel() or any(o.get_xlabel() for o in fig.axes if o is not ax)
+
+
+def test_the_stiffness_table_holds_the_measured_numbers_the_markdown_prints(section):
+    out, lines, _, _ = section
+    text = "\n".join(lines)
+    rows = _rows(out / "joint_stiffness_table.csv")
+    head = rows[0]
+    for r in rows[1:]:
+        closed = float(r[head.index("closed_form_Nm_per_rad")])
+        opened = float(r[head.index("open_loop_Nm_per_rad")])
+        assert abs(opened / closed - 1.0) < 0.05
+        assert f"| {float(r[0]):g} | " in text and f"{opened:.3f}" in text
+
+
+def test_the_section_states_that_the_paper_has_no_joint_data(section):
+    _, lines, verdicts, _ = section
+    text = "\n".join(lines)
+    assert text.startswith("## Antagonistic joint")
+    assert "no joint experiment and no joint number" in text and "### What is modelled and what is assumed" in text
+    for stem in rj.JOINT_STEMS:
+        assert f"({stem}.png)" in text and f"`{stem}_table.csv`" in text
+    k = re.search(r"k_I = ([0-9.]+) bar/\(rad s\)", text)
+    assert k and float(k.group(1)) > 0.0
+    assert len(verdicts) == 1 and verdicts[0].verdict == NO_DATA
+
+
+def test_reproduce_adds_the_joint_section_last(tmp_path, monkeypatch):
+    monkeypatch.setattr(rep, "_fig1_panels", lambda out, bar: [])
+    monkeypatch.setattr(rep, "fig1_verdicts", lambda panels: [])
+    monkeypatch.setattr(rep, "_stability_section", lambda out, bar: (["## Section 2.3", ""], True, None))
+    monkeypatch.setattr(rep, "_twin_section", lambda out, bar: ["## Section 3 twin", ""])
+    monkeypatch.setattr(rep, "experiments_section", lambda out, bar: (["## Section 3", ""], []))
+    monkeypatch.setattr(rep, "static_verdicts", lambda numbers, claims: [])
+    monkeypatch.setattr(rep, "joint_section", lambda out, bar: (["## Antagonistic joint", ""], [
+        rj.Verdict("joint", "Conclusion", "announced", "ours", NO_DATA, "no data")]))
+    text = rep.reproduce(tmp_path, progress=False).read_text()
+    assert text.index("## Section 3\n") < text.index("## Antagonistic joint")
+    rows = _rows(tmp_path / "paper_vs_ours.csv")
+    assert rows[-1][:1] == ["joint"] and rows[-1][4] == NO_DATA
+    assert "joint" in rep._Progress.SECTIONS
