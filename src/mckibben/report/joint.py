@@ -343,7 +343,9 @@ def _sine_lines(runs) -> list[str]:
                      f"{r.gain:.3f} | {r.phase_lag_deg:.0f} |")
     lines += ["", "The integral action alone, at the gain that steps without overshoot, is a low-pass loop: "
               "its bandwidth lies well below 0.5 Hz, so the faster sinusoids are tracked with a small gain "
-              "and a large lag. (The paper retunes its gain for tracking; we keep the step gain here.)", ""]
+              "and a large lag. The flat parts at every reversal are the sleeves' stiction: the link waits until "
+              "the pressures have turned the static torque through twice the friction torque. (The paper "
+              "retunes its gain for tracking; we keep the step gain here.)", ""]
     return lines
 
 
