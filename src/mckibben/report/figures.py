@@ -112,6 +112,10 @@ PAPER_FIGURES = (
     PaperFigure("stability_near_363", "", "Section 2.3: step responses at the paper's bound"),
     PaperFigure("twin_rayon_steps", "", "Section 3 twin, rayon: one gain for every load"),
     PaperFigure("twin_metal_steps", "", "Section 3 twin, metal: one gain for every load"),
+    PaperFigure("joint_steps", "", "Antagonistic joint twin: steps under load"),
+    PaperFigure("joint_sines", "", "Antagonistic joint twin: sinusoid tracking"),
+    PaperFigure("joint_perturbation", "", "Antagonistic joint twin: torque caught and released"),
+    PaperFigure("joint_stiffness", "", "Antagonistic joint twin: stiffness against P0"),
 )
 """Every figure ``mckibben reproduce`` writes, in the paper's numbering (Tondu 2014, Figs. 1-10).
 

@@ -376,6 +376,7 @@ def _run_driver(plant, controller, ra, rb, fe, t, n, dt, per, x0) -> SimulationR
     """A sampled controller on any plant, through the one compiled driver."""
     p_layout, s_layout = plant.layouts()
     ps, cs = start_states(plant, controller, x0)
+    u0 = plant.equilibrium_start(x0)[1] if plant.EQUILIBRIUM_START else None
     rec_p = np.empty((n + 1, ps.size))
     rec_c = np.empty((n + 1, cs.size))
     us = np.empty(n + 1)
@@ -385,6 +386,8 @@ def _run_driver(plant, controller, ra, rb, fe, t, n, dt, per, x0) -> SimulationR
         plant.pack(), ps, controller.pack(), cs, ra, fe, dt, per, float(controller.period), hsub,
         rec_p, rec_c, us, cnt,
     )
+    if u0 is not None:
+        us[0] = u0  # the command that held the equilibrium the run starts from (the driver records 0)
     states = {name: rec_p[:, j] for j, name in enumerate(s_layout.names)}
     states.update({name: rec_c[:, j] for j, name in enumerate(controller.STATE.names)})
     return _finish(plant, controller, "hybrid", dt, t, states, us, np.append(ra, rb[-1]), cnt)
