@@ -254,6 +254,20 @@ def _add_stability_parser(sub, *, full: bool) -> None:
     stab.add_argument("--band", type=float, default=None,
                       help="settling band of --simulate, fraction of the step (0.02), over the last 25 %% of --t-end")
     stab.add_argument("--json", action="store_true", help="print one JSON object")
+    _joint_stability_flags(stab)
+
+
+def _joint_stability_flags(stab) -> None:
+    """``stability --plant joint``: the antagonistic joint's loop (a joint file or preset, P0, angle, load)."""
+    j = stab.add_argument_group("antagonistic joint (--plant joint)")
+    j.add_argument("--plant", choices=("muscle", "joint"), default="muscle",
+                   help="the single muscle of Section 2 (default) or the antagonistic joint")
+    src = j.add_mutually_exclusive_group()
+    src.add_argument("--file", metavar="J.toml", default=None, help="a joint TOML file")
+    src.add_argument("--preset", metavar="NAME", default=None, help="a joint preset (laas-elbow)")
+    j.add_argument("--p0", type=float, default=None, help="co-contraction pressure P0, bar (2)")
+    j.add_argument("--theta", type=float, default=None, help="equilibrium angle, rad (0)")
+    j.add_argument("--load-kg", type=float, default=None, help="load at the link, kg (0)")
 
 
 def _add_sweep_parser(sub, *, full: bool) -> None:
@@ -700,6 +714,9 @@ def _identify(args) -> int:
 def _stability(args) -> int:
     from .analysis import stability as st
 
+    if args.plant == "joint":
+        return _joint_stability(args)
+    _joint_flags_unused(args)
     _model_values(args, twin=False)
     _stability_horizon(args)
     plant = _plant(args)
@@ -717,6 +734,116 @@ def _stability(args) -> int:
                 print(f"{k:28s} {v}")
         print(f"{'poles':28s} " + ", ".join(f"{p:.6g}" for p in lin.poles))
     return 0
+
+
+_JOINT_FLAGS = (("--file", "file"), ("--preset", "preset"), ("--p0", "p0"), ("--theta", "theta"),
+                ("--load-kg", "load_kg"))
+
+
+def _joint_flags_unused(args) -> None:
+    """Refuse the joint's flags on the muscle's ``stability`` (they would be ignored)."""
+    from .errors import ParameterError
+
+    for flag, name in _JOINT_FLAGS:
+        if getattr(args, name) is not None:
+            raise ParameterError(f"`{flag}` needs --plant joint; got --plant {args.plant}")
+
+
+def _joint_stability(args) -> int:
+    """``stability --plant joint``: the joint's bounds on k_I, bar/(rad s) (issue 14, section 3)."""
+    from .analysis import joint_stability as js
+
+    plant, theta = _joint_setup(args)
+    ctl = _joint_controller(args)
+    ch = js.joint_characteristic(plant, theta)
+    lin = js.ki_max_linear(plant, theta, controller=ctl)
+    out = _joint_stability_report(plant, ch, lin, js.loop_period(plant, controller=ctl))
+    if args.ki is not None:
+        ln = js.linearise_joint(plant, theta, k_i=args.ki * 1e5, controller=ctl)
+        out.update(k_i_bar_per_rad_s=args.ki, stable_linear=ln.stable, poles_domain="z" if ln.sampled else "s",
+                   poles=[[float(p.real), float(p.imag)] for p in ln.poles])
+    if args.simulate:
+        crit = js.GrowthCriterion(t_end=6.0 if args.t_end is None else args.t_end,
+                                  dt=1e-3 if args.dt is None else args.dt)
+        b = js.ki_max_simulated(plant, theta, controller=ctl, criterion=crit)
+        out.update(ki_max_simulated=b.ki_max / 1e5, simulated_runs=len(b.runs), simulated_criterion=(
+            f"a {crit.step:g} rad step shrinks (peak-to-peak, last third of {crit.t_end:g} s against the middle)"))
+    if args.json:
+        print(json.dumps(_finite(out), allow_nan=False))
+    else:
+        for k, v in out.items():
+            print(f"{k:28s} {v}")
+    return 0
+
+
+def _joint_setup(args):
+    """``(plant, theta)`` of ``stability --plant joint``: the joint file or preset at ``--p0``, ``--load-kg``."""
+    from .errors import ParameterError
+    from .models.joint_presets import load_joint_file, load_joint_preset
+
+    for name in _MODEL_DEFAULTS:
+        if getattr(args, name) is not None:
+            flag = "--" + name.replace("_", "-")
+            raise ParameterError(f"`{flag}` does not apply to --plant joint: the joint file sets the muscle")
+    if args.band is not None:
+        raise ParameterError("`--band` does not apply to --plant joint: its simulated bound asks that a step shrinks")
+    for flag, name in (("--t-end", "t_end"), ("--dt", "dt")):
+        if getattr(args, name) is not None and not args.simulate:
+            raise ParameterError(f"`{flag}` applies only with --simulate (the simulated bound)")
+    spec = load_joint_file(args.file) if args.file is not None else load_joint_preset(args.preset or "laas-elbow")
+    plant = spec.plant(p0_bar=2.0 if args.p0 is None else args.p0,
+                       load_kg=0.0 if args.load_kg is None else args.load_kg)
+    return plant, 0.0 if args.theta is None else args.theta
+
+
+def _joint_controller(args):
+    """The integral law on the joint: no lag of its own unless ``--lag``; ``--period`` samples it."""
+    from .control.integral import IntegralController
+    from .errors import ParameterError
+
+    if args.controller != "integral":
+        raise ParameterError(f"`--controller` must be integral for --plant joint; got {args.controller}")
+    params = _controller_params(args)
+    params.pop("k_i", None)  # --ki is the joint's gain, bar/(rad s): the bounds scan it
+    params.setdefault("lag", 0.0)
+    return IntegralController(k_i=1.0, **params)
+
+
+def _joint_stability_report(plant, ch, lin: float, period) -> dict:
+    """The object of ``stability --plant joint``: bounds in bar/(rad s), the quartic, the operating point.
+
+    References
+    ----------
+    Tondu 2014, Section 2.3 (Routh-Hurwitz), Section 4.
+    """
+    bar = 1e5
+    return {
+        "plant": "joint",
+        "twin": plant.twin,
+        "theta_rad": ch.theta,
+        "p0_bar": float(plant.p0_at(0.0)) / bar,
+        "load_kg": plant.joint.load_mass,
+        "p1_bar": ch.p1 / bar,
+        "p2_bar": ch.p2 / bar,
+        "period_s": period,
+        "ki_unit": "bar/(rad s)",
+        "ki_max_linear": lin / bar,
+        "ki_max_linear_label": "exact linearisation of the simulated loop" + (
+            f", sampled at {period:g} s" if period is not None else ", continuous"),
+        "ki_max_closed_form": ch.ki_max / bar,
+        "ki_max_closed_form_label": (
+            "ideal joint, Routh-Hurwitz closed form: pressures through a first-order lag T"
+            + (" (the twin's converter time constant; orifices neglected)" if plant.twin else "")
+            + ", continuous integral"),
+        "characteristic_coefficients": ch.coefficients(bar).tolist(),
+        "characteristic_label": "I T s^4 + (I + c T) s^3 + (c + S T) s^2 + S s + B k_I: the last entry is B "
+                                "per bar/(rad s) of k_I (N m/bar)",
+        "stiffness_Nm_per_rad": ch.stiffness,
+        "torque_gain_Nm_per_bar": ch.torque_gain * bar,
+        "damping_Nms_per_rad": ch.damping,
+        "inertia_kg_m2": ch.inertia,
+        "lag_s": ch.lag,
+    }
 
 
 def _stability_horizon(args) -> None:

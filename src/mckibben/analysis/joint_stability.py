@@ -72,6 +72,7 @@ __all__ = [
     "joint_characteristic",
     "ki_max_closed_form",
     "JointLinearisation",
+    "loop_period",
     "linearise_joint",
     "ki_max_linear",
     "GrowthCriterion",
@@ -167,12 +168,12 @@ class JointCharacteristic:
     def coefficients(self, k_i: float) -> np.ndarray:
         """``[I T, I + c T, c + S T, S, B k_I]`` (highest power first; ``k_I`` in Pa/(rad s)).
 
-        With ``T = 0`` the leading zero is dropped: ``[I, c, S, B k_I]``.
+        Units s^4 ... s^0: kg m^2 s, kg m^2, N m s/rad, N m/rad, N m/(rad s). With ``T = 0`` the
+        leading coefficient is 0 (the cubic ``I s^3 + c s^2 + S s + B k_I``; ``numpy.roots`` drops it).
         """
         k_i = validate_positive("k_i", k_i, "Pa/(rad s)")
         i, c, s, t = self.inertia, self.damping, self.stiffness, self.lag
-        coeffs = [i * t, i + c * t, c + s * t, s, self.torque_gain * k_i]
-        return np.array(coeffs[1:] if t == 0.0 else coeffs)
+        return np.array([i * t, i + c * t, c + s * t, s, self.torque_gain * k_i])
 
     @property
     def ki_max(self) -> float:
@@ -534,6 +535,13 @@ def _with_period(plant: JointPlant, ctl, period):
     return ctl
 
 
+def loop_period(plant: JointPlant, *, controller=None, period: float | None = None) -> float | None:
+    """The sampling period (s) the linearisation uses: ``period``, else the controller's, else the plant's
+    default (the twin's 0.01 s); None: the continuous loop (the ideal joint)."""
+    plant = _check_plant(plant)
+    return _with_period(plant, _integral_controller(plant, controller, 1.0), period).period
+
+
 def linearise_joint(plant: JointPlant, theta: float, *, k_i: float, controller=None,
                     period: float | None = None) -> JointLinearisation:
     """Exact linearisation of the joint's closed loop at ``theta`` (rad) with the joint gain ``k_i``.
@@ -653,7 +661,11 @@ class GrowthCriterion:
     Parameters
     ----------
     step : float
-        Size of the step, rad (> 0; small, so that the loop stays near its linearisation).
+        Size of the step, rad (> 0). Small, so that the loop stays near its
+        linearisation: on the twin the orifices are linear only within
+        ``1 - laminar_ratio`` (0.1 %) of the pressure, and a 0.01 rad step
+        already swings the pressures far enough to lower the bound (it grows
+        at 0.95 times the linear bound where a 0.001 rad step shrinks).
     t_end : float
         Horizon, s (> 0).
     dt : float
@@ -662,7 +674,7 @@ class GrowthCriterion:
         Relative size of a motion counted as none (> 0).
     """
 
-    step: float = 0.01
+    step: float = 0.001
     t_end: float = 6.0
     dt: float = 1e-3
     floor: float = 1e-9
@@ -836,7 +848,9 @@ def stability_map(plant: JointPlant, p0_values, loads, theta: float, *, controll
     p0s = np.atleast_1d(np.asarray(p0_values, dtype=float))
     ms = np.atleast_1d(np.asarray(loads, dtype=float))
     if p0s.ndim != 1 or ms.ndim != 1 or p0s.size == 0 or ms.size == 0:
-        raise ParameterError(f"`p0_values` and `loads` must be non-empty 1-D sequences; got shapes {p0s.shape}, {ms.shape}")
+        raise ParameterError(
+            f"`p0_values` and `loads` must be non-empty 1-D sequences; got shapes {p0s.shape}, {ms.shape}"
+        )
     closed = np.full((p0s.size, ms.size), math.nan)
     linear = np.full_like(closed, math.nan)
     for i, p0 in enumerate(p0s):
@@ -848,8 +862,4 @@ def stability_map(plant: JointPlant, p0_values, loads, theta: float, *, controll
             except ParameterError:
                 continue
     return JointStabilityMap(theta=float(theta), p0=p0s, loads=ms, closed_form=closed, linear=linear,
-                             period=_map_period(plant, controller, period))
-
-
-def _map_period(plant: JointPlant, controller, period):
-    return _with_period(plant, _integral_controller(plant, controller, 1.0), period).period
+                             period=loop_period(plant, controller=controller, period=period))
