@@ -259,7 +259,10 @@ def _add_stability_parser(sub, *, full: bool) -> None:
 
 def _joint_stability_flags(stab) -> None:
     """``stability --plant joint``: the antagonistic joint's loop (a joint file or preset, P0, angle, load)."""
-    j = stab.add_argument_group("antagonistic joint (--plant joint)")
+    j = stab.add_argument_group(
+        "antagonistic joint (--plant joint)",
+        "bounds on the joint gain k_I in bar/(rad s); --ki is then that gain (the poles at it), --lag the "
+        "controller's own lag (0), --period its sampling (the twin: 0.01 s; the ideal joint: continuous)")
     j.add_argument("--plant", choices=("muscle", "joint"), default="muscle",
                    help="the single muscle of Section 2 (default) or the antagonistic joint")
     src = j.add_mutually_exclusive_group()

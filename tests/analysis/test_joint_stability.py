@@ -321,6 +321,16 @@ def test_cli_joint_with_a_gain_and_a_period(presets, capsys):
     assert len(out["poles"]) == 7
 
 
+def test_cli_joint_simulated_bound_in_text(presets, capsys):
+    argv = ["stability", "--plant", "joint", "--theta", "0.3", "--period", "0.002", "--simulate", "--t-end", "4"]
+    assert main(argv) == 0
+    lines = dict(line.split(None, 1) for line in capsys.readouterr().out.splitlines())
+    assert presets["preset"] == "laas-elbow"
+    lin, sim = float(lines["ki_max_linear"]), float(lines["ki_max_simulated"])
+    assert float(lines["period_s"]) == 0.002
+    assert sim == pytest.approx(lin, rel=0.01)
+
+
 @pytest.mark.parametrize("argv, msg", [
     (["--p0", "2"], "`--p0` needs --plant joint"),
     (["--plant", "joint", "--xmax", "0.1"], "`--xmax` does not apply to --plant joint"),

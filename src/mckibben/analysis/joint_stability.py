@@ -93,6 +93,8 @@ Y_X, Y_V, Y_P1, Y_P2, Y_PC1, Y_PC2, Y_Z1, Y_Z2 = RATES.indices
 S_P1, S_P2 = JOINT_STATE.index("p1"), JOINT_STATE.index("p2")
 BAR = 1e5
 """Pa per bar."""
+_X = 0
+"""Column of the angle in every linearisation: ``x`` leads the plant's dynamic states (:func:`_point`)."""
 
 
 # ------------------------------------------------------------------ checks
@@ -388,7 +390,7 @@ def _continuous(a: np.ndarray, b_u: np.ndarray, ctl) -> tuple[np.ndarray, tuple[
     m = n + (2 if lagged else 1)
     out = np.zeros((m, m))
     out[:n, :n] = a
-    out[n, 0] = -1.0
+    out[n, _X] = -1.0
     if lagged:
         out[:n, n + 1] = b_u
         out[n + 1, n] = ctl.k_i / ctl.lag
@@ -440,9 +442,9 @@ def _sampled(pt: _Point, hold, ctl) -> tuple[np.ndarray, tuple[str, ...]]:
     n, s = phi.shape[0], len(slots)
     a = np.zeros((n + s, n + s))
     a[:n, :n] = phi
-    a[:n, 0] += gam * lu[-1]
+    a[:n, _X] += gam * lu[-1]
     a[:n, n:] = np.outer(gam, lu[:-1])
-    a[n:, 0] = lc[:, -1]
+    a[n:, _X] = lc[:, -1]
     a[n:, n:] = lc[:, :-1]
     return a, tuple(ctl.STATE.names[j] for j in slots)
 
