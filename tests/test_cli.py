@@ -228,7 +228,7 @@ def test_stability_reports_only_the_bounds_of_its_law(friction, present, absent,
 def test_stability_help_offers_only_what_applies(capsys):
     assert main(["stability", "--help"]) == 0
     text = capsys.readouterr().out
-    assert "--reference" not in text and "--plant" not in text and "twin" not in text
+    assert "--reference" not in text and "--plant {muscle,joint}" in text and "twin" not in text
     assert "--simulate" in text and "--band" in text
 
 

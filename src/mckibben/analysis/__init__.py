@@ -7,7 +7,7 @@ load scipy (identification, stability) and the engine (the simulated bound).
 from .._lazy import lazy_attributes
 
 _LAZY = {
-    "identification": ".", "metrics": ".", "simbound": ".", "stability": ".",
+    "identification": ".", "joint_stability": ".", "metrics": ".", "simbound": ".", "stability": ".",
     "DataError": ".identification", "FrictionFit": ".identification", "StaticFit": ".identification",
     "fit_friction": ".identification", "fit_static": ".identification", "read_columns": ".identification",
     "SETTLING_BAND": ".metrics", "RunSegments": ".metrics", "SegmentMetrics": ".metrics",
@@ -26,6 +26,7 @@ _LAZY = {
 
 __all__ = [
     "identification",
+    "joint_stability",
     "DataError",
     "FrictionFit",
     "StaticFit",
