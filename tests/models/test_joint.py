@@ -218,3 +218,16 @@ def test_property_equilibrium_balances_or_rests_on_an_end(p1, p2, mass):
         assert _torque(j, hi, p1, p2) >= 0.0
     else:
         assert _torque(j, lo, p1, p2) <= 0.0
+
+
+def test_gravity_zero_moves_where_the_vented_link_hangs_and_keeps_the_closed_form():
+    """theta_g: with both muscles vented the link hangs at theta_g; the stiffness stays -d tau/d theta."""
+    from tests.joint_plants import laas_joint
+
+    j = laas_joint(gravity_zero=-0.4)
+    assert j.equilibrium(0.0, 0.0) == pytest.approx(-0.4, abs=1e-9)
+    h = 1e-6
+    for th, p1, p2 in ((0.1, 3e5, 1e5), (-0.3, 2e5, 2e5), (0.5, 1e5, 4e5)):
+        fd = -(j.torque(th + h, p1, p2) - j.torque(th - h, p1, p2)) / (2 * h)
+        assert j.stiffness(th, p1, p2) == pytest.approx(float(fd), rel=1e-6)
+    assert j.stiffness(0.0, 2e5, 2e5) == pytest.approx(2 * j.k2 * 2e5 + j.gravity_torque * np.cos(0.4), rel=1e-12)

@@ -27,7 +27,7 @@ def _integral(plant, k_bar=6.0, period=1e-3):
 def test_held_command_matches_an_independent_ode_solve():
     """Frictionless ideal joint, pressures lagging their commands: the kernel against solve_ivp on the static
     model's torque (Python, independent of the compiled code)."""
-    plant = joint_plant(None, lag=0.05)
+    plant = joint_plant(None, lag=0.05, joint=laas_joint(gravity_zero=-0.2))
     j = plant.joint
     u = 0.6
     m1, m2 = plant.pressures(u)

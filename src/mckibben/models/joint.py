@@ -5,8 +5,11 @@ Two identical muscles pull on a pulley of radius ``R``; the joint angle
 (the agonist) shortens when ``theta`` grows::
 
     eps1 = eps0 + R theta / l0,   eps2 = eps0 - R theta / l0
-    tau  = R [F(eps1, P1) - F(eps2, P2)] - G sin(theta) - c theta'          (N m)
+    tau  = R [F(eps1, P1) - F(eps2, P2)] - G sin(theta - theta_g) - c theta'  (N m)
     G    = (m_link l_c + M l_M) g                                            (N m)
+
+where ``theta_g`` is the angle at which the link hangs straight down (0 by
+default: gravity's zero at the muscles' symmetric point).
 
 with the Tondu-Lopez force ``F(eps, P) = pi r0^2 P [a (1 - k eps)^2 - b]``
 (or the phenomenological Eq. (1), ``F = (P / P_max) F_max (1 - x / x_max)``),
@@ -16,9 +19,9 @@ the contraction ``x = eps l0`` (m) per pascal::
     F(x, P) = P (c0 + c1 x + c2 x^2),   0 <= x < x_max
 
 which is the form the compiled kernels read. The stiffness
-``S = -d tau / d theta = -R^2 [F_x(x1, P1) + F_x(x2, P2)] + G cos(theta)``
+``S = -d tau / d theta = -R^2 [F_x(x1, P1) + F_x(x2, P2)] + G cos(theta - theta_g)``
 has a closed form (:meth:`AntagonisticJoint.stiffness`); at ``P1 = P2 = P0``,
-``theta = 0`` it is ``2 K2 P0 + G`` with ``K2 = 2 pi r0^2 a k (1 - k eps0) R^2 / l0``
+``theta = 0`` it is ``2 K2 P0 + G cos(theta_g)`` (``2 K2 P0 + G`` for ``theta_g = 0``) with ``K2 = 2 pi r0^2 a k (1 - k eps0) R^2 / l0``
 (Tondu-Lopez). Co-contraction: ``P1 = P0 + dP``, ``P2 = P0 - dP``, each
 clipped to ``[0, P_max]`` (:func:`mckibben.control.cocontraction.split`).
 
@@ -109,6 +112,9 @@ class AntagonisticJoint:
         phenomenological muscle is ``P / p_max``).
     g : float
         m/s^2.
+    gravity_zero : float
+        ``theta_g``, the angle at which the link hangs straight down, rad
+        (finite; 0: at the muscles' symmetric point).
 
     References
     ----------
@@ -128,9 +134,11 @@ class AntagonisticJoint:
     muscle_length: float | None = None
     p_max: float = 5.0 * BAR
     g: float = STANDARD_GRAVITY
+    gravity_zero: float = 0.0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        set_(self, "gravity_zero", validate_finite("gravity_zero", self.gravity_zero))
         set_(self, "pulley_radius", validate_positive("pulley_radius", self.pulley_radius, "m"))
         set_(self, "inertia", validate_positive("inertia", self.inertia, "kg m^2"))
         set_(self, "link_mass", validate_nonnegative("link_mass", self.link_mass, "kg"))
@@ -205,7 +213,7 @@ class AntagonisticJoint:
 
     @property
     def gravity_torque(self) -> float:
-        """``G = (m_link l_c + M l_M) g``, N m: the torque of gravity at ``theta = pi/2``."""
+        """``G = (m_link l_c + M l_M) g``, N m: the torque of gravity with the link horizontal."""
         arm = self.link_com if self.load_arm is None else self.load_arm
         return (self.link_mass * self.link_com + self.load_mass * arm) * self.g
 
@@ -252,13 +260,16 @@ class AntagonisticJoint:
         (rad/s): the muscles' minus gravity and the viscous friction (sleeve friction aside)."""
         x1, x2 = self.contractions(theta)
         tau_m = self.pulley_radius * (self.muscle_force(x1, p1) - self.muscle_force(x2, p2))
-        return tau_m - self.gravity_torque * np.sin(theta) - self.viscous * np.asarray(omega, dtype=float)
+        th = np.asarray(theta, dtype=float)
+        return tau_m - self.gravity_torque * np.sin(th - self.gravity_zero) - self.viscous * np.asarray(omega, dtype=float)
 
     def stiffness(self, theta, p1, p2):
         """``S = -d tau / d theta``, N m/rad, in closed form (Tondu-Lopez or Eq. (1) muscles, gravity included)."""
         x1, x2 = self.contractions(theta)
         r2 = self.pulley_radius**2
-        return -r2 * (self._force_slope(x1, p1) + self._force_slope(x2, p2)) + self.gravity_torque * np.cos(theta)
+        th = np.asarray(theta, dtype=float)
+        return -r2 * (self._force_slope(x1, p1) + self._force_slope(x2, p2)) \
+            + self.gravity_torque * np.cos(th - self.gravity_zero)
 
     def equilibrium(self, p1: float, p2: float) -> float:
         """The static angle ``theta_eq`` (rad) where ``tau = 0`` at pressures ``p1``, ``p2`` (Pa).

@@ -5,7 +5,7 @@ A **joint file** has four tables (``[friction]`` and ``[control]`` optional)::
     [muscle]      both muscles: the keys of a muscle file (length_m, radius_m, braid_angle_deg, k, name)
     [joint]       pulley_radius_m, pre_contraction, inertia_kg_m2 (required); link_mass_kg, link_com_m,
                   viscous_Nms_per_rad, load_mass_kg, load_arm_m, stop_min_rad, stop_max_rad,
-                  encoder_counts, period_s, name (optional)
+                  encoder_counts, period_s, gravity_zero_rad (where the link hangs down), name (optional)
     [pressure]    model = "lag" | "twin", lag_s, max_bar, p0_bar, span_bar; for "twin" the keys of a rig
                   file's [pneumatics] (i_min_mA, i_max_mA, converter_time_constant_s, ...)
     [friction]    any registered law, per muscle, forces at full-scale pressure (as a muscle file)
@@ -60,7 +60,7 @@ _KEYS = {
     "muscle": set(_RIG_KEYS["muscle"]),
     "joint": {"name", "pulley_radius_m", "pre_contraction", "inertia_kg_m2", "link_mass_kg", "link_com_m",
               "viscous_Nms_per_rad", "load_mass_kg", "load_arm_m", "stop_min_rad", "stop_max_rad",
-              "encoder_counts", "period_s"},
+              "encoder_counts", "period_s", "gravity_zero_rad"},
     "pressure": {"model", "lag_s", "max_bar", "p0_bar", "span_bar", *_PNEUMATIC_KEYS},
     "friction": None,
     "control": {"k_i_bar_per_rad_s"},
@@ -248,9 +248,19 @@ def _joint_args(r: _Reader) -> dict:
             ("load_mass_kg", "load_mass", validate_nonnegative, "kg", 0.0))
     args = {field: r.checked(fn, "joint", key, r.get("joint", key, default), unit)
             for key, field, fn, unit, default in spec}
+    g0 = r.get("joint", "gravity_zero_rad")
+    if g0 is not None:
+        args["gravity_zero"] = r.checked(_finite_angle, "joint", "gravity_zero_rad", g0, "rad")
     arm = r.get("joint", "load_arm_m")
     args["load_arm"] = None if arm is None else r.checked(validate_nonnegative, "joint", "load_arm_m", arm, "m")
     return args
+
+
+def _finite_angle(name: str, value, unit: str = "") -> float:
+    """An angle in rad: any finite number."""
+    from .._validate import validate_finite
+
+    return validate_finite(name, value)
 
 
 def _joint(r: _Reader, muscle: TonduLopezMuscle, p_max: float) -> AntagonisticJoint:

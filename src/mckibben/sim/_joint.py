@@ -58,9 +58,9 @@ from mckibben.models.friction.textile import STICTION as FRICTION_STICTION
 from mckibben.models.friction.textile import NSTATE as FRICTION_NSTATE
 # </bindings>
 
-(R, X0, C0, C1, C2, X_MAX, INERTIA, GRAV, VISC, TH_LO, TH_HI, P_MAX, SPAN, F_REF, TAU_EXT, TWIN, LAG, T_CONV,
+(R, X0, C0, C1, C2, X_MAX, INERTIA, GRAV, TH_G, VISC, TH_LO, TH_HI, P_MAX, SPAN, F_REF, TAU_EXT, TWIN, LAG, T_CONV,
  P_ATM, NRT, N_POLY, C_RHO, B_CRIT, R_LAM, V_DEAD, V_MUSCLE, COS2A0, L0, RESOLUTION, N_SCHED) = \
-    JOINT_PARAMS.indices[:30]
+    JOINT_PARAMS.indices[:31]
 SCHED_T = JOINT_PARAMS.index("sched_t0")
 SCHED_P = JOINT_PARAMS.index("sched_p0")
 F0 = JOINT_PARAMS.size
@@ -85,7 +85,7 @@ def static_torque(q, th, p1, p2):
     """Muscles minus gravity plus the external torque, N m (no friction, at rest)."""
     r = q[R]
     return r * (muscle_force(q, q[X0] + r * th, p1) - muscle_force(q, q[X0] - r * th, p2)) \
-        - q[GRAV] * math.sin(th) + q[TAU_EXT]
+        - q[GRAV] * math.sin(th - q[TH_G]) + q[TAU_EXT]
 
 
 @njit(cache=True, error_model="numpy")
@@ -158,7 +158,7 @@ def _deriv(q, th, om, p1, p2, c1, c2, z1, z2, s, m1, m2, moving):
     u1 = _activation(q, p1)
     u2 = _activation(q, p2)
     fr = friction_force(fp, u1, w, s, z1) - friction_force(fp, u2, -w, -s, z2)
-    tau = r * (muscle_force(q, x1, p1) - muscle_force(q, x2, p2)) - q[GRAV] * math.sin(th) + q[TAU_EXT] \
+    tau = r * (muscle_force(q, x1, p1) - muscle_force(q, x2, p2)) - q[GRAV] * math.sin(th - q[TH_G]) + q[TAU_EXT] \
         - q[VISC] * om - r * q[F_REF] * fr
     dz1 = 0.0
     dz2 = 0.0
