@@ -320,8 +320,26 @@ def compute_chunk(spec_dict: dict, start: int, stop: int) -> dict[str, list]:
     for j, n in enumerate(names):
         out[n] = table[start:stop, j].tolist()
     for m in METRICS:
-        out[m] = res.table[m].tolist()
-    out["stable"] = _stable_column(part)
+        # On a joint the position is an angle: its columns say rad.
+        name = m[:-2] + "_rad" if spec.plant == "joint" and m.endswith("_m") else m
+        out[name] = res.table[m].tolist()
+    out["stable"] = _joint_stable_column(part) if spec.plant == "joint" else _stable_column(part)
+    return out
+
+
+def _joint_stable_column(part) -> list[float]:
+    """Exact linear stability of each joint run at its target angle (1/0; NaN where it cannot be linearised:
+    a friction law with a state, or a target no unclipped pressure pair holds)."""
+    from ..analysis.joint_stability import linearise_joint
+    from ..errors import MckibbenError
+
+    out = []
+    for plant, ctl, x_d in part:
+        try:
+            lin = linearise_joint(plant, x_d, k_i=plant.joint_gain(ctl.k_i), controller=ctl)
+            out.append(1.0 if lin.stable else 0.0)
+        except MckibbenError:
+            out.append(math.nan)
     return out
 
 
