@@ -164,6 +164,8 @@ def _twin_flags(p: argparse.ArgumentParser) -> None:
     t.add_argument("--p0", type=float, default=None, help="joint: co-contraction pressure P0, bar (the file's)")
     t.add_argument("--pressure", choices=("lag", "twin"), default=None,
                    help="joint: ideal pressure lag or the pneumatic twin (the file's)")
+    t.add_argument("--p0-schedule", default=None, metavar="T=BAR,...",
+                   help="joint: P0 over time, piecewise linear (s=bar pairs, e.g. 0=1,4=1,8=4): a stiffness command")
 
 
 def _twin_values(args) -> None:
@@ -175,7 +177,8 @@ def _twin_values(args) -> None:
             if value is not None:
                 raise ParameterError(f"`{flag}` needs --plant twin or joint; got --plant {args.plant}")
     if args.plant != "joint":
-        for flag, value in (("--p0", getattr(args, "p0", None)), ("--pressure", getattr(args, "pressure", None))):
+        for flag, value in (("--p0", getattr(args, "p0", None)), ("--pressure", getattr(args, "pressure", None)),
+                            ("--p0-schedule", getattr(args, "p0_schedule", None))):
             if value is not None:
                 raise ParameterError(f"`{flag}` needs --plant joint; got --plant {args.plant}")
     if args.plant == "twin" and args.preset is not None and args.preset not in ("rayon", "plastic", "metal"):
@@ -580,6 +583,8 @@ def _joint_setup(args):
         raise ParameterError("`--friction` does not apply to --plant joint: the joint file's [friction] sets it")
     preset = _joint_preset(args)
     plant = preset.plant(p0_bar=args.p0, load_kg=args.load_kg, pressure=args.pressure)
+    if getattr(args, "p0_schedule", None) is not None:
+        plant = dataclasses.replace(plant, schedule=_p0_schedule(args.p0_schedule))
     ctl = _controller(args)
     if args.controller == "integral":
         k = args.ki if args.ki is not None else getattr(preset, "k_i", None)
@@ -638,6 +643,18 @@ def _rad_keys(obj):
     return obj
 
 
+def _p0_schedule(text: str) -> tuple:
+    """``--p0-schedule 0=1,4=1,8=4`` -> ((t_s, P0_Pa), ...)."""
+    from .errors import ParameterError
+    from .models.mckibben import BAR
+
+    try:
+        pairs = [item.split("=") for item in text.split(",")]
+        return tuple((float(t), float(p) * BAR) for t, p in pairs)
+    except ValueError:
+        raise ParameterError(f"`--p0-schedule` must look like T=BAR,T=BAR,... (s, bar); got {text!r}") from None
+
+
 def _joint_metrics(args, preset, plant, ctl, res, out) -> dict:
     """The joint's ``simulate`` object: the muscle's metrics in rad, then the joint's own entries (bar, kg, N m)."""
     from .models.mckibben import BAR
@@ -649,6 +666,7 @@ def _joint_metrics(args, preset, plant, ctl, res, out) -> dict:
         preset=preset.name,
         pressure_model="twin" if plant.twin else "lag",
         p0_bar=float(plant.p0_at(0.0)) / BAR,
+        **({"p0_schedule_bar": [[t, p / BAR] for t, p in plant.p0_schedule]} if len(plant.p0_schedule) > 1 else {}),
         load_kg=plant.joint.load_mass,
         **({"k_i_bar_per_rad_s": plant.joint_gain(ctl.k_i) / BAR} if args.controller == "integral" else {}),
         final_p1_bar=float(p1[-1]),
@@ -880,7 +898,7 @@ def _joint_stability(args) -> int:
     """``stability --plant joint``: the joint's bounds on k_I, bar/(rad s) (issue 14, section 3)."""
     from .analysis import joint_stability as js
 
-    plant, theta = _joint_setup(args)
+    plant, theta = _stability_joint_setup(args)
     ctl = _joint_controller(args)
     ch = js.joint_characteristic(plant, theta)
     lin = js.ki_max_linear(plant, theta, controller=ctl)
@@ -903,7 +921,7 @@ def _joint_stability(args) -> int:
     return 0
 
 
-def _joint_setup(args):
+def _stability_joint_setup(args):
     """``(plant, theta)`` of ``stability --plant joint``: the joint file or preset at ``--p0``, ``--load-kg``."""
     from .errors import ParameterError
     from .models.joint_presets import load_joint_file, load_joint_preset
