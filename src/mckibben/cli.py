@@ -322,13 +322,41 @@ def _add_rig_parser(sub) -> None:
     rin.add_argument("--param", type=int, default=0, help="counts (jump), ms (drop, delay) or raw output (override)")
 
 
+_MUSCLE_PRESETS = ("rayon", "plastic", "metal")
+_JOINT_PRESETS = ("laas-elbow",)
+
+
+def _transport_flags(p: argparse.ArgumentParser, *, port_help: str) -> None:
+    """``--transport tcp|rtu``, ``--port``, ``--baud``: Modbus TCP, or Modbus RTU over a serial line."""
+    t = p.add_argument_group("transport")
+    t.add_argument("--transport", choices=("tcp", "rtu"), default="tcp",
+                   help="Modbus TCP (default) or Modbus RTU over a serial line")
+    t.add_argument("--port", default=None, help=port_help)
+    t.add_argument("--baud", type=int, default=None, help="rtu: baud rate (115200; 8 data bits, no parity, 1 stop)")
+
+
+def _joint_rig_flags(p: argparse.ArgumentParser, *, device: bool) -> None:
+    """``--plant``, ``--p0``, ``--safe-state`` of the rig commands (``device``: the server's own safe state)."""
+    p.add_argument("--plant", choices=("twin", "joint"), default="twin",
+                   help="one muscle's rig twin (default) or the antagonistic joint (two outputs, an angle)")
+    p.add_argument("--preset", choices=_MUSCLE_PRESETS + _JOINT_PRESETS, default=None,
+                   help="twin: rayon (default), plastic, metal; joint: laas-elbow (default)")
+    p.add_argument("--p0", type=float, default=None, metavar="BAR",
+                   help="joint: co-contraction pressure P0, bar (2)" + ("; held by --safe-state hold-p0" if device
+                                                                         else ""))
+    p.add_argument("--safe-state", choices=("vent", "hold-p0"), default=None,
+                   help="joint: on a fault or a stop both muscles vent (default: the joint goes limp under "
+                        "gravity) or hold P0 on both" + (" (the device's fallback when its watchdog trips; "
+                                                        "fixed for the server's life)" if device else ""))
+
+
 def _add_serve_sim_parser(rsub) -> None:
-    """``mckibben rig serve-sim``: the twin served over Modbus TCP."""
-    srv = rsub.add_parser("serve-sim", help="serve the twin over Modbus TCP on loopback, in real time")
-    srv.add_argument("--preset", choices=("rayon", "plastic", "metal"), default="rayon")
-    srv.add_argument("--load-kg", type=float, default=1.0, help="load, kg (1)")
-    srv.add_argument("--host", default="127.0.0.1", help="address to bind (127.0.0.1)")
-    srv.add_argument("--port", type=int, default=0, help="port (0: any free one, printed)")
+    """``mckibben rig serve-sim``: the twin (one muscle, or the joint) served over Modbus TCP or RTU."""
+    srv = rsub.add_parser("serve-sim", help="serve the twin over Modbus (TCP on loopback, or RTU), in real time")
+    _joint_rig_flags(srv, device=True)
+    srv.add_argument("--load-kg", type=float, default=None, help="load, kg (twin: 1; joint: 0, at the link)")
+    srv.add_argument("--host", default="127.0.0.1", help="tcp: address to bind (127.0.0.1)")
+    _transport_flags(srv, port_help="tcp: port (0: any free one, printed); rtu: the serial device (e.g. /dev/ttyUSB0)")
     srv.add_argument("--allow-remote", action="store_true",
                      help="allow binding a non-loopback address (warns: Modbus has no authentication)")
     srv.add_argument("--map", metavar="RIG.toml", default=None,
@@ -340,13 +368,15 @@ def _add_serve_sim_parser(rsub) -> None:
 
 
 def _add_run_parser(sub) -> None:
-    """``mckibben run``: a controller on a rig, logged, with safety stops."""
+    """``mckibben run``: a controller on a rig (one muscle, or the joint), logged, with safety stops."""
     runp = sub.add_parser("run", help="run the controller on a rig, logged, with safety stops")
-    runp.add_argument("--rig", required=True, metavar="RIG",
-                      help="sim:PRESET (in process), modbus://HOST:PORT, or a rig TOML file")
-    runp.add_argument("--reference", default="step:0.02:0.09", help="as for simulate (step:0.02:0.09)")
+    runp.add_argument("--rig", default=None, metavar="RIG",
+                      help="sim:PRESET (in process), modbus://HOST:PORT, or a rig TOML file (with --transport rtu: "
+                           "optional, a rig file whose map to use)")
+    runp.add_argument("--reference", default=None,
+                      help="as for simulate (twin: step:0.02:0.09, m; joint: step:0:0.5:1, rad)")
     runp.add_argument("--ki", type=float, default=None,
-                      help="gain of the integral law, bar/(m s) (default: the preset's)")
+                      help="gain of the integral law, bar/(m s) (default: the preset's); joint: bar/(rad s) (3)")
     from .control.registry import controller_names
 
     runp.add_argument("--controller", choices=controller_names(), default="integral",
@@ -354,13 +384,15 @@ def _add_run_parser(sub) -> None:
                            "its command a fraction of the rig's pressure ceiling, sampled at --period")
     runp.add_argument("--gains", default=None, metavar="FIELD=V,...",
                       help="fields of a non-integral --controller, SI units (e.g. k_p=10,k_i=20,k_d=1,t_f=0.02)")
-    runp.add_argument("--preset", choices=("rayon", "plastic", "metal"), default="rayon",
-                      help="whose tuned gain to use when --ki is not given (rayon)")
-    runp.add_argument("--load-kg", type=float, default=1.0, help="load of an in-process sim: rig, kg (1)")
+    _joint_rig_flags(runp, device=False)
+    runp.add_argument("--load-kg", type=float, default=None, help="load of an in-process sim: rig, kg (1; joint 0)")
     runp.add_argument("--period", type=float, default=0.01, help="loop period, s (0.01)")
     runp.add_argument("--duration", type=float, default=20.0, help="s (20)")
     runp.add_argument("--log", metavar="DIR", default=None, help="folder for the crash-safe run log")
     runp.add_argument("--max-rate", type=float, default=20.0, help="command rate limit, bar/s (20)")
+    runp.add_argument("--observe", type=float, default=None, metavar="S",
+                      help="joint: read and log the safe state for S s after the stop (1)")
+    _transport_flags(runp, port_help="rtu: the serial device of the rig (e.g. /dev/ttyUSB0)")
     runp.add_argument("--json", action="store_true", help="print the same metrics object as simulate")
     runp.add_argument("--quiet", action="store_true", help="no live progress line")
 
@@ -835,21 +867,91 @@ def _rig_cmd(args) -> int:
     return _rig_client(args)
 
 
-def _serve_sim(args) -> int:
-    """``mckibben rig serve-sim``: serve the preset's twin until SIGINT or SIGTERM."""
-    import asyncio
+def _rig_values(args, *, server: bool) -> None:
+    """Refuse the rig flags that do not apply to the chosen plant and transport; fill in the defaults."""
+    from .errors import ParameterError
+
+    joint = args.plant == "joint"
+    if args.preset is None:
+        args.preset = _JOINT_PRESETS[0] if joint else "rayon"
+    if (args.preset in _JOINT_PRESETS) != joint:
+        kind = "joint" if args.preset in _JOINT_PRESETS else "muscle"
+        raise ParameterError(f"`--preset {args.preset}` is a {kind} preset; got --plant {args.plant} "
+                             f"({'laas-elbow' if joint else 'rayon, plastic or metal'} expected)")
+    joint_flags = (("--p0", args.p0), ("--safe-state", args.safe_state), ("--observe", getattr(args, "observe", None)))
+    if not joint:
+        for flag, value in joint_flags:
+            if value is not None:
+                raise ParameterError(f"`{flag}` needs --plant joint; got --plant {args.plant}")
+    else:
+        args.p0 = 2.0 if args.p0 is None else args.p0
+        args.safe_state = args.safe_state or "vent"
+        if hasattr(args, "observe"):
+            args.observe = 1.0 if args.observe is None else args.observe
+    if args.load_kg is None:
+        args.load_kg = 0.0 if joint else 1.0
+    if args.transport == "tcp":
+        if args.baud is not None:
+            raise ParameterError("`--baud` needs --transport rtu")
+        if not server and args.port is not None:
+            raise ParameterError("`--port` of `run` names a serial device (--transport rtu); a TCP rig's port is "
+                                 "in --rig modbus://HOST:PORT")
+    else:
+        if not args.port:
+            raise ParameterError("`--port` must name the serial device (e.g. /dev/ttyUSB0) for --transport rtu")
+        args.baud = 115200 if args.baud is None else args.baud
+
+
+def _server_map(args):
+    """The register map ``serve-sim`` serves: ``--map`` or the preset map, with its watchdog and transport."""
     import dataclasses
-    import signal
 
-    from .models.presets import load_preset
-    from .rig.regmap import load_register_map
-    from .rig.server import SimRigServer
+    from .errors import ParameterError
+    from .rig.regmap import JointRegisterMap, load_register_map
 
-    regmap = load_register_map(args.map)
+    joint = args.plant == "joint"
+    regmap = load_register_map(args.map, preset="joint" if joint else "coupler")
+    if joint != isinstance(regmap, JointRegisterMap):
+        raise ParameterError(f"`--map` must be a {'joint map (with [analog_output_2])' if joint else 'one-muscle map'}"
+                             f" for --plant {args.plant}; got {args.map}")
     if args.watchdog_ms is not None:
         regmap = dataclasses.replace(regmap, wd_timeout_ms=args.watchdog_ms)
-    server = SimRigServer(load_preset(args.preset).plant(args.load_kg), regmap, host=args.host, port=args.port,
-                          allow_remote=args.allow_remote, fault_injection=args.fault_injection)
+    if args.transport == "rtu":
+        regmap = dataclasses.replace(regmap, transport="rtu", serial_port=args.port, baudrate=args.baud)
+    return regmap
+
+
+def _tcp_port(text) -> int:
+    """``serve-sim --port`` for TCP: a whole number in [0, 65535] (0: any free port)."""
+    from .errors import ParameterError
+
+    try:
+        port = int(text) if text is not None else 0
+    except ValueError:
+        raise ParameterError(f"`--port` must be a whole number in [0, 65535] for --transport tcp; got {text!r}") from None
+    return port
+
+
+def _serve_sim(args) -> int:
+    """``mckibben rig serve-sim``: serve the preset's twin (or joint) until SIGINT or SIGTERM."""
+    import asyncio
+    import signal
+
+    _rig_values(args, server=True)
+    regmap = _server_map(args)
+    port = _tcp_port(args.port) if args.transport == "tcp" else 0
+    common = dict(host=args.host, port=port, allow_remote=args.allow_remote, fault_injection=args.fault_injection)
+    if args.plant == "joint":
+        from .rig.server import SimJointServer
+        from .rig.simulated import joint_plant
+
+        plant = joint_plant(args.preset, p0_bar=args.p0, load_kg=args.load_kg)
+        server = SimJointServer(plant, regmap, safe_state=args.safe_state, p0_bar=args.p0, **common)
+    else:
+        from .models.presets import load_preset
+        from .rig.server import SimRigServer
+
+        server = SimRigServer(load_preset(args.preset).plant(args.load_kg), regmap, **common)
 
     def ready(host, port):
         if server.remote_warning():
@@ -857,7 +959,11 @@ def _serve_sim(args) -> int:
         if args.fault_injection:
             print("mckibben: note: fault injection is on (registers 32-33 writable by any client)",
                   file=sys.stderr, flush=True)
-        print(f"mckibben-sim listening on {host}:{port}", flush=True)
+        if args.plant == "joint":
+            print(f"mckibben: note: safe state {args.safe_state}" + (f" at {args.p0:g} bar" if args.safe_state ==
+                  "hold-p0" else " (both muscles vent)"), file=sys.stderr, flush=True)
+        where = regmap.where if args.transport == "rtu" else f"{host}:{port}"
+        print(f"mckibben-sim listening on {where}", flush=True)
 
     async def main():
         stop = asyncio.Event()
@@ -905,8 +1011,66 @@ def _rig_controller(args, preset, pressure_controller):
         return pressure_controller.from_preset(preset, args.ki)
     if args.ki is not None:
         raise ParameterError(f"`--ki` is the integral law's (bar/(m s)); give --gains k_i=... for {args.controller}")
+    return make_controller(args.controller, **_gains(args.gains), period=args.period)
+
+
+def _open_run_rig(args):
+    """The rig of ``mckibben run``: in process, Modbus TCP (``--rig``) or Modbus RTU (``--transport rtu``)."""
+    import dataclasses
+
+    from .errors import ParameterError
+    from .rig import ModbusJointRig, ModbusRig, SimulatedJointRig, joint_plant, open_rig
+    from .rig.regmap import JointRegisterMap, load_register_map, parse_rig_url
+
+    joint, spec = args.plant == "joint", args.rig
+    if args.transport == "tcp":
+        if not spec:
+            raise ParameterError("`--rig` is required: sim:PRESET, modbus://HOST:PORT or a rig TOML file")
+        if not joint:
+            return open_rig(spec, load_kg=args.load_kg)
+        if spec.startswith("sim:"):
+            plant = joint_plant(spec[4:] or _JOINT_PRESETS[0], p0_bar=args.p0, load_kg=args.load_kg)
+            return SimulatedJointRig(plant, safe_state=args.safe_state, p0_bar=args.p0)
+        regmap = parse_rig_url(spec, preset="joint")
+    else:
+        if spec and spec.startswith(("sim:", "modbus://")):
+            raise ParameterError(f"`--rig` with --transport rtu must be a rig TOML file (or none: the preset map); "
+                                 f"got {spec!r}")
+        regmap = dataclasses.replace(load_register_map(spec, preset="joint" if joint else "coupler"),
+                                     transport="rtu", serial_port=args.port, baudrate=args.baud)
+    if joint != isinstance(regmap, JointRegisterMap):
+        raise ParameterError(f"`--rig` must name a {'joint map (with [analog_output_2])' if joint else 'one-muscle map'}"
+                             f" for --plant {args.plant}; got {spec!r}")
+    if joint:
+        return ModbusJointRig(regmap, safe_state=args.safe_state, p0_bar=args.p0)
+    return ModbusRig(regmap)
+
+
+def _joint_controller(args, cc):
+    """The controller of ``mckibben run --plant joint``: the integral law (``--ki`` bar/(rad s)) or a registry law."""
+    from .control.registry import make_controller
+    from .models.mckibben import BAR
+
+    if args.controller == "integral" and args.gains is None:
+        ki = 3.0 if args.ki is None else args.ki
+        from ._validate import validate_positive
+
+        validate_positive("ki", ki, "bar/(rad s)")
+        # A joint gain k_I in Pa/(rad s) is a controller gain k_I / (2 span) in 1/(rad s); no added lag.
+        return make_controller("integral", k_i=cc.controller_gain(ki * BAR), lag=0.0, period=args.period)
+    if args.ki is not None:
+        from .errors import ParameterError
+
+        raise ParameterError(f"`--ki` is the integral law's (bar/(rad s)); give --gains k_i=... for {args.controller}")
+    return make_controller(args.controller, **_gains(args.gains), period=args.period)
+
+
+def _gains(text) -> dict:
+    """``--gains FIELD=V,...`` as a dict of floats."""
+    from .errors import ParameterError
+
     params = {}
-    for item in (args.gains or "").split(","):
+    for item in (text or "").split(","):
         if not item.strip():
             continue
         name, sep, value = item.partition("=")
@@ -916,7 +1080,7 @@ def _rig_controller(args, preset, pressure_controller):
             raise ParameterError(f"`--gains` must look like FIELD=NUMBER,...; got {item!r}") from None
         if not sep:
             raise ParameterError(f"`--gains` must look like FIELD=NUMBER,...; got {item!r}")
-    return make_controller(args.controller, **params, period=args.period)
+    return params
 
 
 def _run_cmd(args) -> int:
@@ -924,13 +1088,16 @@ def _run_cmd(args) -> int:
     from .control.pressure import PressureController
     from .control.reference import check_horizon, parse_reference
     from .models.presets import load_preset
-    from .rig import open_rig
     from .rig.loop import SafetyLimits, run
 
     _quiet_pymodbus()
-    rig = open_rig(args.rig, load_kg=args.load_kg)
+    _rig_values(args, server=False)
+    if args.plant == "joint":
+        return _run_joint(args)
+    rig = _open_run_rig(args)
     preset = load_preset(args.preset)
     ctl = _rig_controller(args, preset, PressureController)
+    args.reference = args.reference or "step:0.02:0.09"
     ref = parse_reference(args.reference)
     check_horizon(ref, t_end=args.duration, name="duration")  # as simulate does with --t-end
     res = run(rig, ctl, ref, period=args.period, duration=args.duration,
@@ -938,12 +1105,45 @@ def _run_cmd(args) -> int:
               meta=dict(rig=args.rig, reference=args.reference, controller=_controller_json(ctl)["name"],
                         k_i=getattr(ctl, "k_i", None)),
               progress=None if args.quiet else _show_progress)
+    return _print_run(args, res, ref, segment_metrics)
+
+
+def _run_joint(args) -> int:
+    """``mckibben run --plant joint``: the command split into (P1, P2) around ``--p0``, the angle in rad."""
+    from .analysis.metrics import segment_metrics
+    from .control.cocontraction import CoContraction
+    from .control.reference import check_horizon, parse_reference
+    from .models.mckibben import BAR
+    from .rig.loop import SafetyLimits, run
+
+    rig = _open_run_rig(args)
+    cc = CoContraction(p0=args.p0 * BAR, p_max=rig.p_max_bar * BAR)
+    ctl = _joint_controller(args, cc)
+    args.reference = args.reference or "step:0:0.5:1"
+    ref = parse_reference(args.reference)
+    check_horizon(ref, t_end=args.duration, name="duration")
+    res = run(rig, ctl, ref, period=args.period, duration=args.duration,
+              limits=SafetyLimits(max_rate_bar_per_s=args.max_rate), log_dir=args.log,
+              meta=dict(plant="joint", rig=args.rig or args.port, reference=args.reference,
+                        controller=_controller_json(ctl)["name"], k_i=getattr(ctl, "k_i", None),
+                        ki_bar_per_rad_s=args.ki, p0_bar=args.p0, safe_state=args.safe_state),
+              progress=None if args.quiet else _show_joint_progress, cocontraction=cc, observe_s=args.observe)
+    extra = {"plant": "joint", "p0_bar": args.p0, "safe_state": res.safe_state,
+             "final_p1_bar": float(res.p1_cmd[-1]) if res.t.size else None,
+             "final_p2_bar": float(res.p2_cmd[-1]) if res.t.size else None,
+             "safe_state_final_angle_rad": float(res.after["x"][-1]) if res.after["x"].size else None}
+    return _print_run(args, res, ref, segment_metrics, extra)
+
+
+def _print_run(args, res, ref, segment_metrics, extra=None) -> int:
+    """Print the run's metrics (JSON or a table); 3 if a fault stopped it."""
     if not args.quiet:
         print(file=sys.stderr)
     # The same segment rules as `simulate`: every reference change starts a segment; the top-level
     # step numbers are those of the last step, from its own change.
     segs = segment_metrics(res, reference=ref) if res.x.size > 1 else None
     out = _run_metrics(res, segs)
+    out.update(extra or {})
     if args.json:
         print(json.dumps(_finite(out), allow_nan=False))
     else:
@@ -956,6 +1156,12 @@ def _show_progress(d) -> None:
     """The live line of ``mckibben run`` on stderr: time (s), position (cm), error (mm), pressure (bar)."""
     print(f"\rt {d['t']:6.2f} s  x {d['x'] * 100:6.2f} cm  error {d['error'] * 1e3:+7.2f} mm  "
           f"p {d['p']:4.2f} bar  overruns {d['overruns']}", end="", file=sys.stderr, flush=True)
+
+
+def _show_joint_progress(d) -> None:
+    """The live line of ``mckibben run --plant joint``: time (s), angle and error (rad), both pressures (bar)."""
+    print(f"\rt {d['t']:6.2f} s  theta {d['x']:+6.3f} rad  error {d['error']:+6.3f} rad  "
+          f"p1 {d['p1']:4.2f} p2 {d['p2']:4.2f} bar  overruns {d['overruns']}", end="", file=sys.stderr, flush=True)
 
 
 def _run_metrics(res, segs) -> dict:

@@ -1,16 +1,19 @@
 """Run the controller on a rig: hardware interface, real-time loop, safety, logs, Modbus TCP.
 
 Backends: :class:`SimulatedRig` (the twin in this process) and
-:class:`ModbusRig` (a Modbus TCP coupler, or the simulated rig server
-``mckibben rig serve-sim``). Every backend passes :func:`check_rig`.
+:class:`ModbusRig` (a Modbus coupler over TCP or RTU, or the simulated rig
+server ``mckibben rig serve-sim``). Every backend passes :func:`check_rig`.
+The antagonistic joint has its own: :class:`SimulatedJointRig` and
+:class:`ModbusJointRig` (two pressure outputs, one angle input; they pass
+:func:`check_joint_rig`), with a safe state (:data:`SAFE_STATES`).
 """
 
-from .base import Reading, Rig, RigError, check_rig
+from .base import SAFE_STATES, JointReading, JointRig, Reading, Rig, RigError, check_joint_rig, check_rig
 from .log import LogError, LogWriter, RunLog, convert_log, read_log
 from .loop import FAULTS, RunResult, SafetyLimits, StopFlag, run
-from .modbus import ModbusRig
-from .regmap import RegisterMap, load_register_map, parse_rig_url
-from .simulated import SimulatedRig, TwinStepper
+from .modbus import ModbusJointRig, ModbusRig
+from .regmap import JointRegisterMap, RegisterMap, load_register_map, parse_rig_url
+from .simulated import JointStepper, SimulatedJointRig, SimulatedRig, TwinStepper, joint_plant
 
 __all__ = [
     "Reading",
@@ -34,6 +37,15 @@ __all__ = [
     "convert_log",
     "LogError",
     "open_rig",
+    "JointReading",
+    "JointRig",
+    "check_joint_rig",
+    "SAFE_STATES",
+    "SimulatedJointRig",
+    "JointStepper",
+    "joint_plant",
+    "ModbusJointRig",
+    "JointRegisterMap",
 ]
 
 

@@ -7,6 +7,12 @@ final ``# end {json}`` line when the run ends normally. The writer calls
 so a run killed with SIGKILL leaves a readable log missing at most that
 much; the reader drops a torn last line (cut mid-row, or cut inside a
 multi-byte character).
+
+A joint rig's log has its own columns (:data:`JOINT_COLUMNS`, the fields
+of :class:`JointLogRow`: angles in rad, both muscles' commands and
+pressures); the header says which. Rows after the fault row (or after the
+last controlled cycle), with an empty reference, record the joint in its
+safe state once the loop stopped.
 """
 
 from __future__ import annotations
@@ -27,7 +33,8 @@ import numpy as np
 from .._io import write_csv, write_parquet
 from ..errors import LogError, ParameterError
 
-__all__ = ["COLUMNS", "LogRow", "LogWriter", "RunLog", "read_log", "convert_log", "LogError"]
+__all__ = ["COLUMNS", "JOINT_COLUMNS", "LogRow", "JointLogRow", "LogWriter", "RunLog", "read_log", "convert_log",
+           "LogError"]
 
 MAGIC = "# mckibben-log 1 "
 
@@ -72,8 +79,46 @@ class LogRow(NamedTuple):
 
 COLUMNS = LogRow._fields
 """The log's columns, in file order: the fields of :class:`LogRow`."""
-_NUMERIC = tuple(c for c in COLUMNS if c != "fault")
-"""Every column but ``fault``: read back as numbers."""
+
+
+class JointLogRow(NamedTuple):
+    """One row of a joint rig's log (its field names are :data:`JOINT_COLUMNS`, in file order).
+
+    Attributes
+    ----------
+    t_s, unix_s : float
+        Time from the start of the cycles, s; wall-clock time, s since the Unix epoch.
+    x_ref_rad, x_rad : float or None
+        Reference and measured joint angle, rad (reference None in the fault
+        row and in the safe-state rows after a stop).
+    p1_cmd_bar, p2_cmd_bar : float
+        Pressure commands of muscle 1 and muscle 2, bar.
+    p1_meas_bar, p2_meas_bar : float or None
+        Measured pressures, bar (None where not measured).
+    lateness_s, cycle_s : float or None
+        Wake-up lateness and measured period, s.
+    overruns : int
+    fault : str
+        ``"reason: detail"`` in the fault row, else empty.
+    """
+
+    t_s: float
+    unix_s: float
+    x_ref_rad: float | None
+    x_rad: float | None
+    p1_cmd_bar: float
+    p2_cmd_bar: float
+    p1_meas_bar: float | None
+    p2_meas_bar: float | None
+    lateness_s: float | None
+    cycle_s: float | None
+    overruns: int
+    fault: str = ""
+
+
+JOINT_COLUMNS = JointLogRow._fields
+"""A joint rig log's columns, in file order: the fields of :class:`JointLogRow`."""
+_FORMATS = (COLUMNS, JOINT_COLUMNS)
 
 
 class LogWriter:
@@ -83,14 +128,17 @@ class LogWriter:
     loop treats that as a fault rather than stall).
     """
 
-    def __init__(self, path, meta: dict, *, maxsize: int = 100_000, sync_every: float = 0.05) -> None:
+    def __init__(self, path, meta: dict, *, maxsize: int = 100_000, sync_every: float = 0.05,
+                 columns: tuple[str, ...] = COLUMNS) -> None:
+        if columns not in _FORMATS:
+            raise ParameterError(f"`columns` must be COLUMNS or JOINT_COLUMNS; got {columns!r}")
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._q: queue.Queue = queue.Queue(maxsize=maxsize)
         self._sync_every = sync_every
         self._fh = self.path.open("w", encoding="utf-8", newline="")
         self._fh.write(MAGIC + json.dumps(meta, sort_keys=True) + "\n")
-        self._fh.write(",".join(COLUMNS) + "\n")
+        self._fh.write(",".join(columns) + "\n")
         self._sync()
         self.written = 0
         self._stop = threading.Event()
@@ -212,10 +260,10 @@ def read_log(path) -> RunLog:
     if not lines or not lines[0].startswith(MAGIC):
         raise LogError(f"{p}: not a mckibben log (first line must start with {MAGIC.strip()!r})")
     meta = _json(p, lines[0][len(MAGIC):], "first line")
-    header = lines[1].split(",") if len(lines) > 1 else []
-    if tuple(header) != COLUMNS:
-        raise LogError(f"{p}: unexpected columns {header}")
-    body = _Body(p)
+    header = tuple(lines[1].split(",")) if len(lines) > 1 else ()
+    if header not in _FORMATS:
+        raise LogError(f"{p}: unexpected columns {list(header)}")
+    body = _Body(p, header)
     lines = lines[2:]
     for i, ln in enumerate(lines):
         body.add(ln, torn_if_cut=i == len(lines) - 1 and not text.endswith("\n"))
@@ -225,8 +273,10 @@ def read_log(path) -> RunLog:
 class _Body:
     """The rows of a log read back, line by line: numbers, fault texts, the end line, torn lines."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, columns: tuple[str, ...] = COLUMNS) -> None:
         self.path = path
+        self.cols = columns
+        self.numeric = tuple(c for c in columns if c != "fault")  # every column but ``fault``: numbers
         self.numbers: list[list[float]] = []
         self.fault_col: list[str] = []
         self.faults: list[tuple[float, str]] = []
@@ -241,27 +291,27 @@ class _Body:
             self.end = _json(self.path, line[len("# end "):], "end line")
             return
         vals = next(csv.reader([line]))
-        if len(vals) != len(COLUMNS) or torn_if_cut:
+        if len(vals) != len(self.cols) or torn_if_cut:
             self.torn += 1
             return
-        cells = dict(zip(COLUMNS, vals))
+        cells = dict(zip(self.cols, vals))
         try:
-            num = {c: float(cells[c]) if cells[c] != "" else np.nan for c in _NUMERIC}
+            num = {c: float(cells[c]) if cells[c] != "" else np.nan for c in self.numeric}
         except ValueError:
             self.torn += 1
             return
         if not np.isfinite(num["overruns"]):
             self.torn += 1
             return
-        self.numbers.append([num[c] for c in _NUMERIC])
+        self.numbers.append([num[c] for c in self.numeric])
         self.fault_col.append(cells["fault"])
         if cells["fault"]:
             self.faults.append((num["t_s"], cells["fault"]))
 
     def columns(self) -> dict[str, np.ndarray]:
         """Float arrays per numeric column (``overruns`` as int64), ``fault`` as str."""
-        arr = np.array(self.numbers, dtype=float).reshape(-1, len(_NUMERIC))
-        cols = {c: arr[:, j] for j, c in enumerate(_NUMERIC)}
+        arr = np.array(self.numbers, dtype=float).reshape(-1, len(self.numeric))
+        cols = {c: arr[:, j] for j, c in enumerate(self.numeric)}
         cols["overruns"] = cols["overruns"].astype(np.int64)
         cols["fault"] = np.array(self.fault_col, dtype=str)
         return cols
@@ -270,7 +320,7 @@ class _Body:
 def convert_log(log: RunLog, out, *, fmt: str | None = None) -> Path:
     """Write a log's samples as CSV or Parquet (``fmt`` from the suffix if not given).
 
-    Every column of :data:`COLUMNS`, in order, loses nothing: floats are
+    Every column of the log (:data:`COLUMNS`, or :data:`JOINT_COLUMNS`), in order, loses nothing: floats are
     written in their shortest exact form (``unix_s`` keeps its microseconds),
     ``overruns`` as integers, ``fault`` as text ('' where none).
     """
@@ -280,7 +330,8 @@ def convert_log(log: RunLog, out, *, fmt: str | None = None) -> Path:
         raise ParameterError(f"`format` must be 'csv' or 'parquet'; got {fmt!r}")
     if out.is_dir():
         raise ParameterError(f"`out` must be a file path; got {str(out)!r}, a folder")
-    cols = {c: log.columns[c] for c in COLUMNS}
+    names = JOINT_COLUMNS if "x_rad" in log.columns else COLUMNS
+    cols = {c: log.columns[c] for c in names}
     try:
         if fmt == "csv":
             return write_csv({c: v.tolist() for c, v in cols.items()}, out, float_format="")

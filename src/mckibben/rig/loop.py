@@ -16,6 +16,11 @@ Any controller that follows the protocol of :mod:`mckibben.control.base`
 runs here (checked by its ``init``/``step``, not by its class): its
 command ``u`` in ``output_range`` is mapped onto [0, the pressure ceiling]
 bar; a :class:`~mckibben.control.pressure.PressureController` commands bar.
+
+On a :class:`~mckibben.rig.base.JointRig` (two muscles on a pulley) the
+same loop runs in :mod:`mckibben.rig.joint_loop`: the command is split
+into two pressures by a :class:`~mckibben.control.cocontraction.CoContraction`
+and every stop ends in the rig's safe state (vent both, or hold ``P0``).
 """
 
 from __future__ import annotations
@@ -80,6 +85,11 @@ class SafetyLimits:
         Largest accepted difference between the output the rig reads back
         and this loop's last command, bar (a raw count of the preset map is
         about 2e-4 bar); a larger one means another writer.
+    max_speed_rad_per_s : float
+        On a joint rig: the fastest possible rotation, rad/s (a larger jump
+        is a sensor fault).
+    angle_margin_rad : float
+        On a joint rig: tolerance outside its angle range, rad.
     """
 
     p_max_bar: float | None = None
@@ -89,12 +99,15 @@ class SafetyLimits:
     stale_cycles: int = 5
     max_consecutive_overruns: int = 5
     command_tolerance_bar: float = 0.002
+    max_speed_rad_per_s: float = 30.0
+    angle_margin_rad: float = 0.05
 
     def __post_init__(self) -> None:
         if self.p_max_bar is not None:
             object.__setattr__(self, "p_max_bar", validate_positive("p_max_bar", self.p_max_bar, "bar"))
         for name, unit in (("max_rate_bar_per_s", "bar/s"), ("max_speed_m_per_s", "m/s"), ("stroke_margin_m", "m"),
-                           ("command_tolerance_bar", "bar")):
+                           ("command_tolerance_bar", "bar"), ("max_speed_rad_per_s", "rad/s"),
+                           ("angle_margin_rad", "rad")):
             object.__setattr__(self, name, validate_positive(name, getattr(self, name), unit))
         for name in ("stale_cycles", "max_consecutive_overruns"):
             v = getattr(self, name)
@@ -204,27 +217,27 @@ class _Record:
     of ms at a few 10^5 samples).
     """
 
-    KEYS = RECORD.names
     BLOCK = 1 << 16
 
-    def __init__(self, n_expected: int) -> None:
+    def __init__(self, n_expected: int, layout: Layout = RECORD) -> None:
+        self.layout = layout
         self.n = 0
         self._i = 0
-        self.blocks = [np.empty((RECORD.size, max(16, min(n_expected, self.BLOCK))))]
+        self.blocks = [np.empty((layout.size, max(16, min(n_expected, self.BLOCK))))]
 
     def add(self, values: tuple) -> None:
-        """Append one cycle: ``values`` in :data:`RECORD` order."""
+        """Append one cycle: ``values`` in the layout's order."""
         if self._i == self.blocks[-1].shape[1]:
-            self.blocks.append(np.empty((RECORD.size, self.BLOCK)))
+            self.blocks.append(np.empty((self.layout.size, self.BLOCK)))
             self._i = 0
         self.blocks[-1][:, self._i] = values
         self._i += 1
         self.n += 1
 
     def columns(self) -> dict[str, np.ndarray]:
-        """Every recorded cycle, one array per :data:`RECORD` name."""
+        """Every recorded cycle, one array per name of the layout."""
         a = np.concatenate(self.blocks, axis=1)[:, :self.n]
-        return {k: a[RECORD.index(k)].copy() for k in RECORD.names}
+        return {k: a[self.layout.index(k)].copy() for k in self.layout.names}
 
 
 @dataclass(frozen=True)
@@ -251,6 +264,10 @@ class RunOptions:
         SIGINT/SIGTERM set the stop flag during the run (main thread only).
     spin_s : float
         The loop sleeps until ``spin_s`` before each deadline, then spins, s (>= 0).
+    observe_s : float
+        Joint rigs: after a stop, the loop keeps reading (and logging) the
+        rig in its safe state for this long, s (>= 0), so that the log shows
+        what the safe state did (the joint falling when vented).
     """
 
     period: float
@@ -263,6 +280,7 @@ class RunOptions:
     progress_every: float = 0.25
     install_signal_handlers: bool = True
     spin_s: float = 0.002
+    observe_s: float = 0.5
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "period", validate_positive("period", self.period, "s"))
@@ -274,17 +292,27 @@ class RunOptions:
         object.__setattr__(self, "progress_every",
                            validate_nonnegative("progress_every", self.progress_every, "s"))
         object.__setattr__(self, "spin_s", validate_nonnegative("spin_s", self.spin_s, "s"))
+        object.__setattr__(self, "observe_s", validate_nonnegative("observe_s", self.observe_s, "s"))
 
 
 def _check_run(rig: Rig, period: float, duration: float, ref, log_dir) -> None:
     """Refuse, before anything is opened, what cannot run safely: the same reference rules as simulate()."""
-    wd = rig.watchdog_s
+    _check_period(rig.watchdog_s, period)
+    t = np.linspace(0.0, duration, int(min(math.ceil(duration / period), 1_000_000)) + 1)
+    check_range(ref, np.asarray(ref.value(t), dtype=float), x_max=rig.stroke_m[1])
+    _check_log_dir(log_dir)
+
+
+def _check_period(wd: float | None, period: float) -> None:
+    """The loop period (s) must be at most half the rig's watchdog timeout ``wd`` (s, None: none)."""
     if wd is not None and period > wd / 2:
         raise ParameterError(
             f"`period` must be <= {wd / 2:g} s, half the rig's {wd:g} s watchdog (one late cycle must not trip "
             f"it); got {period:g}")
-    t = np.linspace(0.0, duration, int(min(math.ceil(duration / period), 1_000_000)) + 1)
-    check_range(ref, np.asarray(ref.value(t), dtype=float), x_max=rig.stroke_m[1])
+
+
+def _check_log_dir(log_dir) -> None:
+    """``log_dir`` (None: no log) must be a folder, created here if missing."""
     if log_dir is not None:
         d = Path(log_dir)
         if d.exists() and not d.is_dir():
@@ -394,6 +422,9 @@ class _Loop:
             finally:
                 for sig, h in handlers.items():
                     signal.signal(sig, h)
+        return self._result()
+
+    def _result(self) -> RunResult:
         return RunResult(**self.rec.columns(), stop_reason=self.reason, fault_detail=self.detail,
                          overruns=self.overruns, vented=self.vented, period=self.opts.period,
                          log_path=self.log_path, p_max_bar=self.p_max)
@@ -584,13 +615,16 @@ def run(
     progress_every: float = 0.25,
     install_signal_handlers: bool = True,
     spin_s: float = 0.002,
+    cocontraction=None,
+    observe_s: float = 0.5,
 ) -> RunResult:
     """Run ``controller`` on ``rig`` for ``duration`` s at ``period`` s.
 
     Parameters
     ----------
-    rig : Rig
-        Opened here if it is not open; always vented and closed at the end.
+    rig : Rig or JointRig
+        Opened here if it is not open; always vented (a joint rig: put in
+        its safe state) and closed at the end.
     controller : Controller, PressureController or any object with init and step
         The same objects as in simulation, checked by protocol, not by
         class: anything with ``init(x0)`` and ``step(state, x_ref, x, dt)``.
@@ -598,7 +632,7 @@ def run(
         (in its ``output_range``, an activation in [0, 1] by default) is
         mapped linearly onto [0, the pressure ceiling] bar.
     reference : reference, float or callable
-        Position reference, m, as for :func:`~mckibben.simulate` (time from the start).
+        Position reference, m (rad on a joint rig), as for :func:`~mckibben.simulate` (time from the start).
     period, duration : float
         Loop period and run length, s. ``period`` must be at most half the
         rig's watchdog timeout, where it has one.
@@ -606,14 +640,34 @@ def run(
         As :class:`RunOptions` (``log_dir``: folder for the crash-safe
         ``.mlog`` of this run, created if missing; ``progress``: called
         about every ``progress_every`` s with a dict (t, x, error, p, overruns)).
+    cocontraction : CoContraction or None
+        Joint rigs only (required there): how the command ``u`` splits into
+        ``(P1, P2)`` (``P0``, span, ``P_max`` in Pa; see
+        :mod:`mckibben.control.cocontraction`).
+    observe_s : float
+        Joint rigs: how long the safe state is read and logged after a stop, s.
 
     Returns
     -------
     RunResult
+        A :class:`~mckibben.rig.joint_loop.JointRunResult` on a joint rig.
+
+    References
+    ----------
+    Tondu 2014, Section 3.2 (the rig), Section 4 (the joint).
     """
     opts = RunOptions(period=period, duration=duration, limits=limits, log_dir=log_dir, meta=meta, stop=stop,
                       progress=progress, progress_every=progress_every,
-                      install_signal_handlers=install_signal_handlers, spin_s=spin_s)
+                      install_signal_handlers=install_signal_handlers, spin_s=spin_s, observe_s=observe_s)
+    from .base import JointRig
+
+    if isinstance(rig, JointRig):
+        from .joint_loop import run_joint
+
+        return run_joint(rig, controller, as_reference(reference), opts, cocontraction)
+    if cocontraction is not None:
+        raise ParameterError("`cocontraction` applies to a joint rig (JointRig) only; got a "
+                             f"{type(rig).__name__}")
     _check_controller(controller)
     ref = as_reference(reference)
     _check_run(rig, opts.period, opts.duration, ref, opts.log_dir)

@@ -5,6 +5,17 @@ Units on the wire: the analog output in raw counts of a current module
 ``i_min..i_max`` mA to ``0..p_max_bar``; the encoder in counts, turned
 into metres through the pulley (``counts_per_rev / (2 pi r)`` counts/m).
 
+A joint rig's map (``rig/maps/joint.toml``, a :class:`JointRegisterMap`)
+has a second analog output (``[analog_output_2]``, muscle 2, the same
+scaling as muscle 1's), an optional second pressure sensor, the device's
+safe-state registers (``[safe_state]``: the raw outputs it falls back to
+when its watchdog trips) and an encoder on the joint axis, read in rad
+(``counts_per_rev / (2 pi)`` counts/rad) within ``angle_range_rad``.
+
+``[modbus] transport`` is ``"tcp"`` (``host``, ``port``) or ``"rtu"``
+(Modbus RTU over the serial line ``serial_port`` at ``baudrate`` baud,
+8 data bits, no parity, 1 stop bit).
+
 The optional ``[lease]`` table names the command-lease registers of the
 simulated rig server (see :mod:`mckibben.rig.server`); a map without it
 describes a device that has no lease (a plain coupler), whose
@@ -17,6 +28,7 @@ import math
 import struct
 import tomllib
 from dataclasses import dataclass
+from typing import ClassVar
 from importlib import resources
 from pathlib import Path
 from urllib.parse import urlparse
@@ -24,9 +36,14 @@ from urllib.parse import urlparse
 from .._validate import validate_finite, validate_interval, validate_positive
 from ..errors import ParameterError
 
-__all__ = ["RegisterMap", "load_register_map", "parse_rig_url", "PRESET_MAP", "WD_MAX_MS"]
+__all__ = ["RegisterMap", "JointRegisterMap", "load_register_map", "parse_rig_url", "PRESET_MAP", "JOINT_MAP",
+           "WD_MAX_MS", "TRANSPORTS"]
 
 PRESET_MAP = "coupler"
+#: The preset map of a joint rig (two pressure outputs, one angle input).
+JOINT_MAP = "joint"
+#: Modbus transports: TCP, or RTU over a serial line.
+TRANSPORTS = ("tcp", "rtu")
 #: Longest watchdog timeout a map may ask for, ms: a dead controller leaves the muscle pressurised at most this long.
 WD_MAX_MS = 1000
 
@@ -57,8 +74,20 @@ class RegisterMap:
     wd_timeout_ms: int = 300
     lease_claim_address: int | None = None
     lease_status_address: int | None = None
+    transport: str = "tcp"
+    serial_port: str | None = None
+    baudrate: int = 115200
+
+    #: Pressure outputs (muscles) the map drives.
+    outputs: ClassVar[int] = 1
 
     def __post_init__(self) -> None:
+        if self.transport not in TRANSPORTS:
+            raise ParameterError(f"`transport` must be one of {', '.join(TRANSPORTS)}; got {self.transport!r}")
+        if self.transport == "rtu" and (not isinstance(self.serial_port, str) or not self.serial_port):
+            raise ParameterError(f"`serial_port` must name a serial device (e.g. /dev/ttyUSB0) for transport rtu; "
+                                 f"got {self.serial_port!r}")
+        _whole("baudrate", self.baudrate, 300, 4_000_000)
         if not isinstance(self.host, str) or not self.host:
             raise ParameterError(f"`host` must be a host name or address; got {self.host!r}")
         _whole("port", self.port, 1, 65535)
@@ -86,6 +115,14 @@ class RegisterMap:
             raise ParameterError(
                 f"`i_max_mA` must be <= mA_full_scale = {self.ao_mA_full_scale:g}; got {self.i_max_mA:g}"
             )
+
+    @property
+    def where(self) -> str:
+        """Where the device is: ``modbus://HOST:PORT`` or ``modbus-rtu:PORT@BAUD``."""
+        if self.transport == "rtu":
+            return f"modbus-rtu:{self.serial_port}@{self.baudrate}"
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"modbus://{host}:{self.port}"
 
     @property
     def counts_per_metre(self) -> float:
@@ -126,6 +163,58 @@ class RegisterMap:
         return struct.unpack("<f", struct.pack("<I", v))[0]
 
 
+@dataclass(frozen=True)
+class JointRegisterMap(RegisterMap):
+    """The map of an antagonistic joint rig: two pressure outputs, one angle input (see ``rig/maps/joint.toml``).
+
+    Both outputs share the scaling of :class:`RegisterMap`'s analog output
+    (``i_min_mA..i_max_mA`` mA for ``0..p_max_bar`` bar). The encoder is on
+    the joint axis: ``counts_per_rev`` counts per revolution, the angle in
+    rad within ``angle_range_rad``. ``pulley_radius_m`` and ``stroke_m``
+    do not apply.
+
+    Parameters
+    ----------
+    ao2_address : int
+        Analog output of muscle 2 (the antagonist).
+    pressure2_address : int or None
+        Muscle 2's pressure, float32 in bar (two registers), if measured.
+    safe_address : int
+        Two read-only registers: the raw outputs (muscle 1, muscle 2) the
+        device holds once its watchdog trips or the master goes (its safe
+        state: 0 to vent, the raw value of P0 to hold it).
+    angle_range_rad : (float, float)
+        Reachable joint angles, rad (the stops).
+    """
+
+    ao2_address: int = 6
+    pressure2_address: int | None = 7
+    safe_address: int = 9
+    angle_range_rad: tuple[float, float] = (-0.03, 1.5)
+
+    outputs: ClassVar[int] = 2
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("ao2_address", "pressure2_address", "safe_address"):
+            if getattr(self, name) is not None:
+                _whole(name, getattr(self, name), 0, 65535)
+        ar = self.angle_range_rad
+        if (not isinstance(ar, tuple) or len(ar) != 2 or not all(map(_is_real, ar))
+                or not all(map(math.isfinite, ar)) or not -math.pi <= ar[0] < ar[1] <= math.pi):
+            raise ParameterError(
+                f"`angle_range_rad` must be a pair [lo, hi] of rad with -pi <= lo < hi <= pi; got {ar!r}")
+
+    @property
+    def counts_per_rad(self) -> float:
+        """Encoder counts per radian of the joint."""
+        return self.counts_per_rev / (2.0 * math.pi)
+
+
+_JOINT_ONLY = ("ao2_address", "pressure2_address", "safe_address", "angle_range_rad")
+"""Fields only a joint map has: any of them in a file makes it a :class:`JointRegisterMap`."""
+
+
 def _is_real(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
@@ -137,13 +226,17 @@ def _whole(name: str, value, lo: int, hi: int) -> int:
 
 
 _TABLES = {
-    "modbus": {"host": "host", "port": "port", "device_id": "device_id", "timeout_s": "timeout_s"},
+    "modbus": {"host": "host", "port": "port", "device_id": "device_id", "timeout_s": "timeout_s",
+               "transport": "transport", "serial_port": "serial_port", "baudrate": "baudrate"},
     "analog_output": {"address": "ao_address", "raw_full_scale": "ao_raw_full_scale",
                       "mA_full_scale": "ao_mA_full_scale", "i_min_mA": "i_min_mA", "i_max_mA": "i_max_mA",
                       "p_max_bar": "p_max_bar"},
     "encoder": {"address": "encoder_address", "counts_per_rev": "counts_per_rev",
-                "pulley_radius_m": "pulley_radius_m", "stroke_m": "stroke_m"},
+                "pulley_radius_m": "pulley_radius_m", "stroke_m": "stroke_m", "angle_range_rad": "angle_range_rad"},
     "pressure_sensor": {"address": "pressure_address"},
+    "analog_output_2": {"address": "ao2_address"},
+    "pressure_sensor_2": {"address": "pressure2_address"},
+    "safe_state": {"address": "safe_address"},
     "heartbeat": {"address": "heartbeat_address"},
     "watchdog": {"timeout_address": "wd_timeout_address", "feed_address": "wd_feed_address",
                  "status_address": "wd_status_address", "timeout_ms": "wd_timeout_ms"},
@@ -164,16 +257,21 @@ def _parse(text: str, source: str) -> RegisterMap:
             if key not in _TABLES[table]:
                 raise ParameterError(f"{source}: unknown key `[{table}] {key}`; allowed: {', '.join(_TABLES[table])}")
             kw[_TABLES[table][key]] = tuple(val) if isinstance(val, list) else val
+    joint = [k for k in _JOINT_ONLY if k in kw]
+    if joint and "ao2_address" not in kw:
+        raise ParameterError(f"{source}: `{joint[0]}` belongs to a joint map, which needs [analog_output_2] address")
     try:
-        return RegisterMap(**kw)
+        return (JointRegisterMap if joint else RegisterMap)(**kw)
     except (ParameterError, TypeError) as exc:
         raise ParameterError(f"{source}: {exc}") from None
 
 
-def load_register_map(path=None) -> RegisterMap:
-    """A rig file's register map, or the preset map when ``path`` is None."""
+def load_register_map(path=None, *, preset: str = PRESET_MAP) -> RegisterMap:
+    """A rig file's register map, or the preset map ``preset`` (``"coupler"`` or ``"joint"``) when ``path`` is None."""
     if path is None:
-        return _parse(resources.files(__package__).joinpath(f"maps/{PRESET_MAP}.toml").read_text(), f"preset:{PRESET_MAP}")
+        if preset not in (PRESET_MAP, JOINT_MAP):
+            raise ParameterError(f"`preset` must be {PRESET_MAP!r} or {JOINT_MAP!r}; got {preset!r}")
+        return _parse(resources.files(__package__).joinpath(f"maps/{preset}.toml").read_text(), f"preset:{preset}")
     p = Path(path)
     try:
         text = p.read_bytes().decode("utf-8")
@@ -184,8 +282,8 @@ def load_register_map(path=None) -> RegisterMap:
     return _parse(text, str(p))
 
 
-def parse_rig_url(spec: str) -> RegisterMap:
-    """``modbus://HOST:PORT`` with the preset map, or a path to a rig TOML file."""
+def parse_rig_url(spec: str, *, preset: str = PRESET_MAP) -> RegisterMap:
+    """``modbus://HOST:PORT`` with the preset map ``preset``, or a path to a rig TOML file."""
     if spec.startswith("modbus://"):
         try:
             u = urlparse(spec)
@@ -197,5 +295,5 @@ def parse_rig_url(spec: str) -> RegisterMap:
             raise ParameterError(f"`rig` URL must look like modbus://HOST:PORT (port 1-65535); got {spec!r}")
         import dataclasses
 
-        return dataclasses.replace(load_register_map(None), host=host, port=port)
+        return dataclasses.replace(load_register_map(None, preset=preset), host=host, port=port)
     return load_register_map(spec)

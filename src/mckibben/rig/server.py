@@ -1,8 +1,23 @@
-"""A simulated rig that speaks Modbus TCP: the twin in real time behind the register map.
+"""A simulated rig that speaks Modbus (TCP, or RTU over a serial line): the twin in real time behind the map.
 
 ``mckibben rig serve-sim --preset rayon --load-kg 5`` runs it. It binds
 127.0.0.1 (port 0 by default: it prints the port it got) and refuses any
 other address unless told explicitly (``allow_remote``; the CLI then warns).
+With a map whose ``transport`` is ``"rtu"`` it answers Modbus RTU on the
+map's ``serial_port`` instead (``--transport rtu --port /dev/ttyX --baud
+115200``): a serial line has one master, so the lease is held by that line.
+
+:class:`SimJointServer` serves an antagonistic joint
+(``serve-sim --plant joint --preset laas-elbow``) on a
+:class:`~mckibben.rig.regmap.JointRegisterMap`: two pressure outputs, the
+angle on the encoder, advanced in real time by
+:class:`~mckibben.rig.simulated.JointStepper`. Its *safe state*, fixed at
+start (``--safe-state vent|hold-p0``, ``--p0 BAR``), is what both outputs
+go to when the watchdog trips, the master goes or releases its lease:
+both vented (the joint falls limp under gravity), or both at ``P0``. It is
+published read-only in the map's ``[safe_state]`` registers, so that a
+client can check it agrees with its own; no client can change it or
+switch the watchdog off.
 
 Modbus has no authentication, so the server defends the rig by design:
 
@@ -52,13 +67,14 @@ import random
 import time
 
 from ..errors import ParameterError
+from ..models.joint_plant import JointPlant
 from ..models.mckibben import BAR
 from ..models.rig import TwinPlant
-from .base import RigError
-from .regmap import RegisterMap
-from .simulated import TwinStepper
+from .base import SAFE_STATES, RigError
+from .regmap import JointRegisterMap, RegisterMap
+from .simulated import JointStepper, TwinStepper
 
-__all__ = ["SimRigServer", "FAULT_CODES", "LOOPBACK", "FAULT_ADDRESS"]
+__all__ = ["SimRigServer", "SimJointServer", "FAULT_CODES", "LOOPBACK", "FAULT_ADDRESS"]
 
 FAULT_CODES = {"none": 0, "jump": 1, "garbage": 2, "nan": 3, "freeze": 4, "drop": 5, "delay": 6, "override": 7}
 LOOPBACK = ("127.0.0.1", "::1", "localhost")
@@ -72,9 +88,11 @@ _CONNECTION: contextvars.ContextVar = contextvars.ContextVar("mckibben_connectio
 
 
 def _server_class(owner: "SimRigServer"):
-    """A ModbusTcpServer whose handlers tell ``owner`` which connection asks and when one goes."""
-    from pymodbus.server import ModbusTcpServer
+    """A Modbus TCP (or serial) server whose handlers tell ``owner`` which connection asks and when one goes."""
+    from pymodbus.server import ModbusSerialServer, ModbusTcpServer
     from pymodbus.server.requesthandler import ServerRequestHandler
+
+    base = ModbusSerialServer if owner.map.transport == "rtu" else ModbusTcpServer
 
     class _Handler(ServerRequestHandler):
         async def handle_request(self):
@@ -85,7 +103,7 @@ def _server_class(owner: "SimRigServer"):
             super().callback_disconnected(exc)
             owner._disconnected(self)
 
-    class _Server(ModbusTcpServer):
+    class _Server(base):
         def callback_new_connection(self):
             return _Handler(self, self.trace_packet, self.trace_pdu, self.trace_connect)
 
@@ -125,7 +143,7 @@ class SimRigServer:
         self.host, self.port = host, port
         self.tick_s = tick_s
         self.fault_injection = bool(fault_injection)
-        self.stepper = TwinStepper(plant)
+        self.stepper = self._make_stepper()
         self.regs = [0] * _NREG
         self.regs[regmap.wd_timeout_address] = regmap.wd_timeout_ms
         self.raw_max = regmap.raw_for_pressure(regmap.p_max_bar)
@@ -140,14 +158,39 @@ class SimRigServer:
         self._frozen: tuple[int, int] | None = None
         self._server = None
         self.listening: list[str] = []
-        writable = {regmap.ao_address, regmap.wd_feed_address, regmap.lease_claim_address}
+        self._outputs = self._output_addresses()
+        self._safe_raw = self._safe_raws()
+        writable = {*self._outputs, regmap.wd_feed_address, regmap.lease_claim_address}
         if self.fault_injection:
             writable |= {FAULT_ADDRESS, FAULT_ADDRESS + 1}
         self._writable = frozenset(writable)
 
+    # -- what a joint server overrides ------------------------------------------------
+    def _make_stepper(self):
+        return TwinStepper(self.plant)
+
+    def _output_addresses(self) -> tuple[int, ...]:
+        return (self.map.ao_address,)
+
+    def _safe_raws(self) -> tuple[int, ...]:
+        """The raw outputs of the device's safe state (vent: 0)."""
+        return (0,)
+
+    def _counts(self) -> int:
+        return int(round(self.stepper.position * self.map.counts_per_metre))
+
+    def _image_pressures(self, nan: bool) -> None:
+        m = self.map
+        if m.pressure_address is not None:
+            p_bar = float("nan") if nan else self.stepper.pressure / BAR
+            self.regs[m.pressure_address:m.pressure_address + 2] = RegisterMap.pack_f32(p_bar)
+
+    def _command_stepper(self, raws: tuple[int, ...]) -> None:
+        self.stepper.command(self.map.pressure_for_raw(raws[0]) * BAR)
+
     def remote_warning(self) -> str | None:
         """A warning naming the interfaces listened on, when they are not loopback only (else None)."""
-        if self.host in LOOPBACK:
+        if self.map.transport == "rtu" or self.host in LOOPBACK:
             return None
         return (f"listening on {', '.join(self.listening)}, reachable from other hosts; Modbus has no "
                 f"authentication: anyone who reaches this port can read the rig and claim its command lease. "
@@ -155,8 +198,8 @@ class SimRigServer:
 
     # -- register image ---------------------------------------------------------
     def _image(self) -> None:
-        m, st = self.map, self.stepper
-        counts = int(round(st.position * m.counts_per_metre)) + self.enc_offset
+        m = self.map
+        counts = self._counts() + self.enc_offset
         seq = self.seq
         if self.fault == FAULT_CODES["freeze"]:
             if self._frozen is None:
@@ -166,13 +209,9 @@ class SimRigServer:
             self._frozen = None
         if self.fault == FAULT_CODES["garbage"]:
             counts = random.randint(-(1 << 31), (1 << 31) - 1)
-        p_bar = st.pressure / BAR
-        if self.fault == FAULT_CODES["nan"]:
-            p_bar = float("nan")
         a = m.encoder_address
         self.regs[a:a + 2] = RegisterMap.pack_i32(counts)
-        if m.pressure_address is not None:
-            self.regs[m.pressure_address:m.pressure_address + 2] = RegisterMap.pack_f32(p_bar)
+        self._image_pressures(self.fault == FAULT_CODES["nan"])
         if m.heartbeat_address is not None:
             self.regs[m.heartbeat_address] = seq & 0xFFFF
         self.regs[m.wd_status_address] = 0 if self.tripped else 1
@@ -205,11 +244,11 @@ class SimRigServer:
             a = address + i
             if a not in self._writable:
                 why = "read_only"
-            elif a in (m.ao_address, m.wd_feed_address) and (self.owner is None or conn is not self.owner):
+            elif (a in self._outputs or a == m.wd_feed_address) and (self.owner is None or conn is not self.owner):
                 why = "not_owner"
             elif a == m.lease_claim_address and self.owner is not None and conn is not self.owner:
                 why = "not_owner"
-            elif a == m.ao_address and v > self.raw_max:
+            elif a in self._outputs and v > self.raw_max:
                 why = "out_of_range"
             elif a == FAULT_ADDRESS and v not in FAULT_CODES.values():
                 why = "out_of_range"
@@ -238,10 +277,11 @@ class SimRigServer:
         self._apply_output()
 
     def _release(self, *, tripped: bool) -> None:
-        """End the lease and vent; ``tripped`` marks the watchdog status as failed."""
+        """End the lease and go to the safe state (vent); ``tripped`` marks the watchdog status as failed."""
         self.owner = None
         self.tripped = self.tripped or tripped
-        self.regs[self.map.ao_address] = 0
+        for a, raw in zip(self._outputs, self._safe_raw):
+            self.regs[a] = raw
         self._apply_output()
 
     def _disconnected(self, conn) -> None:
@@ -258,8 +298,8 @@ class SimRigServer:
             self.regs[self.map.ao_address] = min(param, self.raw_max)
 
     def _apply_output(self) -> None:
-        raw = 0 if self.tripped else self.regs[self.map.ao_address]
-        self.stepper.command(self.map.pressure_for_raw(raw) * BAR)
+        raws = self._safe_raw if self.tripped else tuple(self.regs[a] for a in self._outputs)
+        self._command_stepper(raws)
 
     async def _drop(self, seconds: float) -> None:
         if self._server is not None:
@@ -290,11 +330,26 @@ class SimRigServer:
     async def _listen(self) -> None:
         from pymodbus.simulator import DataType, SimData, SimDevice
 
+        m = self.map
         dev = SimDevice(
-            self.map.device_id,
+            m.device_id,
             simdata=[SimData(0, count=_NREG, values=0, datatype=DataType.REGISTERS)],
             action=self._action,
         )
+        if m.transport == "rtu":
+            from pymodbus.framer import FramerType
+
+            self._server = _server_class(self)(dev, framer=FramerType.RTU, port=m.serial_port, baudrate=m.baudrate)
+            why = "not available"
+            try:
+                ok = await self._server.listen()
+            except OSError as exc:  # pyserial's SerialException is an OSError
+                ok, why = False, exc
+            if not ok:
+                self._server = None
+                raise RigError(f"cannot open the serial line {m.serial_port} ({why})")
+            self.listening = [m.where]
+            return
         self._server = _server_class(self)(dev, address=(self.host, self.port))
         if not await self._server.listen():
             self._server = None
@@ -305,7 +360,7 @@ class SimRigServer:
 
     async def serve(self, on_ready=None, stop: asyncio.Event | None = None) -> None:
         """Listen and run the twin until ``stop`` is set (or forever)."""
-        TwinStepper(self.plant).advance(self.tick_s)  # load the compiled plant before any client waits on it
+        self._make_stepper().advance(self.tick_s)  # load the compiled plant before any client waits on it
         await self._listen()
         ticker = asyncio.get_running_loop().create_task(self._tick())
         if on_ready is not None:
@@ -334,6 +389,8 @@ def _check_layout(m: RegisterMap) -> None:
     spans = {"ao_address": 1, "encoder_address": 2, "pressure_address": 2, "heartbeat_address": 1,
              "wd_timeout_address": 1, "wd_feed_address": 1, "wd_status_address": 1, "lease_claim_address": 1,
              "lease_status_address": 5}
+    if isinstance(m, JointRegisterMap):
+        spans.update(ao2_address=1, pressure2_address=2, safe_address=2)
     used: dict[int, str] = {}
     for name, width in spans.items():
         a = getattr(m, name)
@@ -345,3 +402,62 @@ def _check_layout(m: RegisterMap) -> None:
                     f"`{name}` = {a} overlaps {used.get(r, 'the fault registers 32-33')}; "
                     f"the server's map must use distinct registers below {FAULT_ADDRESS}")
             used[r] = name
+
+
+class SimJointServer(SimRigServer):
+    """The joint twin served on a :class:`~mckibben.rig.regmap.JointRegisterMap`, with a configured safe state.
+
+    Parameters
+    ----------
+    plant : JointPlant
+        Advanced under the two outputs' pressures (its own ``P0`` is not used:
+        the client splits its command).
+    regmap : JointRegisterMap
+    safe_state : {"vent", "hold-p0"}
+        Where both outputs go when the watchdog trips or the master goes:
+        0 bar, or ``p0_bar`` on both. Fixed for the server's life.
+    p0_bar : float
+        The pressure ``"hold-p0"`` holds, bar (> 0 for it).
+    **kw
+        As :class:`SimRigServer` (host, port, allow_remote, fault_injection, tick_s).
+    """
+
+    def __init__(self, plant: JointPlant, regmap: JointRegisterMap, *, safe_state: str = "vent",
+                 p0_bar: float = 0.0, **kw) -> None:
+        if not isinstance(plant, JointPlant):
+            raise ParameterError(f"`plant` must be a JointPlant; got {type(plant).__name__}")
+        if not isinstance(regmap, JointRegisterMap):
+            raise ParameterError("`regmap` must be a joint map (two outputs: [analog_output_2]); "
+                                 f"got a {type(regmap).__name__}")
+        from .._validate import validate_choice, validate_interval
+
+        self.safe_state = validate_choice("safe_state", safe_state, SAFE_STATES)
+        self.p0_bar = validate_interval("p0_bar", p0_bar, 0.0, regmap.p_max_bar, unit="bar")
+        if self.safe_state == "hold-p0" and self.p0_bar <= 0.0:
+            raise ParameterError("`p0_bar` must be > 0 bar for safe_state 'hold-p0'; got 0")
+        super().__init__(plant, regmap, **kw)
+
+    def _make_stepper(self):
+        return JointStepper(self.plant)
+
+    def _output_addresses(self) -> tuple[int, ...]:
+        return (self.map.ao_address, self.map.ao2_address)
+
+    def _safe_raws(self) -> tuple[int, ...]:
+        raw = 0 if self.safe_state == "vent" else self.map.raw_for_pressure(self.p0_bar)
+        return (raw, raw)
+
+    def _counts(self) -> int:
+        return int(round(self.stepper.angle * self.map.counts_per_rad))
+
+    def _image_pressures(self, nan: bool) -> None:
+        m = self.map
+        p1, p2 = self.stepper.pressures
+        for addr, p in ((m.pressure_address, p1), (m.pressure2_address, p2)):
+            if addr is not None:
+                self.regs[addr:addr + 2] = RegisterMap.pack_f32(float("nan") if nan else p / BAR)
+        self.regs[m.safe_address:m.safe_address + 2] = list(self._safe_raw)
+
+    def _command_stepper(self, raws: tuple[int, ...]) -> None:
+        m = self.map
+        self.stepper.command(m.pressure_for_raw(raws[0]) * BAR, m.pressure_for_raw(raws[1]) * BAR)

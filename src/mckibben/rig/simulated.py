@@ -4,6 +4,13 @@
 increments under a held converter command; :class:`SimulatedRig` wraps it
 behind the :class:`~mckibben.rig.base.Rig` interface, advancing to the
 current time on every read, and the Modbus server serves the same stepper.
+
+For the antagonistic joint, :class:`JointStepper` advances a
+:class:`~mckibben.models.joint_plant.JointPlant` under two held pressure
+commands (Pa) with its compiled ``advance_pressures`` piece (the one the
+engine's ``advance`` calls after splitting its command), and
+:class:`SimulatedJointRig` puts it behind :class:`~mckibben.rig.base.JointRig`.
+:func:`joint_plant` builds the joint of a preset.
 """
 
 from __future__ import annotations
@@ -13,13 +20,26 @@ import threading
 import time
 from typing import Callable
 
+import numpy as np
+
+from ..errors import ParameterError
+from ..models.joint_plant import JOINT_PARAMS, JOINT_STATE, JointPlant
 from ..models.mckibben import BAR
 from ..models.rig import TwinPlant
+from ..sim.counters import COUNTERS
+from ..sim.kernels import plant_kernels
 from ..sim.stepper import PlantStepper
-from .base import Reading, Rig, RigError
+from .base import JointReading, JointRig, Reading, Rig, RigError
 from .regmap import RegisterMap
 
-__all__ = ["TwinStepper", "SimulatedRig"]
+__all__ = ["TwinStepper", "SimulatedRig", "JointStepper", "SimulatedJointRig", "joint_plant", "JOINT_PRESETS"]
+
+JOINT_PRESETS = ("laas-elbow",)
+"""Joint presets the simulated joint rigs know."""
+_TAU_EXT = JOINT_PARAMS.index("tau_ext")
+_S_T = JOINT_STATE.index("t")
+_S_X = JOINT_STATE.index("x")
+_VENTED = ("p1", "p2", "pc1", "pc2")
 
 
 class TwinStepper(PlantStepper):
@@ -121,3 +141,190 @@ class SimulatedRig(Rig):
     def _write(self, pressure_bar: float) -> None:
         self._sync()
         self.stepper.command(pressure_bar * BAR)
+
+
+def joint_plant(preset: str = "laas-elbow", *, p0_bar: float = 2.0, load_kg: float = 0.0) -> JointPlant:
+    """The twin of a joint preset (two pneumatic chains), co-contraction ``p0_bar`` (bar), ``load_kg`` (kg).
+
+    Uses :func:`mckibben.models.joint_presets.load_joint_preset` where it
+    exists; until then the ``laas-elbow`` numbers are built here (the
+    LAAS-CNRS elbow: l0 = 0.185 m, r0 = 0.0085 m, alpha0 = 20 deg, k = 1.25,
+    R = 0.015 m, eps0 = 0.15, I = 0.0036 kg m^2, link 0.5 kg at 0.12 m;
+    viscous 0.05 N m s/rad and stops (-0.03, 1.5) rad are assumptions).
+
+    References
+    ----------
+    Tondu 2014, Section 4; gkharish/pneumaticarm7R (the elbow's numbers).
+    """
+    try:
+        from ..models.joint_presets import load_joint_preset
+    except ImportError:
+        load_joint_preset = None
+    if load_joint_preset is not None:
+        return load_joint_preset(preset).plant(p0_bar=p0_bar, load_kg=load_kg)
+    if preset not in JOINT_PRESETS:
+        raise ParameterError(f"`preset` must be one of {', '.join(JOINT_PRESETS)} for a joint; got {preset!r}")
+    from ..models.joint import AntagonisticJoint
+    from ..models.mckibben import TonduLopezMuscle
+    from ..models.pneumatics import PneumaticChain
+
+    muscle = TonduLopezMuscle(0.185, 0.0085, 20.0, 1.25)
+    joint = AntagonisticJoint(muscle, 0.015, 0.15, 0.0036, link_mass=0.5, link_com=0.12, viscous=0.05,
+                              stops=(-0.03, 1.5), load_mass=load_kg)
+    return JointPlant(joint, p0=p0_bar * BAR, pneumatics=PneumaticChain(), name=preset)
+
+
+class JointStepper:
+    """Steps a :class:`~mckibben.models.joint_plant.JointPlant` under two held pressure commands (Pa).
+
+    It starts at rest at ``theta0`` (rad) with both muscles vented (a joint
+    rig before its first command: hanging under gravity at ``theta0 = 0``).
+
+    Parameters
+    ----------
+    plant : JointPlant
+    theta0 : float
+        Start angle, rad.
+    max_step : float
+        Longest single call of the compiled piece, s.
+
+    References
+    ----------
+    Tondu 2014, Section 4.
+    """
+
+    def __init__(self, plant: JointPlant, *, theta0: float = 0.0, max_step: float = 0.01) -> None:
+        if not isinstance(plant, JointPlant):
+            raise ParameterError(f"`plant` must be a JointPlant; got {type(plant).__name__}")
+        self.plant = plant
+        self._kern = plant_kernels(plant)
+        self.layout = plant.layouts()[1]
+        self.pp = plant.pack()
+        self.ps = plant.initial_state(theta0)
+        for name in _VENTED:
+            self.ps[self.layout.index(name)] = 0.0
+        self._kern.start(self.pp, self.ps)
+        self.cnt = np.zeros(COUNTERS.size, dtype=np.int64)
+        self.hsub = 0.5 / plant.fastest_rate()
+        self.max_step = float(max_step)
+        self._p_max = plant.p_max
+        self.p_cmd = (0.0, 0.0)
+        self.diverged = False
+
+    def command(self, p1_pa: float, p2_pa: float) -> None:
+        """Hold the converters' set pressures, Pa (each clamped to [0, p_max])."""
+        self.p_cmd = tuple(min(max(float(p), 0.0), self._p_max) for p in (p1_pa, p2_pa))
+
+    def set_external_torque(self, torque_nm: float) -> None:
+        """An external torque on the link, N m (positive raising the angle)."""
+        self.pp[_TAU_EXT] = float(torque_nm)
+
+    def advance(self, dt: float) -> None:
+        """Advance by ``dt`` s (in calls of at most ``max_step``)."""
+        m1, m2 = self.p_cmd
+        while dt > 1e-12 and not self.diverged:
+            h = min(dt, self.max_step)
+            ok = self._kern.advance_pressures(self.pp, self.ps, m1, m2, h, min(self.hsub, h), self.cnt)
+            self.ps[_S_T] += h
+            self.diverged = not ok
+            dt -= h
+
+    def state(self, name: str) -> float:
+        """One state by its layout name (``"x"`` in rad, ``"p1"``, ``"p2"`` in Pa, ...)."""
+        return float(self.ps[self.layout.index(name)])
+
+    @property
+    def t(self) -> float:
+        """Time stepped so far, s."""
+        return float(self.ps[_S_T])
+
+    @property
+    def angle(self) -> float:
+        """Joint angle, rad."""
+        return float(self.ps[_S_X])
+
+    @property
+    def pressures(self) -> tuple[float, float]:
+        """Muscle gauge pressures, Pa."""
+        return self.state("p1"), self.state("p2")
+
+
+class SimulatedJointRig(JointRig):
+    """The joint twin behind the JointRig interface, in this process.
+
+    As :class:`SimulatedRig`: a watchdog armed by the first :meth:`feed`
+    (0.3 s) puts both outputs in the safe state when it is not fed; each
+    reading carries the two outputs held.
+
+    Parameters
+    ----------
+    plant : JointPlant
+    clock : callable, optional
+        Returns the time in s (default ``time.monotonic``).
+    quantise : bool
+        Report the angle in counts of the joint map's encoder (20000 counts/rev).
+    safe_state : {"vent", "hold-p0"}
+        The safe state (see :data:`~mckibben.rig.base.SAFE_STATES`).
+    p0_bar : float or None
+        P0 held by ``"hold-p0"``, bar (None: the plant's P0 at t = 0).
+    """
+
+    def __init__(self, plant: JointPlant, *, clock: Callable[[], float] = time.monotonic, quantise: bool = True,
+                 safe_state: str = "vent", p0_bar: float | None = None) -> None:
+        super().__init__()
+        if not isinstance(plant, JointPlant):
+            raise ParameterError(f"`plant` must be a JointPlant; got {type(plant).__name__}")
+        self.plant = plant
+        self.p_max_bar = plant.p_max / BAR
+        self.angle_range_rad = tuple(plant.joint.theta_range)
+        self._set_safe_state(safe_state, float(plant.p0_at(0.0)) / BAR if p0_bar is None else p0_bar)
+        self._clock = clock
+        self._quantum = 2.0 * math.pi / 20000 if quantise else 0.0
+        self._lock = threading.Lock()
+        self.stepper: JointStepper | None = None
+        self._t_last = 0.0
+        self._seq = 0
+        self.watchdog_s = RegisterMap.wd_timeout_ms / 1000.0
+        self._fed: float | None = None
+
+    def _open(self) -> None:
+        self.stepper = JointStepper(self.plant)
+        self._t_last = self._clock()
+        self._fed = None
+
+    def _close(self) -> None:
+        pass
+
+    def _sync(self) -> float:
+        now = self._clock()
+        with self._lock:
+            trip = None if self._fed is None else self._fed + self.watchdog_s
+            if trip is not None and trip < now:
+                self.stepper.advance(max(0.0, trip - self._t_last))
+                self.stepper.command(*(p * BAR for p in self.safe_outputs()))
+                self._t_last = max(self._t_last, trip)
+                self._fed = None
+            self.stepper.advance(max(0.0, now - self._t_last))
+            self._t_last = now
+        return now
+
+    def feed(self) -> None:
+        """Feed (and arm) the emulated watchdog."""
+        self._require_open("feed")
+        self._sync()
+        self._fed = self._clock()
+
+    def _read(self) -> JointReading:
+        now = self._sync()
+        th = self.stepper.angle
+        if self._quantum > 0:
+            th = self._quantum * math.floor(th / self._quantum + 0.5)
+        self._seq += 1
+        p1, p2 = self.stepper.pressures
+        c1, c2 = self.stepper.p_cmd
+        return JointReading(t=now, angle_rad=th, p1_bar=p1 / BAR, p2_bar=p2 / BAR, sequence=self._seq,
+                            command_bar=(c1 / BAR, c2 / BAR))
+
+    def _write(self, p1_bar: float, p2_bar: float) -> None:
+        self._sync()
+        self.stepper.command(p1_bar * BAR, p2_bar * BAR)
