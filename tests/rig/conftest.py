@@ -8,25 +8,38 @@ import time
 
 import pytest
 
-from mckibben.rig import ModbusRig, load_register_map
+from mckibben.rig import ModbusJointRig, ModbusRig, load_register_map
 
 
 class SimServer:
-    def __init__(self, load_kg=5.0, preset="rayon", *, fault_injection=True, extra=()):
+    def __init__(self, load_kg=5.0, preset="rayon", *, fault_injection=True, extra=(), rtu_port=None):
         env = dict(os.environ, PYTHONUNBUFFERED="1")
+        transport = ["--transport", "rtu", "--port", rtu_port] if rtu_port else []
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "mckibben.cli", "rig", "serve-sim", "--preset", preset,
-             "--load-kg", str(load_kg), *extra] + (["--fault-injection"] if fault_injection else []),
+             "--load-kg", str(load_kg), *extra, *transport] + (["--fault-injection"] if fault_injection else []),
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
         )
         line = self.proc.stdout.readline()
         if "listening on" not in line:
             self.proc.kill()
             raise RuntimeError(f"server did not start: {line!r} {self.proc.stderr.read()}")
+        base = load_register_map(None, preset=self.MAP)
+        if rtu_port:
+            self.map = None  # the client opens the other end of the line: see with_port()
+            self.base = base
+            return
         self.host, port = line.strip().rsplit(" ", 1)[1].rsplit(":", 1)
         self.port = int(port)
-        self.map = dataclasses.replace(load_register_map(None), host=self.host, port=self.port)
+        self.map = dataclasses.replace(base, host=self.host, port=self.port)
         self.url = f"modbus://{self.host}:{self.port}"
+
+    MAP = "coupler"
+
+    def with_port(self, serial_port):
+        """Talk RTU to this server through ``serial_port``, the other end of its line."""
+        self.map = dataclasses.replace(self.base, transport="rtu", serial_port=serial_port, baudrate=115200)
+        return self
 
     def side(self):
         """A connection that does not feed the watchdog (status, faults)."""
@@ -73,3 +86,43 @@ def plain_server():
     s = SimServer(fault_injection=False)
     yield s
     s.stop()
+
+
+class JointServer(SimServer):
+    """``serve-sim --plant joint --preset laas-elbow`` in a subprocess (``safe_state``, ``p0`` in bar)."""
+
+    MAP = "joint"
+
+    def __init__(self, *, safe_state="vent", p0=2.0, fault_injection=True, rtu_port=None):
+        self.safe_state, self.p0 = safe_state, p0
+        super().__init__(0.0, "laas-elbow", fault_injection=fault_injection, rtu_port=rtu_port,
+                         extra=("--plant", "joint", "--safe-state", safe_state, "--p0", str(p0)))
+
+    def side(self):
+        return ModbusJointRig(self.map, configure_watchdog=False)
+
+    def rig(self, **kw):
+        """A commanding connection with this server's safe state."""
+        kw.setdefault("safe_state", self.safe_state)
+        kw.setdefault("p0_bar", self.p0)
+        return ModbusJointRig(self.map, **kw)
+
+    def outputs(self):
+        st = self.status()
+        return st["output1_bar"], st["output2_bar"]
+
+
+@pytest.fixture
+def joint_server():
+    s = JointServer()
+    yield s
+    s.stop()
+
+
+@pytest.fixture
+def pty_pair():
+    from .ptypair import PtyPair
+
+    p = PtyPair()
+    yield p
+    p.close()

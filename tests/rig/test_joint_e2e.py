@@ -1,0 +1,165 @@
+"""A served joint (`mckibben rig serve-sim --plant joint`) on loopback: check, faults, safe states, CLI."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import mckibben as mk
+from mckibben.control.cocontraction import CoContraction
+from mckibben.models.mckibben import BAR
+from mckibben.rig import RigError, check_joint_rig, joint_plant, read_log, run
+from mckibben.rig.server import FAULT_CODES
+
+from .conftest import JointServer
+
+
+def _integral(p0_bar=2.0):
+    cc = CoContraction(p0=p0_bar * BAR, p_max=5.0 * BAR)
+    return mk.IntegralController(k_i=cc.controller_gain(3.0 * BAR), lag=0.0, period=0.01), cc
+
+
+def _run_with_fault(server, fault, *, at_s, duration, log_dir, observe_s, param=0):
+    """Run a step to 0.5 rad on ``server``; inject ``fault`` ``at_s`` s after the loop's clock starts."""
+    ctl, cc = _integral(server.p0)
+    timer, errors = [], []
+
+    def inject():
+        try:
+            server.inject(FAULT_CODES[fault], param)
+        except Exception as exc:  # reported by the caller, not lost in a thread
+            errors.append(exc)
+
+    def progress(d):
+        if not timer:
+            timer.append(threading.Timer(at_s, inject))
+            timer[0].start()
+
+    try:
+        res = run(server.rig(), ctl, mk.Step(0.5, 0.2), period=0.01, duration=duration, cocontraction=cc,
+                  log_dir=log_dir, progress=progress, observe_s=observe_s)
+    finally:
+        for tm in timer:
+            tm.cancel()
+            tm.join()
+    assert not errors, errors
+    return res
+
+
+def test_served_joint_passes_check_joint_rig(joint_server):
+    check_joint_rig(joint_server.rig())
+    st = joint_server.status()
+    assert st["safe_state_bar"] == [0.0, 0.0] and not st["lease_held"]
+    assert (st["output1_bar"], st["output2_bar"]) == (0.0, 0.0)  # closed in its safe state: vented
+
+
+def test_fault_vents_both_muscles_and_the_joint_falls(joint_server, tmp_path):
+    """A NaN pressure at 3 s stops the run at 0.5 rad; both outputs vent; the logged angle falls under gravity
+    towards the hanging angle (0 rad: the gravity torque G sin(theta) is its only torque once vented)."""
+    res = _run_with_fault(joint_server, "nan", at_s=3.0, duration=15.0, log_dir=tmp_path, observe_s=3.5)
+    assert res.stop_reason == "nonfinite_reading" and res.vented and res.safe_state == "vent"
+    theta_fault = res.x[-1]
+    assert theta_fault == pytest.approx(0.5, abs=0.05)
+    log = read_log(res.log_path)
+    t_fault = log.faults[0][0]
+    after = log.columns["t_s"] > t_fault
+    assert np.all(log.columns["p1_cmd_bar"][after] == 0.0) and np.all(log.columns["p2_cmd_bar"][after] == 0.0)
+    x_after = log.columns["x_rad"][after]
+    assert x_after.size > 100 and np.all(np.isfinite(x_after))
+    assert x_after[-1] < theta_fault - 0.3 and abs(x_after[-1]) < 0.15
+    joint_server.inject(FAULT_CODES["none"])
+    st = joint_server.status()
+    assert (st["output1_bar"], st["output2_bar"]) == (0.0, 0.0)
+    assert st["p1_bar"] < 0.05 and st["p2_bar"] < 0.05
+
+
+def test_hold_p0_safe_state_holds_both_muscles_after_a_second_writer(tmp_path):
+    """Another writer (override) stops the run with command_mismatch; both muscles then hold P0, also after
+    the run (the device's own safe state), and the joint goes to the equilibrium of equal pressures."""
+    srv = JointServer(safe_state="hold-p0", p0=1.5)
+    try:
+        raw = srv.map.raw_for_pressure(4.0)
+        res = _run_with_fault(srv, "override", at_s=2.5, duration=15.0, log_dir=tmp_path, observe_s=1.5, param=raw)
+        assert res.stop_reason == "command_mismatch" and res.vented and res.safe_state == "hold-p0"
+        assert res.after["p1_meas"][-1] == pytest.approx(1.5, abs=0.1)
+        assert res.after["p2_meas"][-1] == pytest.approx(1.5, abs=0.1)
+        theta_eq = joint_plant(p0_bar=1.5).joint.equilibrium(1.5 * BAR, 1.5 * BAR)
+        assert res.after["x"][-1] == pytest.approx(theta_eq, abs=0.05)
+        time.sleep(0.5)  # lease released, watchdog long expired: the device holds its safe state
+        assert srv.outputs() == pytest.approx((1.5, 1.5), abs=1e-3)
+    finally:
+        srv.stop()
+
+
+def test_a_safe_state_the_device_does_not_have_is_refused(joint_server):
+    with pytest.raises(RigError, match="the device's safe state holds .* 'hold-p0'"):
+        joint_server.rig(safe_state="hold-p0", p0_bar=2.0).open()
+    assert not joint_server.status()["lease_held"]
+
+
+def test_no_client_can_change_the_watchdog_or_the_safe_state(joint_server):
+    m = joint_server.map
+    with joint_server.rig() as rig:  # even the lease owner
+        for addr in (m.wd_timeout_address, m.safe_address, m.safe_address + 1):
+            with pytest.raises(RigError, match=r"not writable .*Modbus exception 2"):
+                rig._call("write", rig._client.write_register, addr, 0)
+    st = joint_server.status()
+    assert st["watchdog_timeout_ms"] == m.wd_timeout_ms and st["refused_read_only"] == 3
+
+
+def test_killed_joint_controller_leaves_the_device_safe_state():
+    """SIGKILL of `mckibben run --plant joint`: the device drops to its safe state (here hold P0) by itself."""
+    srv = JointServer(safe_state="hold-p0", p0=2.5, fault_injection=False)
+    proc = None
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "mckibben.cli", "run", "--plant", "joint", "--rig", srv.url, "--p0", "2.5",
+             "--safe-state", "hold-p0", "--reference", "step:0:0.6:0.5", "--duration", "30", "--quiet"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        t0 = time.monotonic()
+        while abs(srv.outputs()[0] - srv.outputs()[1]) < 0.5:  # lifting: P1 well above P2
+            assert time.monotonic() - t0 < 30.0 and proc.poll() is None, "the controller never lifted the joint"
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(5)
+        t0 = time.monotonic()
+        while srv.outputs() != pytest.approx((2.5, 2.5), abs=1e-3):
+            assert time.monotonic() - t0 < srv.map.wd_timeout_ms / 1000.0 + 0.5, srv.outputs()
+            time.sleep(0.02)
+        assert not srv.status()["lease_held"]
+    finally:
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+        srv.stop()
+
+
+def test_cli_run_plant_joint_settles(joint_server, tmp_path, capsys):
+    from mckibben.cli import main
+
+    code = main(["run", "--plant", "joint", "--rig", joint_server.url, "--reference", "step:0:0.4:0.5",
+                 "--ki", "3", "--duration", "5", "--observe", "0.2", "--log", str(tmp_path), "--json", "--quiet"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["stop_reason"] == "duration" and out["plant"] == "joint" and out["vented"]
+    assert out["final_x_m"] == pytest.approx(0.4, abs=0.03)
+    assert out["final_p1_bar"] + out["final_p2_bar"] == pytest.approx(4.0, abs=1e-6)  # around P0 = 2 bar
+    log = read_log(tmp_path)
+    assert log.meta["plant"] == "joint" and log.meta["safe_state"] == "vent" and log.complete
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--plant", "joint", "--preset", "rayon"], "is a muscle preset"),
+    (["--safe-state", "vent"], "`--safe-state` needs --plant joint"),
+    (["--plant", "joint", "--transport", "rtu"], "`--port` must name the serial device"),
+    (["--plant", "joint", "--baud", "9600"], "`--baud` needs --transport rtu"),
+])
+def test_cli_run_refuses_flags_that_do_not_apply(argv, match, capsys):
+    from mckibben.cli import main
+
+    assert main(["run", "--rig", "sim:laas-elbow", *argv]) == 2
+    assert match in capsys.readouterr().err
