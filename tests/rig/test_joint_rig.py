@@ -173,3 +173,15 @@ def test_in_process_run_refuses_what_does_not_apply(plant):
 def test_joint_reading_is_in_rad():
     r = JointReading(t=0.0, angle_rad=0.3, p1_bar=2.0, p2_bar=1.0)
     assert r.command_bar is None and r.sequence is None
+
+
+def test_joint_server_refuses_a_map_that_does_not_cover_the_joint(plant):
+    from mckibben.rig.server import SimJointServer
+
+    m = dataclasses.replace(load_register_map(None, preset="joint"), angle_range_rad=(0.0, 1.0))
+    with pytest.raises(ParameterError, match=r"`regmap.angle_range_rad` = \[0, 1\] rad must cover"):
+        SimJointServer(plant, m)
+    with pytest.raises(ParameterError, match="must be a joint map"):
+        SimJointServer(plant, load_register_map(None))
+    with pytest.raises(ParameterError, match="`p0_bar` must be > 0 bar for safe_state 'hold-p0'"):
+        SimJointServer(plant, load_register_map(None, preset="joint"), safe_state="hold-p0")

@@ -217,6 +217,8 @@ class _Record:
     of ms at a few 10^5 samples).
     """
 
+    KEYS = RECORD.names
+    """The names of the default layout (:data:`RECORD`)."""
     BLOCK = 1 << 16
 
     def __init__(self, n_expected: int, layout: Layout = RECORD) -> None:

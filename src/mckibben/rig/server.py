@@ -435,6 +435,14 @@ class SimJointServer(SimRigServer):
         self.p0_bar = validate_interval("p0_bar", p0_bar, 0.0, regmap.p_max_bar, unit="bar")
         if self.safe_state == "hold-p0" and self.p0_bar <= 0.0:
             raise ParameterError("`p0_bar` must be > 0 bar for safe_state 'hold-p0'; got 0")
+        (lo, hi), (map_lo, map_hi) = plant.joint.theta_range, regmap.angle_range_rad
+        if lo < map_lo - 1e-9 or hi > map_hi + 1e-9:
+            raise ParameterError(
+                f"`regmap.angle_range_rad` = [{map_lo:g}, {map_hi:g}] rad must cover the joint's range of motion "
+                f"[{lo:g}, {hi:g}] rad (its stops): give a map whose [encoder] angle_range_rad matches the plant")
+        if abs(plant.p_max / BAR - regmap.p_max_bar) > 1e-6 * regmap.p_max_bar:
+            raise ParameterError(f"`regmap.p_max_bar` ({regmap.p_max_bar:g}) must be the joint's full scale "
+                                 f"({plant.p_max / BAR:g} bar)")
         super().__init__(plant, regmap, **kw)
 
     def _make_stepper(self):

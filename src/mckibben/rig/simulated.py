@@ -146,22 +146,21 @@ class SimulatedRig(Rig):
 def joint_plant(preset: str = "laas-elbow", *, p0_bar: float = 2.0, load_kg: float = 0.0) -> JointPlant:
     """The twin of a joint preset (two pneumatic chains), co-contraction ``p0_bar`` (bar), ``load_kg`` (kg).
 
-    Uses :func:`mckibben.models.joint_presets.load_joint_preset` where it
-    exists; until then the ``laas-elbow`` numbers are built here (the
-    LAAS-CNRS elbow: l0 = 0.185 m, r0 = 0.0085 m, alpha0 = 20 deg, k = 1.25,
-    R = 0.015 m, eps0 = 0.15, I = 0.0036 kg m^2, link 0.5 kg at 0.12 m;
-    viscous 0.05 N m s/rad and stops (-0.03, 1.5) rad are assumptions).
+    The one place the rig layer builds its joint: the ``laas-elbow``
+    numbers of the LAAS-CNRS elbow (l0 = 0.185 m, r0 = 0.0085 m, alpha0 =
+    20 deg, k = 1.25, R = 0.015 m, eps0 = 0.15, I = 0.0036 kg m^2, a 0.5 kg
+    link with its centre at 0.12 m; viscous 0.05 N m s/rad and the stops
+    (-0.03, 1.5) rad, those of ``rig/maps/joint.toml``, are assumptions),
+    with the default pneumatic chain. To be switched to
+    ``mckibben.models.joint_presets.load_joint_preset(preset).plant(p0_bar,
+    load_kg, pressure="twin")`` together with the map's ``angle_range_rad``
+    (:class:`~mckibben.rig.server.SimJointServer` refuses a plant whose range
+    the map does not cover).
 
     References
     ----------
     Tondu 2014, Section 4; gkharish/pneumaticarm7R (the elbow's numbers).
     """
-    try:
-        from ..models.joint_presets import load_joint_preset
-    except ImportError:
-        load_joint_preset = None
-    if load_joint_preset is not None:
-        return load_joint_preset(preset).plant(p0_bar=p0_bar, load_kg=load_kg)
     if preset not in JOINT_PRESETS:
         raise ParameterError(f"`preset` must be one of {', '.join(JOINT_PRESETS)} for a joint; got {preset!r}")
     from ..models.joint import AntagonisticJoint
