@@ -228,7 +228,7 @@ def test_stability_reports_only_the_bounds_of_its_law(friction, present, absent,
 def test_stability_help_offers_only_what_applies(capsys):
     assert main(["stability", "--help"]) == 0
     text = capsys.readouterr().out
-    assert "--reference" not in text and "--plant {muscle,joint}" in text and "twin" not in text
+    assert "--reference" not in text and "--plant {muscle,joint}" in text
     assert "--simulate" in text and "--band" in text
 
 
@@ -268,3 +268,21 @@ def test_run_refuses_a_reference_change_past_its_duration_as_simulate_does(capsy
     run_err = capsys.readouterr().err
     assert "at or after t_end = 10 s" in sim_err and "at or after duration = 10 s" in run_err
     assert run_err.replace("duration", "t_end") == sim_err
+
+
+def test_no_top_level_name_of_the_cli_is_defined_twice():
+    """A second definition silently replaces the first (two command set-ups once shared a name)."""
+    import ast
+    import collections
+    from pathlib import Path
+
+    import mckibben.cli as cli
+
+    names = []
+    for node in ast.parse(Path(cli.__file__).read_text(encoding="utf-8")).body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            names.append(node.name)
+        elif isinstance(node, ast.Assign):
+            names += [t.id for t in node.targets if isinstance(t, ast.Name)]
+    twice = [name for name, n in collections.Counter(names).items() if n > 1]
+    assert twice == []

@@ -373,7 +373,8 @@ def _add_rig_parser(sub) -> None:
 
 
 _MUSCLE_PRESETS = ("rayon", "plastic", "metal")
-_JOINT_PRESETS = ("laas-elbow",)
+_SERVED_JOINTS = ("laas-elbow",)
+"""Joints the simulated rig serves (built in code by rig.simulated.joint_plant)."""
 
 
 def _transport_flags(p: argparse.ArgumentParser, *, port_help: str) -> None:
@@ -389,7 +390,7 @@ def _joint_rig_flags(p: argparse.ArgumentParser, *, device: bool) -> None:
     """``--plant``, ``--p0``, ``--safe-state`` of the rig commands (``device``: the server's own safe state)."""
     p.add_argument("--plant", choices=("twin", "joint"), default="twin",
                    help="one muscle's rig twin (default) or the antagonistic joint (two outputs, an angle)")
-    p.add_argument("--preset", choices=_MUSCLE_PRESETS + _JOINT_PRESETS, default=None,
+    p.add_argument("--preset", choices=_MUSCLE_PRESETS + _SERVED_JOINTS, default=None,
                    help="twin: rayon (default), plastic, metal; joint: laas-elbow (default)")
     p.add_argument("--p0", type=float, default=None, metavar="BAR",
                    help="joint: co-contraction pressure P0, bar (2)" + ("; held by --safe-state hold-p0" if device
@@ -931,7 +932,7 @@ def _joint_stability(args) -> int:
     from .analysis import joint_stability as js
 
     plant, theta = _stability_joint_setup(args)
-    ctl = _joint_controller(args)
+    ctl = _stability_joint_controller(args)
     ch = js.joint_characteristic(plant, theta)
     lin = js.ki_max_linear(plant, theta, controller=ctl)
     out = _joint_stability_report(plant, ch, lin, js.loop_period(plant, controller=ctl))
@@ -973,7 +974,7 @@ def _stability_joint_setup(args):
     return plant, 0.0 if args.theta is None else args.theta
 
 
-def _joint_controller(args):
+def _stability_joint_controller(args):
     """The integral law on the joint: no lag of its own unless ``--lag``; ``--period`` samples it."""
     from .control.integral import IntegralController
     from .errors import ParameterError
@@ -1145,9 +1146,9 @@ def _rig_values(args, *, server: bool) -> None:
 
     joint = args.plant == "joint"
     if args.preset is None:
-        args.preset = _JOINT_PRESETS[0] if joint else "rayon"
-    if (args.preset in _JOINT_PRESETS) != joint:
-        kind = "joint" if args.preset in _JOINT_PRESETS else "muscle"
+        args.preset = _SERVED_JOINTS[0] if joint else "rayon"
+    if (args.preset in _SERVED_JOINTS) != joint:
+        kind = "joint" if args.preset in _SERVED_JOINTS else "muscle"
         raise ParameterError(f"`--preset {args.preset}` is a {kind} preset; got --plant {args.plant} "
                              f"({'laas-elbow' if joint else 'rayon, plastic or metal'} expected)")
     joint_flags = (("--p0", args.p0), ("--safe-state", args.safe_state), ("--observe", getattr(args, "observe", None)))
@@ -1301,7 +1302,7 @@ def _open_run_rig(args):
         if not joint:
             return open_rig(spec, load_kg=args.load_kg)
         if spec.startswith("sim:"):
-            plant = joint_plant(spec[4:] or _JOINT_PRESETS[0], p0_bar=args.p0, load_kg=args.load_kg)
+            plant = joint_plant(spec[4:] or _SERVED_JOINTS[0], p0_bar=args.p0, load_kg=args.load_kg)
             return SimulatedJointRig(plant, safe_state=args.safe_state, p0_bar=args.p0)
         regmap = parse_rig_url(spec, preset="joint")
     else:
