@@ -365,6 +365,8 @@ def _add_rig_parser(sub) -> None:
     _add_serve_sim_parser(rsub)
     rst = rsub.add_parser("status", help="position, pressure and watchdog of a rig")
     rst.add_argument("rig", metavar="RIG", help="modbus://HOST:PORT or a rig TOML file")
+    rst.add_argument("--plant", choices=("muscle", "joint"), default="muscle",
+                     help="the register map of modbus://HOST:PORT: one muscle (default) or the joint's")
     rst.add_argument("--json", action="store_true")
     rin = rsub.add_parser("inject", help="inject a fault into the simulated rig server")
     rin.add_argument("rig", metavar="RIG")
@@ -1259,7 +1261,13 @@ def _rig_client(args) -> int:
 
         raise ParameterError("`rig status`/`rig inject` need a Modbus rig (modbus://HOST:PORT or a rig file)")
     # A side connection: it neither feeds the watchdog nor vents on close.
-    rig = ModbusRig(parse_rig_url(args.rig), configure_watchdog=False)
+    if getattr(args, "plant", "muscle") == "joint":
+        from .rig.modbus import ModbusJointRig
+        from .rig.regmap import JOINT_MAP
+
+        rig = ModbusJointRig(parse_rig_url(args.rig, preset=JOINT_MAP), configure_watchdog=False)
+    else:
+        rig = ModbusRig(parse_rig_url(args.rig), configure_watchdog=False)
     with rig:
         if args.rig_cmd == "status":
             out = rig.status()
@@ -1416,6 +1424,8 @@ def _print_run(args, res, ref, segment_metrics, extra=None) -> int:
     # step numbers are those of the last step, from its own change.
     segs = segment_metrics(res, reference=ref) if res.x.size > 1 else None
     out = _run_metrics(res, segs)
+    if (extra or {}).get("plant") == "joint":
+        out = _rad_keys(out)  # the same names as `simulate --plant joint`: the position is an angle
     out.update(extra or {})
     if args.json:
         print(json.dumps(_finite(out), allow_nan=False))

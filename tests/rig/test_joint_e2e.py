@@ -1,6 +1,7 @@
 """A served joint (`mckibben rig serve-sim --plant joint`) on loopback: check, faults, safe states, CLI."""
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -146,7 +147,7 @@ def test_cli_run_plant_joint_settles(joint_server, tmp_path, capsys):
                  "--ki", "3", "--duration", "5", "--observe", "0.2", "--log", str(tmp_path), "--json", "--quiet"])
     out = json.loads(capsys.readouterr().out)
     assert code == 0 and out["stop_reason"] == "duration" and out["plant"] == "joint" and out["vented"]
-    assert out["final_x_m"] == pytest.approx(0.4, abs=0.03)
+    assert out["final_x_rad"] == pytest.approx(0.4, abs=0.03) and "final_x_m" not in out
     assert out["final_p1_bar"] + out["final_p2_bar"] == pytest.approx(4.0, abs=1e-6)  # around P0 = 2 bar
     log = read_log(tmp_path)
     assert log.meta["plant"] == "joint" and log.meta["safe_state"] == "vent" and log.complete
@@ -163,3 +164,12 @@ def test_cli_run_refuses_flags_that_do_not_apply(argv, match, capsys):
 
     assert main(["run", "--rig", "sim:laas-elbow", *argv]) == 2
     assert match in capsys.readouterr().err
+
+
+def test_cli_rig_status_reads_a_served_joint(joint_server, capsys):
+    from mckibben.cli import main
+
+    assert main(["rig", "status", joint_server.url, "--plant", "joint", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert -math.pi <= out["angle_rad"] <= math.pi
+    assert 0.0 <= out["p1_bar"] <= 5.0 and len(out["safe_state_bar"]) == 2

@@ -153,6 +153,11 @@ def test_in_process_step_then_fault_holds_p0(plant, tmp_path):
     assert log.faults and log.faults[0][1].startswith("nonfinite_reading")
     safe_rows = np.isnan(log.columns["x_ref_rad"]) & np.isfinite(log.columns["x_rad"])
     assert np.all(log.columns["p1_cmd_bar"][safe_rows] == 2.0) and np.all(log.columns["p2_cmd_bar"][safe_rows] == 2.0)
+    from mckibben.cli import main  # `mckibben log plot` draws a joint log too (angle, both pressures)
+
+    png = tmp_path / "joint.png"
+    assert main(["log", "plot", str(res.log_path), "--out", str(png)]) == 0
+    assert png.stat().st_size > 10_000
 
 
 def test_in_process_run_refuses_what_does_not_apply(plant):

@@ -639,20 +639,29 @@ def plot_perturbation(run, path) -> Path:
 
 
 def plot_run_log(log, path) -> Path:
-    """Position, reference and commanded pressure of a rig run log."""
+    """Position (or a joint's angle), reference and commanded pressure(s) of a rig run log."""
     c = log.columns
     fig, (ax1, ax2) = _subplots(2, 1, figsize=(7.5, 5.2), sharex=True, height_ratios=(3, 1.6))
-    ax1.plot(c["t_s"], c["x_m"] * 100, label="x")
-    ax1.plot(c["t_s"], c["x_ref_m"] * 100, "k--", lw=0.8, label="x_d")
-    ax2.plot(c["t_s"], c["p_cmd_bar"], color="C3", label="command")
-    if not np.all(np.isnan(c["p_meas_bar"])):
-        ax2.plot(c["t_s"], c["p_meas_bar"], color="C2", label="measured")
+    if "x_rad" in c:  # a joint rig's log: the angle, and both muscles' pressures
+        ax1.plot(c["t_s"], c["x_rad"], label="theta")
+        ax1.plot(c["t_s"], c["x_ref_rad"], "k--", lw=0.8, label="theta_d")
+        pressures = (("p1_cmd_bar", "C3", "command 1"), ("p2_cmd_bar", "C0", "command 2"),
+                     ("p1_meas_bar", "C1", "measured 1"), ("p2_meas_bar", "C2", "measured 2"))
+    else:
+        ax1.plot(c["t_s"], c["x_m"] * 100, label="x")
+        ax1.plot(c["t_s"], c["x_ref_m"] * 100, "k--", lw=0.8, label="x_d")
+        pressures = (("p_cmd_bar", "C3", "command"), ("p_meas_bar", "C2", "measured"))
+    for col, color, label in pressures:
+        if not np.all(np.isnan(c[col])):
+            ax2.plot(c["t_s"], c[col], color=color, label=label)
     ax2.legend(fontsize=8, loc="upper right")
     for t, msg in log.faults:
         ax1.axvline(t, color="r", lw=1.0)
         ax1.annotate(msg, (t, ax1.get_ylim()[1]), fontsize=7, color="r", va="top", rotation=90)
     end = log.end or {"stop_reason": "killed (no end line)"}
     _two_rows(ax1, ax2, title=f"{log.path.name}: {end.get('stop_reason')}", lower="pressure (bar)")
+    if "x_rad" in c:
+        ax1.set_ylabel("angle (rad)")
     ax1.legend(fontsize=8, loc="lower right")  # replaces the outside legend: a log plot has two lines
     return _save(fig, path)
 
