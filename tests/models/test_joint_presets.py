@@ -65,13 +65,16 @@ def test_laas_elbow_keeps_the_published_geometry():
     assert math.degrees(m.alpha0) == pytest.approx(20.0)
     assert (j.pulley_radius, j.pre_contraction, j.link_com) == (0.015, 0.15, 0.12)
     assert p.joint.p_max == pytest.approx(5.0 * BAR) and p.pressure_model == "twin"
-    # the small-signal gain dtheta/ddP at P0 = 2.1 bar is near the LAAS identification's 207.1/366 rad/bar
-    r, (c0, c1, c2, _) = j.pulley_radius, j.coefficients
-    dtau_ddp = 2.0 * r * (c0 + c1 * j.x0 + c2 * j.x0**2) * BAR
-    gain = dtau_ddp / float(j.stiffness(0.0, p.p0, p.p0))
+    # the logs' operating point (P1 = P2 = P0, effective): the small-signal gain dtheta/ddP, a central
+    # difference of the equilibrium, is near the LAAS identification's 207.1/366 rad/bar (not fitted to it)
+    th = j.equilibrium(p.p0, p.p0)
+    h = 0.01 * BAR
+    gain = (j.equilibrium(p.p0 + h, p.p0 - h) - j.equilibrium(p.p0 - h, p.p0 + h)) / (2.0 * h / BAR)
     assert gain == pytest.approx(207.1 / 366.0, rel=0.05)
-    # and its 7.53 rad/s natural frequency (the identified complex poles)
-    assert math.sqrt(float(j.stiffness(0.0, p.p0, p.p0)) / j.total_inertia) == pytest.approx(7.53, rel=0.05)
+    # and its 7.53 rad/s natural frequency (the identified complex poles), gravity's stiffness included
+    assert math.sqrt(float(j.stiffness(th, p.p0, p.p0)) / j.total_inertia) == pytest.approx(7.53, rel=0.02)
+    # vented, gravity holds the link at (within 2 mrad of) its lower stop, as in the logs
+    assert j.equilibrium(0.0, 0.0) == pytest.approx(j.theta_range[0], abs=0.002)
 
 
 def test_rayon_joint_uses_the_rayon_muscle():

@@ -31,7 +31,9 @@ from ..errors import DataError
 from ..models.mckibben import BAR
 
 __all__ = ["LOG_FILES", "DATA_ENV", "data_dir", "read_log", "settled_points", "all_settled_points",
-           "StaticComparison", "compare_static", "model_paths"]
+           "StaticComparison", "compare_static", "model_paths", "FIT_LOGS", "VALIDATION_LOGS", "FIT_PARAMETERS",
+           "friction_cap", "quasi_static_path", "fitted_joint", "model_pressures", "predict_points", "StaticFit",
+           "fit_static"]
 
 LOG_FILES = (
     "simwithinitpres2step.csv", "simwithinitpres4step1.csv", "simwithinitpres6step1.csv",
@@ -273,3 +275,202 @@ def model_paths(points: dict, joint, offset_rad: float, n: int = 30) -> dict:
     if not parts:
         raise DataError("`points` has no log with two pressurised plateaus")
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+# -- the static refit: frame offset, gravity, threshold and sleeve friction -------------------------------------
+
+FIT_LOGS = ("simwithinitpres2step.csv", "simwithinitpres6step1.csv", "simwithinitpres10step1.csv",
+            "compliancetestinitpres2step15.csv")
+"""The logs the static parameters are fitted on: three pressure-step logs spread over ``P1 - P2`` and one
+compliance test (the only kind of log that moves ``P0``, so it must be in both sets)."""
+VALIDATION_LOGS = tuple(f for f in LOG_FILES if f not in FIT_LOGS)
+"""The logs kept out of the fit: the model is judged on them."""
+FIT_PARAMETERS = ("offset_rad", "gravity_zero_rad", "gravity_torque_Nm", "threshold_bar", "sleeve_friction_N")
+"""What :func:`fit_static` fits (its ``x`` in this order): ``theta_log - theta_model`` (rad); where the link
+hangs straight down, in the logs' frame (rad); ``G = m g l_c`` (N m); a pressure threshold taken off both
+recorded pressures (bar: the muscles' bladder needs it before they pull; Tondu-Lopez has none); the sleeve
+friction ``F_s`` per muscle at full-scale pressure (N, Eq. (6) scaled by ``P / P_max``)."""
+_BOUNDS = ((0.0, -1.5, 0.0, -1.0, 0.0), (3.0, 1.5, 30.0, 1.5, 200.0))
+_GRID = 801
+
+
+def _crossing(grid: np.ndarray, f: np.ndarray, theta: float, up: bool, end: float) -> float:
+    """The first zero of ``f`` (piecewise linear on ``grid``) beyond ``theta`` in the direction ``up``; else ``end``."""
+    if up:
+        idx = np.flatnonzero((f[1:] <= 0.0) & (grid[1:] > theta))
+        if not idx.size:
+            return end
+        a, k = idx[0], idx[0] + 1
+    else:
+        idx = np.flatnonzero((f[:-1] >= 0.0) & (grid[:-1] < theta))
+        if not idx.size:
+            return end
+        a, k = idx[-1] + 1, idx[-1]
+    fa, fk = f[a], f[k]
+    return float(grid[k] if fa == fk else grid[a] + (grid[k] - grid[a]) * fa / (fa - fk))
+
+
+def friction_cap(joint, p1, p2, sleeve_friction: float):
+    """The sleeves' largest static torque ``R F_s (P1 + P2) / P_max``, N m (pressures Pa, ``F_s`` N at ``P_max``).
+
+    References
+    ----------
+    Tondu 2014, Eq. (6) (the stiction force scaled by the activation ``u = P / P_max``), one per muscle.
+    """
+    return joint.pulley_radius * sleeve_friction * (np.asarray(p1, float) + np.asarray(p2, float)) / joint.p_max
+
+
+def quasi_static_path(joint, p1, p2, sleeve_friction: float, start: float | None = None) -> np.ndarray:
+    """The settled angles (rad, model frame) of a sequence of pressure plateaus under sleeve stiction.
+
+    From ``start`` (rad; None: the lower end of :attr:`theta_range`, the stop) each plateau's pressures
+    ``p1``, ``p2`` (Pa) move the link only if the static torque ``tau`` (N m) exceeds the stiction cap
+    :func:`friction_cap`; it then stops where ``tau = +cap`` going up, ``tau = -cap`` going down (or on a stop).
+    With ``sleeve_friction = 0`` this is the equilibrium nearest the previous angle in the pushed direction.
+
+    References
+    ----------
+    Tondu 2014, Eq. (6) and Section 4.
+    """
+    lo, hi = joint.theta_range
+    grid = np.linspace(lo, hi, _GRID)
+    theta = lo if start is None else float(np.clip(start, lo, hi))
+    out = []
+    for a, b in zip(np.atleast_1d(p1), np.atleast_1d(p2)):
+        cap = float(friction_cap(joint, a, b, sleeve_friction))
+        t0 = float(joint.torque(theta, a, b))
+        if t0 > cap:
+            theta = _crossing(grid, joint.torque(grid, a, b) - cap, theta, True, hi)
+        elif t0 < -cap:
+            theta = _crossing(grid, joint.torque(grid, a, b) + cap, theta, False, lo)
+        out.append(theta)
+    return np.array(out)
+
+
+def fitted_joint(joint, x, rest_rad: float):
+    """``joint`` with the fitted gravity (``gravity_zero``, ``link_mass`` at its ``link_com``) and its lower
+    stop at the logs' vented rest ``rest_rad`` (logs' frame, rad); ``x`` as :data:`FIT_PARAMETERS`."""
+    import dataclasses
+
+    off, g0, g_torque = float(x[0]), float(x[1]), float(x[2])
+    if joint.link_com <= 0.0:
+        raise DataError(f"`joint.link_com` must be > 0 m to carry a fitted gravity torque; got {joint.link_com!r}")
+    hi = joint.theta_limits[1] if joint.stops is None else joint.stops[1]
+    return dataclasses.replace(joint, gravity_zero=g0 - off, link_mass=g_torque / (joint.g * joint.link_com),
+                               load_mass=0.0, stops=(rest_rad - off, hi))
+
+
+def model_pressures(p_bar, threshold_bar: float):
+    """The muscles' effective gauge pressure, Pa, of a recorded one (bar): ``max(P - threshold, 0)``."""
+    return np.maximum(np.asarray(p_bar, float) - threshold_bar, 0.0) * BAR
+
+
+def predict_points(points: dict, joint, x, rest_rad: float) -> np.ndarray:
+    """The model's settled angle (logs' frame, rad) at every plateau of ``points``, log by log, each log
+    starting on the stop; ``x`` as :data:`FIT_PARAMETERS`, ``joint`` the base geometry."""
+    j = fitted_joint(joint, x, rest_rad)
+    out = np.empty(points["theta_rad"].size)
+    for name in dict.fromkeys(points["file"]):
+        sel = points["file"] == name
+        out[sel] = quasi_static_path(j, model_pressures(points["p1_bar"][sel], x[3]),
+                                     model_pressures(points["p2_bar"][sel], x[3]), x[4]) + x[0]
+    return out
+
+
+@dataclass(frozen=True)
+class StaticFit:
+    """The static refit of the joint against the logs' settled angles, with its validation.
+
+    Attributes
+    ----------
+    x : dict
+        The fitted values by :data:`FIT_PARAMETERS` name (rad, rad, N m, bar, N).
+    joint : AntagonisticJoint
+        The base joint with the fitted gravity and stop (:func:`fitted_joint`), model frame.
+    rest_rad : float
+        The vented rest (the stop), logs' frame, rad: the mean vented angle of the fit logs.
+    points : dict of arrays
+        Every plateau with ``model_theta_rad`` (logs' frame, rad), ``error_rad`` (measured - model) and
+        ``set`` (``"fit"`` or ``"validation"``).
+    rms_rad : dict
+        rms error, rad, keyed ``(set, what)`` with ``set`` in ``"fit"``, ``"validation"``, ``"all"`` and
+        ``what`` a log's file name, ``"up"``, ``"down"`` or ``"pooled"`` (pressurised plateaus).
+    hysteresis : dict of arrays
+        Per up/down pair: ``file``, ``set``, ``measured_rad`` and ``model_rad`` (``down - up``, rad).
+    cost : float
+        Half the sum of squared residuals at the optimum, rad^2.
+    """
+
+    x: dict
+    joint: object
+    rest_rad: float
+    points: dict
+    rms_rad: dict
+    hysteresis: dict
+    cost: float
+
+
+def _rms_table(points: dict) -> dict:
+    """rms errors (rad) by set and log, branch or pooled, over the pressurised plateaus."""
+    on = points["branch"] != "vented"
+    err = points["error_rad"]
+    rms = {}
+    for s in ("fit", "validation", "all"):
+        in_set = on & ((points["set"] == s) if s != "all" else True)
+        keys = [(f, points["file"] == f) for f in dict.fromkeys(points["file"][in_set])]
+        keys += [("up", points["branch"] == "up"), ("down", points["branch"] == "down"), ("pooled", on)]
+        for what, sel in keys:
+            pick = in_set & sel
+            rms[(s, what)] = float(np.sqrt(np.mean(err[pick] ** 2))) if np.any(pick) else float("nan")
+    return rms
+
+
+def _pairs(points: dict) -> dict:
+    """Up/down pairs of measured and model angles: ``down - up`` of each (rad)."""
+    meas = _hysteresis(points, 0.1)
+    model = _hysteresis(dict(points, theta_rad=points["model_theta_rad"]), 0.1)
+    sets = {f: s for f, s in zip(points["file"], points["set"])}
+    return {"file": meas["file"], "set": np.array([sets[f] for f in meas["file"]], dtype=str),
+            "p1_bar": meas["p1_bar"], "p2_bar": meas["p2_bar"],
+            "measured_rad": -meas["up_minus_down_rad"], "model_rad": -model["up_minus_down_rad"]}
+
+
+def fit_static(points: dict, joint, *, fit_logs=FIT_LOGS, x0=(1.2, 0.0, 3.0, 0.2, 15.0)) -> StaticFit:
+    """Least squares of the settled angles of the ``fit_logs`` over :data:`FIT_PARAMETERS`.
+
+    The model of a plateau is :func:`predict_points` (the stiction quasi-static path from the stop, with
+    the pressures less the threshold); the residuals are measured - model angles (rad) of every plateau of
+    the fit logs, vented ones included (they pin ``theta_g``: the vented link must rest on the stop). The
+    sleeve friction is pinned by the up/down pairs (the branches' gap) since the mean level is not.
+
+    Parameters
+    ----------
+    points : dict of arrays
+        :func:`all_settled_points`.
+    joint : AntagonisticJoint
+        The base geometry (muscles, pulley, pre-contraction, ``link_com``); its gravity and stops are refit.
+    fit_logs : sequence of str
+        File names fitted; every other log of ``points`` is the validation set.
+    x0 : sequence of 5 floats
+        The starting point, :data:`FIT_PARAMETERS` order and units.
+
+    References
+    ----------
+    Tondu 2014, Section 4 and Eq. (6); scipy.optimize.least_squares (trust region reflective, bounded).
+    """
+    from scipy.optimize import least_squares
+
+    in_fit = np.isin(points["file"], list(fit_logs))
+    if not np.any(in_fit & (points["branch"] != "vented")):
+        raise DataError(f"`fit_logs` must name logs of `points` with pressurised plateaus; got {list(fit_logs)!r}")
+    vented = in_fit & (points["branch"] == "vented")
+    rest = float(np.mean(points["theta_rad"][vented])) if np.any(vented) else float(np.min(points["theta_rad"]))
+    sub = {k: v[in_fit] for k, v in points.items()}
+    res = least_squares(lambda x: predict_points(sub, joint, x, rest) - sub["theta_rad"],
+                        np.clip(np.asarray(x0, float), *_BOUNDS), bounds=_BOUNDS, x_scale="jac", diff_step=1e-4)
+    model = predict_points(points, joint, res.x, rest)
+    table = dict(points, model_theta_rad=model, error_rad=points["theta_rad"] - model,
+                 set=np.where(in_fit, "fit", "validation"))
+    return StaticFit(x=dict(zip(FIT_PARAMETERS, map(float, res.x))), joint=fitted_joint(joint, res.x, rest),
+                     rest_rad=rest, points=table, rms_rad=_rms_table(table), hysteresis=_pairs(table),
+                     cost=float(res.cost))
