@@ -126,3 +126,88 @@ def test_refusals(tmp_path):
 def test_data_dir_from_the_environment(tmp_path, monkeypatch):
     monkeypatch.setenv("MCKIBBEN_LAAS_ELBOW_DATA", str(tmp_path))
     assert data_dir() == tmp_path
+
+
+# -- the static refit ------------------------------------------------------------------------------------------
+
+from mckibben.experiments.joint_data import (  # noqa: E402
+    FIT_LOGS, FIT_PARAMETERS, VALIDATION_LOGS, LOG_FILES, fit_static, fitted_joint, friction_cap, model_pressures,
+    predict_points, quasi_static_path,
+)
+
+TRUE_X = (1.5, -0.02, 4.0, 0.3, 20.0)  # offset rad, theta_g rad (logs' frame), G N m, threshold bar, F_s N
+
+
+def _synthetic_points(joint, x, rest):
+    """Plateaus of the logs' kind (vented, up, up, down, vented) whose angles the model itself gives."""
+    plans = {"a.csv": [(0, 0), (0.8, 3.4), (2.8, 1.4), (0.8, 3.4), (0, 0)],
+             "b.csv": [(0, 0), (1.4, 2.9), (2.4, 1.9), (1.4, 2.9), (0, 0)],
+             "c.csv": [(0, 0), (1.0, 2.0), (2.5, 3.5), (1.0, 2.0), (0, 0)],
+             "d.csv": [(0, 0), (1.5, 2.7), (2.5, 1.7), (1.5, 2.7), (0, 0)]}
+    cols = {k: [] for k in ("file", "p1_bar", "p2_bar", "branch", "driver")}
+    for name, plan in plans.items():
+        for i, (p1, p2) in enumerate(plan):
+            cols["file"].append(name), cols["p1_bar"].append(p1), cols["p2_bar"].append(p2)
+            cols["branch"].append("vented" if p1 == p2 == 0 else ("down" if i == 3 else "up"))
+            cols["driver"].append("p0" if name == "c.csv" else "difference")
+    pts = {k: np.array(v) for k, v in cols.items()}
+    pts["p1_bar"], pts["p2_bar"] = pts["p1_bar"].astype(float), pts["p2_bar"].astype(float)
+    pts["theta_rad"] = np.zeros(pts["file"].size)
+    pts["theta_rad"] = predict_points(pts, joint, x, rest)
+    pts["theta_rad"][pts["branch"] == "vented"] = rest
+    return pts
+
+
+def test_the_fit_recovers_known_parameters_from_model_generated_points():
+    joint = load_joint_preset("laas-elbow").joint
+    pts = _synthetic_points(joint, TRUE_X, -0.01)
+    fit = fit_static(pts, joint, fit_logs=("a.csv", "b.csv", "c.csv"), x0=(1.2, 0.1, 3.0, 0.1, 10.0))
+    got = np.array([fit.x[k] for k in FIT_PARAMETERS])
+    assert np.allclose(got, TRUE_X, rtol=0.03, atol=0.01), dict(zip(FIT_PARAMETERS, got))
+    assert fit.rest_rad == pytest.approx(-0.01)
+    # d.csv was not fitted: the validation set is the other log, and its model angles match the truth
+    assert set(fit.points["set"][fit.points["file"] == "d.csv"]) == {"validation"}
+    assert fit.rms_rad[("validation", "pooled")] == pytest.approx(fit.rms_rad[("validation", "d.csv")])
+    assert fit.rms_rad[("validation", "pooled")] < 2e-3 and ("fit", "d.csv") not in fit.rms_rad
+    # the fitted gravity sits in the joint: G = m g l_c and theta_g in the model's frame
+    assert fit.joint.gravity_torque == pytest.approx(fit.x["gravity_torque_Nm"])
+    assert fit.joint.gravity_zero == pytest.approx(fit.x["gravity_zero_rad"] - fit.x["offset_rad"])
+
+
+def test_validation_rms_is_computed_on_the_logs_left_out():
+    joint = load_joint_preset("laas-elbow").joint
+    pts = _synthetic_points(joint, TRUE_X, -0.01)
+    pts["theta_rad"][pts["file"] == "d.csv"] += 0.05  # only the validation log is off by 0.05 rad
+    fit = fit_static(pts, joint, fit_logs=("a.csv", "b.csv", "c.csv"), x0=TRUE_X)
+    assert fit.rms_rad[("fit", "pooled")] < 2e-3
+    on_d = (pts["file"] == "d.csv") & (pts["branch"] != "vented")
+    assert fit.rms_rad[("validation", "pooled")] == pytest.approx(np.sqrt(np.mean(fit.points["error_rad"][on_d] ** 2)))
+    assert fit.rms_rad[("validation", "pooled")] == pytest.approx(0.05, abs=3e-3)
+
+
+def test_the_quasi_static_branches_are_the_roots_of_tau_equal_plus_minus_the_cap():
+    joint = fitted_joint(load_joint_preset("laas-elbow").joint, TRUE_X, -0.01)
+    p_lo, p_hi = model_pressures([1.0, 2.6], 0.3), model_pressures([3.2, 1.6], 0.3)
+    up, top, down = quasi_static_path(joint, p_lo[[0, 1, 0]], p_hi[[0, 1, 0]], 20.0)
+    cap = friction_cap(joint, p_lo[0], p_hi[0], 20.0)
+    assert float(joint.torque(up, p_lo[0], p_hi[0])) == pytest.approx(cap, abs=2e-3 * cap)
+    assert float(joint.torque(down, p_lo[0], p_hi[0])) == pytest.approx(-cap, abs=2e-3 * cap)
+    eq = joint.equilibrium(p_lo[0], p_hi[0])
+    assert up < eq < down and top > down  # stiction stops the way up short and the way back high
+    # gap ~ 2 cap / S for a small cap
+    assert down - up == pytest.approx(2.0 * cap / float(joint.stiffness(eq, p_lo[0], p_hi[0])), rel=0.1)
+    # without friction both ways meet at the equilibrium
+    up0, _, down0 = quasi_static_path(joint, p_lo[[0, 1, 0]], p_hi[[0, 1, 0]], 0.0)
+    assert up0 == pytest.approx(eq, abs=1e-4) and down0 == pytest.approx(eq, abs=1e-4)
+
+
+def test_the_split_is_a_partition_of_the_seven_logs():
+    assert set(FIT_LOGS) | set(VALIDATION_LOGS) == set(LOG_FILES) and not set(FIT_LOGS) & set(VALIDATION_LOGS)
+    assert any(f.startswith("compliance") for f in FIT_LOGS) and any(f.startswith("compliance") for f in VALIDATION_LOGS)
+
+
+def test_fit_refusals():
+    joint = load_joint_preset("laas-elbow").joint
+    pts = _synthetic_points(joint, TRUE_X, -0.01)
+    with pytest.raises(DataError, match="fit_logs"):
+        fit_static(pts, joint, fit_logs=("nope.csv",))
