@@ -33,7 +33,7 @@ from ..models.mckibben import BAR
 __all__ = ["LOG_FILES", "DATA_ENV", "data_dir", "read_log", "settled_points", "all_settled_points",
            "StaticComparison", "compare_static", "model_paths", "FIT_LOGS", "VALIDATION_LOGS", "FIT_PARAMETERS",
            "friction_cap", "quasi_static_path", "fitted_joint", "model_pressures", "predict_points", "StaticFit",
-           "fit_static"]
+           "fit_static", "model_branches"]
 
 LOG_FILES = (
     "simwithinitpres2step.csv", "simwithinitpres4step1.csv", "simwithinitpres6step1.csv",
@@ -474,3 +474,24 @@ def fit_static(points: dict, joint, *, fit_logs=FIT_LOGS, x0=(1.2, 0.0, 3.0, 0.2
     return StaticFit(x=dict(zip(FIT_PARAMETERS, map(float, res.x))), joint=fitted_joint(joint, res.x, rest),
                      rest_rad=rest, points=table, rms_rad=_rms_table(table), hysteresis=_pairs(table),
                      cost=float(res.cost))
+
+
+def model_branches(fit: StaticFit, n: int = 30) -> dict:
+    """The fitted model's up and down branches along each log's pressure path (straight lines between its
+    pressurised plateaus), logs' frame: ``file``, ``driver``, ``branch`` (``"up"``: the root of
+    ``tau = +cap`` reached from below; ``"down"``: of ``tau = -cap`` from above), ``x_bar``, ``p1_bar``,
+    ``p2_bar`` (recorded, bar), ``theta_rad`` (rad).
+
+    References
+    ----------
+    Tondu 2014, Eq. (6) and Section 4.
+    """
+    path = model_paths(fit.points, fit.joint, 0.0, n=n)
+    x = [fit.x[k] for k in FIT_PARAMETERS]
+    q1, q2 = model_pressures(path["p1_bar"], x[3]), model_pressures(path["p2_bar"], x[3])
+    lo, hi = fit.joint.theta_range
+    parts = []
+    for branch, start in (("up", lo), ("down", hi)):
+        th = np.array([quasi_static_path(fit.joint, [a], [b], x[4], start=start)[0] for a, b in zip(q1, q2)])
+        parts.append(dict(path, branch=np.full(th.size, branch), theta_rad=th + x[0]))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

@@ -11,10 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ParameterError
+from .._io import write_csv
+from ..errors import DataError, ParameterError
+from ..experiments import joint_data as jd
 from .figures import PaperFigure, _note, _save_with_data, _stack, _subplots
+from .paper import NO_DATA, Verdict
 
-__all__ = ["STATIC_MAP_FIGURE", "figure_static_map"]
+__all__ = ["STATIC_MAP_FIGURE", "figure_static_map", "real_data_section", "real_data_lines"]
+
+SECTION_TITLE = "## Antagonistic joint: real data (LAAS elbow)"
 
 STATIC_MAP_FIGURE = PaperFigure(
     "joint_static_map", "", "LAAS elbow: settled angles, up and down branches, against the static model"
@@ -37,10 +42,20 @@ def _check(points, model_points) -> None:
 
 def _panel(ax, points, model_points, driver: str, label: str) -> list[dict]:
     parts = []
+    branches = model_points.get("branch")
     for name in dict.fromkeys(model_points["file"][model_points["driver"] == driver]):
         sel = model_points["file"] == name
-        line, = ax.plot(model_points["x_bar"][sel], model_points["theta_rad"][sel], lw=1.0, alpha=0.8)
-        parts.append(_rows(model_points, sel, "model"))
+        if branches is None:
+            line, = ax.plot(model_points["x_bar"][sel], model_points["theta_rad"][sel], lw=1.0, alpha=0.8)
+            parts.append(_rows(model_points, sel, "model"))
+        else:
+            color = None
+            for branch, style in (("up", "-"), ("down", "--")):
+                on = sel & (branches == branch)
+                line, = ax.plot(model_points["x_bar"][on], model_points["theta_rad"][on], style, lw=1.0,
+                                alpha=0.8, color=color)
+                color = line.get_color()
+                parts.append(_rows(model_points, on, f"model_{branch}"))
         for branch, (marker, text) in _MARKERS.items():
             got = (points["file"] == name) & (points["branch"] == branch)
             ax.plot(points["x_bar"][got], points["theta_rad"][got], marker, color=line.get_color(), ms=6,
@@ -67,7 +82,8 @@ def figure_static_map(points, model_points, path, *, note: str = "") -> Path:
     points : dict of arrays
         Measured plateaus (``experiments.joint_data.settled_points`` / ``compare_static(...).points``).
     model_points : dict of arrays
-        The model along the same pressure paths (``experiments.joint_data.model_paths``), rad.
+        The model along the same pressure paths, rad: its equilibrium (``experiments.joint_data.model_paths``)
+        or, with a ``branch`` column, its up and down branches (``experiments.joint_data.model_branches``).
     path : path-like
         The PNG; the data drawn go beside it as CSV (columns ``series``, ``file``, ``x_bar``, ``p1_bar``,
         ``p2_bar``, ``theta_rad``).
@@ -85,7 +101,11 @@ def figure_static_map(points, model_points, path, *, note: str = "") -> Path:
         parts += _panel(ax, points, model_points, driver, label)
     for marker, text in _MARKERS.values():
         axes[0].plot([], [], marker, color="k", mfc="none" if "back" in text else "k", ls="none", label=text)
-    axes[0].plot([], [], "-", color="k", label="model equilibrium")
+    if "branch" in model_points:
+        axes[0].plot([], [], "-", color="k", label="model, way up (tau = +cap)")
+        axes[0].plot([], [], "--", color="k", label="model, way back (tau = -cap)")
+    else:
+        axes[0].plot([], [], "-", color="k", label="model equilibrium")
     axes[0].legend(fontsize=8, loc="upper left")
     axes[0].set_title("pressure steps (simwithinitpres*)", fontsize=10)
     axes[1].set_title("compliance tests (compliancetest*)", fontsize=10)
@@ -95,3 +115,104 @@ def figure_static_map(points, model_points, path, *, note: str = "") -> Path:
     if not parts:
         raise ParameterError("`points` and `model_points` have nothing to draw")
     return _save_with_data(fig, _stack(parts), path)
+
+
+def real_data_section(out, path=None) -> tuple[list[str], list[Verdict]]:
+    """The report's real-data section: the laas-elbow preset refit on the logs' fit set and judged on the
+    others; writes ``joint_static_map.png``/``.csv`` and ``joint_data_rms.csv`` into ``out``.
+
+    ``path``: the logs' folder (None: ``experiments.joint_data.data_dir``). Without the logs the section
+    is one line saying how to point to them, and no row. Returns the markdown lines and the paper-vs-ours row.
+
+    References
+    ----------
+    Tondu 2014, Section 4 and Eq. (6).
+    """
+    from ..models.joint_presets import load_joint_preset
+
+    try:
+        folder = jd.data_dir(path)
+    except DataError:
+        return [SECTION_TITLE, "", f"The LAAS elbow logs were not found: set `${jd.DATA_ENV}` to their folder "
+                "(`shared/data/laas-elbow`) to compare the model with them.", ""], []
+    out = Path(out)
+    points = jd.all_settled_points(folder)
+    fit = jd.fit_static(points, load_joint_preset("laas-elbow").joint)
+    figure_static_map(fit.points, jd.model_branches(fit, n=20), out / "joint_static_map.png",
+                      note=f"rms: fit logs {fit.rms_rad[('fit', 'pooled')]:.3f} rad, validation logs "
+                      f"{fit.rms_rad[('validation', 'pooled')]:.3f} rad (pressurised plateaus)")
+    rows = [(s, w, v) for (s, w), v in fit.rms_rad.items()]
+    write_csv({"set": [r[0] for r in rows], "what": [r[1] for r in rows], "rms_rad": [r[2] for r in rows]},
+              out / "joint_data_rms.csv")
+    return real_data_lines(fit), [_verdict(fit)]
+
+
+def _verdict(fit) -> Verdict:
+    ours = (f"static map rms {fit.rms_rad[('validation', 'pooled')]:.3f} rad on the validation logs "
+            f"({fit.rms_rad[('fit', 'pooled')]:.3f} on the fit logs); hysteresis "
+            f"{np.min(fit.hysteresis['model_rad']):.3f}-{np.max(fit.hysteresis['model_rad']):.3f} rad vs measured "
+            f"{np.min(fit.hysteresis['measured_rad']):.3f}-{np.max(fit.hysteresis['measured_rad']):.3f}")
+    return Verdict("Antagonistic joint against a real elbow's static map", "Section 4 (LAAS logs)",
+                   "no paper data: compared with the LAAS logs", ours, NO_DATA,
+                   "the paper has no joint data; the LAAS-CNRS elbow's open-loop logs stand in")
+
+
+def real_data_lines(fit) -> list[str]:
+    """The markdown of the real-data section from a :class:`~mckibben.experiments.joint_data.StaticFit`."""
+    x = fit.x
+    lines = [SECTION_TITLE, "",
+             "Open-loop logs of the LAAS-CNRS elbow (gkharish/pneumaticarm_dentification, 100 Hz): the settled "
+             "angle at the end of every pressure plateau, on the way up and on the way back. The laas-elbow "
+             "preset's geometry is kept ([P7R]); five numbers are fitted by least squares of the settled angles "
+             f"of the fit logs ({', '.join(jd.FIT_LOGS)}) and the model is judged on the others "
+             f"({', '.join(jd.VALIDATION_LOGS)}). Model of a plateau: from the previous angle the link moves only "
+             "if the static torque beats the sleeves' stiction R F_s (P1 + P2) / P_max, and stops where "
+             "tau = +cap going up, -cap going down.", "",
+             "![LAAS elbow static map](joint_static_map.png)", "",
+             "| fitted | value |", "|---|---|",
+             f"| frame offset theta_log - theta_model | {x['offset_rad']:.3f} rad |",
+             f"| gravity's zero theta_g (logs' frame) | {x['gravity_zero_rad']:.3f} rad |",
+             f"| G = m g l_c | {x['gravity_torque_Nm']:.2f} N m |",
+             f"| pressure threshold (off both muscles) | {x['threshold_bar']:.3f} bar |",
+             f"| sleeve friction F_s per muscle at 5 bar | {x['sleeve_friction_N']:.1f} N |", ""]
+    return lines + _rms_lines(fit) + _hysteresis_lines(fit) + _verdict_lines(fit)
+
+
+def _rms_lines(fit) -> list[str]:
+    r = fit.rms_rad
+    lines = ["| log | set | rms (rad) |", "|---|---|---|"]
+    lines += [f"| {w} | {s} | {v:.4f} |" for (s, w), v in r.items() if s != "all" and w not in ("up", "down", "pooled")]
+    lines += ["", "| set | way up | way back | pooled |", "|---|---|---|---|"]
+    lines += [f"| {s} | {r[(s, 'up')]:.4f} | {r[(s, 'down')]:.4f} | {r[(s, 'pooled')]:.4f} |"
+              for s in ("fit", "validation", "all")]
+    return lines + ["", "Data: `joint_static_map.csv`, `joint_data_rms.csv`.", ""]
+
+
+def _hysteresis_lines(fit) -> list[str]:
+    h = fit.hysteresis
+    lines = ["| log | set | P1, P2 (bar) | measured down - up (rad) | model (rad) |", "|---|---|---|---|---|"]
+    for i in range(h["file"].size):
+        lines.append(f"| {h['file'][i]} | {h['set'][i]} | {h['p1_bar'][i]:.1f}, {h['p2_bar'][i]:.1f} | "
+                     f"{h['measured_rad'][i]:.3f} | {h['model_rad'][i]:.3f} |")
+    return lines + [""]
+
+
+def _verdict_lines(fit) -> list[str]:
+    r, h, x = fit.rms_rad, fit.hysteresis, fit.x
+    comp = ", ".join(f"{v:.3f}" for (s, w), v in r.items() if s == "all" and str(w).startswith("compliance"))
+    trend = np.corrcoef(h["p1_bar"], h["measured_rad"])[0, 1] if h["file"].size > 2 else float("nan")
+    return [
+        f"What the model reproduces: the static map of both kinds of log within {r[('validation', 'pooled')]:.3f} "
+        f"rad rms on logs it was not fitted on ({r[('fit', 'pooled')]:.3f} on the fit logs), including the "
+        f"compliance tests' rise with P0 at constant P1 - P2 (rms {comp} rad on those logs), the vented rest on the stop (theta_g at the stop: the forearm hangs down), and a "
+        f"hysteresis of {np.min(h['model_rad']):.3f}-{np.max(h['model_rad']):.3f} rad against the measured "
+        f"{np.min(h['measured_rad']):.3f}-{np.max(h['measured_rad']):.3f}.",
+        "",
+        "What it does not: the measured hysteresis shrinks as P1 grows (correlation with P1 "
+        f"{trend:+.2f}), the model's stays near 2 cap / S; the frame offset ({x['offset_rad']:.2f} rad) puts the "
+        "muscles' symmetric point above the logs' range, so the muscles run far from their symmetric state; "
+        f"G = {x['gravity_torque_Nm']:.2f} N m is an effective load (forearm, wrist, hand), not a measured "
+        f"mass; the {x['threshold_bar']:.2f} bar threshold is applied to the logs' pressures here, the joint "
+        "model has no such parameter; dynamics (the ~1.1 Hz ringing) are not compared here.",
+        "",
+    ]

@@ -17,6 +17,7 @@ from ..experiments import twin as etwin
 from ..models.presets import load_preset
 from .figures import plot_near_bound, plot_panel, plot_stability_map, plot_twin_steps
 from .joint import joint_section
+from .joint_data import real_data_section
 from .paper import experiments_section, fig1_verdicts, static_verdicts, verdict_table, write_html
 
 __all__ = ["reproduce"]
@@ -395,6 +396,9 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
     exp_lines, verdicts = experiments_section(out, bar)
     bar.section("joint")
     joint_lines, joint_rows = joint_section(out, bar)
+    bar.set_postfix_str("LAAS elbow logs")
+    data_lines, data_rows = real_data_section(out)
+    joint_lines, joint_rows = joint_lines + data_lines, joint_rows + data_rows
     verdicts = fig1_verdicts(panels) + static_verdicts(numbers, claims_hold) + verdicts + joint_rows
     _write_verdicts_csv(verdicts, out / "paper_vs_ours.csv")
     bar.close()
