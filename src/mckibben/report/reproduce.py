@@ -398,7 +398,7 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
     joint_lines, joint_rows = joint_section(out, bar)
     bar.set_postfix_str("LAAS elbow logs")
     data_lines, data_rows = real_data_section(out)
-    joint_lines, joint_rows = joint_lines + data_lines, joint_rows + data_rows
+    joint_lines, joint_rows = joint_lines + data_lines, data_rows + joint_rows
     verdicts = fig1_verdicts(panels) + static_verdicts(numbers, claims_hold) + verdicts + joint_rows
     _write_verdicts_csv(verdicts, out / "paper_vs_ours.csv")
     bar.close()
