@@ -229,7 +229,7 @@ def joint_characteristic(plant: JointPlant, theta: float) -> JointCharacteristic
     p1, p2 = _holding_pressures(plant, theta)
     j = plant.joint
     x1, x2 = j.contractions(theta)
-    b = j.pulley_radius * float(j.muscle_force(x1, 1.0) + j.muscle_force(x2, 1.0))
+    b = j.pulley_radius * float(j.pressure_gain(x1, p1) + j.pressure_gain(x2, p2))
     return JointCharacteristic(
         theta=theta, p1=p1, p2=p2, inertia=j.total_inertia, stiffness=float(j.stiffness(theta, p1, p2)),
         torque_gain=b, viscous=j.viscous, sleeve_damping=_sleeve_damping(plant, p1, p2), lag=_ideal_lag(plant),

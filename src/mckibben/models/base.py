@@ -54,6 +54,11 @@ class Plant:
         """Lower end of the position range (0 m for a muscle: its rest stop)."""
         return 0.0
 
+    @property
+    def rest_position(self) -> float:
+        """Where the plant rests undriven: 0 m for a muscle (its rest stop); a joint's equal-pressure equilibrium."""
+        return 0.0
+
     def equilibrium_start(self, x: float) -> tuple[np.ndarray, float]:
         """``(state, u)``: the state at rest at ``x`` and the command holding it (plants with ``EQUILIBRIUM_START``)."""
         raise NotImplementedError

@@ -1,10 +1,11 @@
 """The antagonistic joint: two McKibben muscles on a pulley (double effect), its static model.
 
-Two identical muscles pull on a pulley of radius ``R``; the joint angle
-``theta`` (rad) is 0 where both are pre-contracted by ``eps0``. Muscle 1
-(the agonist) shortens when ``theta`` grows::
+Two identical muscles pull on a pulley of radius ``R``; at the joint angle
+``theta = theta_s`` (rad; 0 by default, or wherever the encoder's zero puts
+it) both are pre-contracted by ``eps0``. Muscle 1 (the agonist) shortens
+when ``theta`` grows::
 
-    eps1 = eps0 + R theta / l0,   eps2 = eps0 - R theta / l0
+    eps1 = eps0 + R (theta - theta_s) / l0,   eps2 = eps0 - R (theta - theta_s) / l0
     tau  = R [F(eps1, P1) - F(eps2, P2)] - G sin(theta - theta_g) - c theta'  (N m)
     G    = (m_link l_c + M l_M) g                                            (N m)
 
@@ -18,7 +19,9 @@ the contraction ``x = eps l0`` (m) per pascal::
 
     F(x, P) = P (c0 + c1 x + c2 x^2),   0 <= x < x_max
 
-which is the form the compiled kernels read. The stiffness
+which is the form the compiled kernels read. A muscle may need a threshold
+pressure ``P_th`` before it pulls (a real bladder must first be stretched
+open): ``P`` above then reads ``max(P - P_th, 0)``. The stiffness
 ``S = -d tau / d theta = -R^2 [F_x(x1, P1) + F_x(x2, P2)] + G cos(theta - theta_g)``
 has a closed form (:meth:`AntagonisticJoint.stiffness`); at ``P1 = P2 = P0``,
 ``theta = 0`` it is ``2 K2 P0 + G cos(theta_g)`` (``2 K2 P0 + G`` for ``theta_g = 0``) with ``K2 = 2 pi r0^2 a k (1 - k eps0) R^2 / l0``
@@ -115,6 +118,13 @@ class AntagonisticJoint:
     gravity_zero : float
         ``theta_g``, the angle at which the link hangs straight down, rad
         (finite; 0: at the muscles' symmetric point).
+    symmetric_angle : float
+        ``theta_s``, the angle at which both muscles are at ``eps0``, rad
+        (finite, inside the range of motion; 0 by default). It lets the
+        joint's angles be those of its encoder.
+    pressure_threshold : float
+        ``P_th``, gauge pressure a muscle needs before it pulls, Pa (in
+        [0, p_max); 0 by default).
 
     References
     ----------
@@ -135,10 +145,14 @@ class AntagonisticJoint:
     p_max: float = 5.0 * BAR
     g: float = STANDARD_GRAVITY
     gravity_zero: float = 0.0
+    symmetric_angle: float = 0.0
+    pressure_threshold: float = 0.0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "gravity_zero", validate_finite("gravity_zero", self.gravity_zero))
+        set_(self, "symmetric_angle", validate_finite("symmetric_angle", self.symmetric_angle))
+        set_(self, "pressure_threshold", validate_nonnegative("pressure_threshold", self.pressure_threshold, "Pa"))
         set_(self, "pulley_radius", validate_positive("pulley_radius", self.pulley_radius, "m"))
         set_(self, "inertia", validate_positive("inertia", self.inertia, "kg m^2"))
         set_(self, "link_mass", validate_nonnegative("link_mass", self.link_mass, "kg"))
@@ -148,6 +162,9 @@ class AntagonisticJoint:
         if self.load_arm is not None:
             set_(self, "load_arm", validate_nonnegative("load_arm", self.load_arm, "m"))
         set_(self, "p_max", validate_positive("p_max", self.p_max, "Pa"))
+        if not self.pressure_threshold < self.p_max:
+            raise ParameterError(
+                f"`pressure_threshold` must be < p_max = {self.p_max:g} Pa; got {self.pressure_threshold:g}")
         set_(self, "g", validate_nonnegative("g", self.g, "m/s^2"))
         if isinstance(self.muscle, PhenomenologicalMuscle):
             if self.muscle_length is None:
@@ -172,9 +189,10 @@ class AntagonisticJoint:
                 raise ParameterError(f"`stops` must be (theta_min, theta_max) with theta_min < theta_max rad; got {self.stops!r}")
             set_(self, "stops", (lo, hi))
         lo, hi = self.theta_range
-        if not lo < 0.0 < hi:
+        if not lo < self.symmetric_angle < hi:
             raise ParameterError(
-                f"`stops` must keep theta = 0 strictly inside the range of motion; the range is [{lo:.4g}, {hi:.4g}] rad"
+                f"`stops` must keep the symmetric angle theta_s = {self.symmetric_angle:.4g} rad strictly inside the "
+                f"range of motion; the range is [{lo:.4g}, {hi:.4g}] rad"
             )
 
     # -- geometry ------------------------------------------------------------------
@@ -197,11 +215,11 @@ class AntagonisticJoint:
     def theta_limits(self) -> tuple[float, float]:
         """The muscles' own range, rad: neither may pass its maximum contraction or its rest length.
 
-        ``theta`` is at most ``min(x_max - x0, x0) / R`` either way (muscle 1
-        contracts to ``x_max`` or muscle 2 is stretched to its rest length).
+        ``theta - theta_s`` is at most ``min(x_max - x0, x0) / R`` either way
+        (muscle 1 contracts to ``x_max`` or muscle 2 is stretched to its rest length).
         """
         reach = min(self.x_max - self.x0, self.x0) / self.pulley_radius
-        return -reach, reach
+        return self.symmetric_angle - reach, self.symmetric_angle + reach
 
     @property
     def theta_range(self) -> tuple[float, float]:
@@ -228,30 +246,43 @@ class AntagonisticJoint:
         """``K2 = -R^2 (c1 + 2 c2 x0)`` per pascal, N m/(rad Pa): half the muscles' stiffness per unit ``P0``.
 
         For the Tondu-Lopez muscle ``2 pi r0^2 a k (1 - k eps0) R^2 / l0``; the
-        joint's stiffness at ``P1 = P2 = P0``, ``theta = 0`` is ``2 K2 P0 + G``.
+        joint's stiffness at ``P1 = P2 = P0``, ``theta = theta_s`` is
+        ``2 K2 (P0 - P_th) + G cos(theta_s - theta_g)`` (``2 K2 P0 + G`` by default).
         """
         c0, c1, c2, _ = self.coefficients
         return -self.pulley_radius**2 * (c1 + 2.0 * c2 * self.x0)
 
     def contractions(self, theta):
         """``(x1, x2)``: the muscles' contractions, m, at angle ``theta`` (rad)."""
-        th = np.asarray(theta, dtype=float)
+        th = np.asarray(theta, dtype=float) - self.symmetric_angle
         return self.x0 + self.pulley_radius * th, self.x0 - self.pulley_radius * th
 
     # -- static model ---------------------------------------------------------------
+    def _effective(self, pressure) -> np.ndarray:
+        """``max(P - P_th, 0)``, Pa: the pressure that pulls."""
+        return np.maximum(np.asarray(pressure, dtype=float) - self.pressure_threshold, 0.0)
+
     def muscle_force(self, x, pressure):
         """Force of one muscle, N, at contraction ``x`` (m) and gauge pressure (Pa): never negative."""
         c0, c1, c2, xm = self.coefficients
         x = np.asarray(x, dtype=float)
-        p = np.maximum(np.asarray(pressure, dtype=float), 0.0)
+        p = self._effective(pressure)
         f = p * (c0 + c1 * x + c2 * x * x)
         return np.where(x >= xm, 0.0, np.maximum(f, 0.0))
+
+    def pressure_gain(self, x, pressure):
+        """``dF/dP``, N/Pa, of one muscle at contraction ``x`` (m) and gauge pressure (Pa); 0 where it does not pull."""
+        c0, c1, c2, xm = self.coefficients
+        x = np.asarray(x, dtype=float)
+        poly = c0 + c1 * x + c2 * x * x
+        pulls = (x < xm) & (poly > 0.0) & (np.asarray(pressure, dtype=float) > self.pressure_threshold)
+        return np.where(pulls, poly, 0.0)
 
     def _force_slope(self, x, pressure):
         """``dF/dx``, N/m, at ``x`` (m), pressure (Pa); 0 where the force is clipped."""
         c0, c1, c2, xm = self.coefficients
         x = np.asarray(x, dtype=float)
-        p = np.maximum(np.asarray(pressure, dtype=float), 0.0)
+        p = self._effective(pressure)
         f = p * (c0 + c1 * x + c2 * x * x)
         return np.where((x >= xm) | (f <= 0.0), 0.0, p * (c1 + 2.0 * c2 * x))
 
@@ -274,7 +305,7 @@ class AntagonisticJoint:
     def equilibrium(self, p1: float, p2: float) -> float:
         """The static angle ``theta_eq`` (rad) where ``tau = 0`` at pressures ``p1``, ``p2`` (Pa).
 
-        The stable root (``S > 0``) nearest ``theta = 0`` inside
+        The stable root (``S > 0``) nearest the symmetric angle inside
         :attr:`theta_range`; where the torque keeps one sign over the whole
         range the link rests on the stop it is pushed against.
         """
@@ -293,7 +324,7 @@ class AntagonisticJoint:
                     lambda th: float(self.torque(th, p1, p2)), a, b, xtol=1e-13, rtol=1e-13))
                 roots.append(root)
         if roots:
-            return float(min(roots, key=abs))
+            return float(min(roots, key=lambda th: abs(th - self.symmetric_angle)))
         return float(hi if tau[0] > 0.0 else lo)
 
     def static_map(self, p1, p2) -> np.ndarray:

@@ -54,16 +54,16 @@ MAX_SCHEDULE = 8
 """Breakpoints of the ``P0`` schedule held by the packed parameters (as ``control.cocontraction``)."""
 
 JOINT_PARAMS = Layout(
-    "r", "x0", "c0", "c1", "c2", "x_max", "inertia", "grav", "th_g", "visc", "th_lo", "th_hi", "p_max", "span",
+    "r", "x0", "th_s", "p_th", "c0", "c1", "c2", "x_max", "inertia", "grav", "th_g", "visc", "th_lo", "th_hi", "p_max", "span",
     "f_ref", "tau_ext", "twin", "lag", "t_conv", "p_atm", "nrt", "n_poly", "c_rho", "b_crit", "r_lam",
     "v_dead", "v_muscle", "cos2a0", "l0", "resolution", "n_sched",
     *(f"sched_t{i}" for i in range(MAX_SCHEDULE)), *(f"sched_p{i}" for i in range(MAX_SCHEDULE)),
-    units=("m", "m", "N/Pa", "N/(Pa m)", "N/(Pa m^2)", "m", "kg m^2", "N m", "rad", "N m s/rad", "rad", "rad", "Pa",
+    units=("m", "m", "rad", "Pa", "N/Pa", "N/(Pa m)", "N/(Pa m^2)", "m", "kg m^2", "N m", "rad", "N m s/rad", "rad", "rad", "Pa",
            "Pa", "N", "N m", "", "s", "s", "Pa", "J/kg", "", "kg/(s Pa)", "", "", "m^3", "m^3", "", "m", "rad",
            "", *("s",) * MAX_SCHEDULE, *("Pa",) * MAX_SCHEDULE),
 )
-"""Parameters of the compiled joint (SI): pulley, pre-contraction, the muscle force coefficients
-``F = P (c0 + c1 x + c2 x^2)``, inertia, gravity torque ``G`` and the angle ``th_g`` where the link hangs down, viscous friction, the range of motion, the
+"""Parameters of the compiled joint (SI): pulley, pre-contraction, the symmetric angle ``th_s`` and the
+pressure threshold ``p_th``, the muscle force coefficients ``F = max(P - p_th, 0) (c0 + c1 x + c2 x^2)``, inertia, gravity torque ``G`` and the angle ``th_g`` where the link hangs down, viscous friction, the range of motion, the
 co-contraction (``p_max``, ``span``, the ``P0`` schedule), the friction scale ``F_ref``, the external torque
 ``tau_ext`` (set per output step by the engine), the pressure model (``twin`` 0: a lag ``lag``; 1: the
 pneumatic chain) and the encoder resolution. The friction law's own parameters follow (prefix ``friction_``)."""
@@ -234,6 +234,12 @@ class JointPlant(Plant):
         return self.joint.theta_range[0]
 
     @property
+    def rest_position(self) -> float:
+        """The equilibrium with both muscles at ``P0(0)`` (command 1/2), rad."""
+        p0 = float(self.p0_at(0.0))
+        return self.joint.equilibrium(p0, p0)
+
+    @property
     def f_ref(self) -> float:
         """Friction force scale: one muscle's force at rest length and ``P_max``, N."""
         return self.joint.coefficients[0] * self.p_max
@@ -298,7 +304,7 @@ class JointPlant(Plant):
         m = j.muscle
         tl = isinstance(m, TonduLopezMuscle)
         head = JOINT_PARAMS.pack(
-            r=j.pulley_radius, x0=j.x0, c0=c0, c1=c1, c2=c2, x_max=xm, inertia=j.total_inertia,
+            r=j.pulley_radius, x0=j.x0, th_s=j.symmetric_angle, p_th=j.pressure_threshold, c0=c0, c1=c1, c2=c2, x_max=xm, inertia=j.total_inertia,
             grav=j.gravity_torque, th_g=j.gravity_zero, visc=j.viscous, th_lo=lo, th_hi=hi, p_max=self.p_max, span=self.dp_span,
             f_ref=self.f_ref, tau_ext=0.0, twin=1.0 if self.twin else 0.0, lag=self.lag,
             t_conv=pn.converter.time_constant, p_atm=pn.p_atm,

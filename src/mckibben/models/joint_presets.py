@@ -5,7 +5,9 @@ A **joint file** has four tables (``[friction]`` and ``[control]`` optional)::
     [muscle]      both muscles: the keys of a muscle file (length_m, radius_m, braid_angle_deg, k, name)
     [joint]       pulley_radius_m, pre_contraction, inertia_kg_m2 (required); link_mass_kg, link_com_m,
                   viscous_Nms_per_rad, load_mass_kg, load_arm_m, stop_min_rad, stop_max_rad,
-                  encoder_counts, period_s, gravity_zero_rad (where the link hangs down), name (optional)
+                  encoder_counts, period_s, gravity_zero_rad (where the link hangs down),
+                  symmetric_angle_rad (where both muscles are at eps0: the encoder's frame),
+                  pressure_threshold_bar (what a muscle needs before it pulls), name (optional)
     [pressure]    model = "lag" | "twin", lag_s, max_bar, p0_bar, span_bar; for "twin" the keys of a rig
                   file's [pneumatics] (i_min_mA, i_max_mA, converter_time_constant_s, ...)
     [friction]    any registered law, per muscle, forces at full-scale pressure (as a muscle file)
@@ -60,7 +62,7 @@ _KEYS = {
     "muscle": set(_RIG_KEYS["muscle"]),
     "joint": {"name", "pulley_radius_m", "pre_contraction", "inertia_kg_m2", "link_mass_kg", "link_com_m",
               "viscous_Nms_per_rad", "load_mass_kg", "load_arm_m", "stop_min_rad", "stop_max_rad",
-              "encoder_counts", "period_s", "gravity_zero_rad"},
+              "encoder_counts", "period_s", "gravity_zero_rad", "symmetric_angle_rad", "pressure_threshold_bar"},
     "pressure": {"model", "lag_s", "max_bar", "p0_bar", "span_bar", *_PNEUMATIC_KEYS},
     "friction": None,
     "control": {"k_i_bar_per_rad_s"},
@@ -248,9 +250,13 @@ def _joint_args(r: _Reader) -> dict:
             ("load_mass_kg", "load_mass", validate_nonnegative, "kg", 0.0))
     args = {field: r.checked(fn, "joint", key, r.get("joint", key, default), unit)
             for key, field, fn, unit, default in spec}
-    g0 = r.get("joint", "gravity_zero_rad")
-    if g0 is not None:
-        args["gravity_zero"] = r.checked(_finite_angle, "joint", "gravity_zero_rad", g0, "rad")
+    for key, field in (("gravity_zero_rad", "gravity_zero"), ("symmetric_angle_rad", "symmetric_angle")):
+        value = r.get("joint", key)
+        if value is not None:
+            args[field] = r.checked(_finite_angle, "joint", key, value, "rad")
+    thr = r.get("joint", "pressure_threshold_bar")
+    if thr is not None:
+        args["pressure_threshold"] = BAR * r.checked(validate_nonnegative, "joint", "pressure_threshold_bar", thr, "bar")
     arm = r.get("joint", "load_arm_m")
     args["load_arm"] = None if arm is None else r.checked(validate_nonnegative, "joint", "load_arm_m", arm, "m")
     return args

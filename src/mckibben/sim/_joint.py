@@ -58,9 +58,9 @@ from mckibben.models.friction.textile import STICTION as FRICTION_STICTION
 from mckibben.models.friction.textile import NSTATE as FRICTION_NSTATE
 # </bindings>
 
-(R, X0, C0, C1, C2, X_MAX, INERTIA, GRAV, TH_G, VISC, TH_LO, TH_HI, P_MAX, SPAN, F_REF, TAU_EXT, TWIN, LAG, T_CONV,
+(R, X0, TH_S, P_TH, C0, C1, C2, X_MAX, INERTIA, GRAV, TH_G, VISC, TH_LO, TH_HI, P_MAX, SPAN, F_REF, TAU_EXT, TWIN, LAG, T_CONV,
  P_ATM, NRT, N_POLY, C_RHO, B_CRIT, R_LAM, V_DEAD, V_MUSCLE, COS2A0, L0, RESOLUTION, N_SCHED) = \
-    JOINT_PARAMS.indices[:31]
+    JOINT_PARAMS.indices[:33]
 SCHED_T = JOINT_PARAMS.index("sched_t0")
 SCHED_P = JOINT_PARAMS.index("sched_p0")
 F0 = JOINT_PARAMS.size
@@ -73,10 +73,12 @@ _MAX_EVENTS = MAX_EVENTS_PER_INTERVAL
 
 @njit(cache=True, error_model="numpy")
 def muscle_force(q, x, p):
-    """One muscle's force, N, at contraction ``x`` (m) and gauge pressure ``p`` (Pa); never negative."""
-    if p <= 0.0 or x >= q[X_MAX]:
+    """One muscle's force, N, at contraction ``x`` (m) and gauge pressure ``p`` (Pa, less the threshold); never
+    negative."""
+    pe = p - q[P_TH]
+    if pe <= 0.0 or x >= q[X_MAX]:
         return 0.0
-    f = p * (q[C0] + x * (q[C1] + x * q[C2]))
+    f = pe * (q[C0] + x * (q[C1] + x * q[C2]))
     return f if f > 0.0 else 0.0
 
 
@@ -84,7 +86,8 @@ def muscle_force(q, x, p):
 def static_torque(q, th, p1, p2):
     """Muscles minus gravity plus the external torque, N m (no friction, at rest)."""
     r = q[R]
-    return r * (muscle_force(q, q[X0] + r * th, p1) - muscle_force(q, q[X0] - r * th, p2)) \
+    d = th - q[TH_S]
+    return r * (muscle_force(q, q[X0] + r * d, p1) - muscle_force(q, q[X0] - r * d, p2)) \
         - q[GRAV] * math.sin(th - q[TH_G]) + q[TAU_EXT]
 
 
@@ -135,8 +138,8 @@ def _activation(q, p):
 def _deriv(q, th, om, p1, p2, c1, c2, z1, z2, s, m1, m2, moving):
     """Rates of ``(th, om, p1, p2, c1, c2, z1, z2)``; ``m1``, ``m2``: the pressure commands, Pa."""
     r = q[R]
-    x1 = q[X0] + r * th
-    x2 = q[X0] - r * th
+    x1 = q[X0] + r * (th - q[TH_S])
+    x2 = q[X0] - r * (th - q[TH_S])
     w = r * om if moving else 0.0
     if q[TWIN] != 0.0:
         dc1 = (m1 - c1) / q[T_CONV]

@@ -33,7 +33,7 @@ def check_plant(plant, *, horizon: float = 4.0) -> None:
     * its kernels module names the engine's pieces (``start``, ``measure``, ``advance``);
     * at rest on the rest stop with no drive (u = 0) it stays at rest for ``horizon`` s
       (a plant with ``EQUILIBRIUM_START``, the joint: at rest at its equilibrium at
-      ``x = 0`` under the holding command, it stays there within 1e-9 of its range);
+      ``rest_position`` under the holding command, it stays there within 1e-9 of its range);
     * friction dissipates energy: the power its compiled friction takes
       (piece ``friction_power``) is >= 0 at every activation and speed tried,
       and under a held command from rest at mid-stroke the swing of x about
@@ -96,13 +96,14 @@ def _check_friction_power(plant, samples: int = 400) -> None:
 
 
 def _check_rest(plant, horizon: float) -> None:
-    st = PlantStepper(plant)
+    x0 = plant.rest_position
+    st = PlantStepper(plant, x0=x0)
     if not plant.EQUILIBRIUM_START:
         st.command(0.0)
     st.advance(horizon)
     x, v = st.state("x"), st.state("v")
     tol = 1e-9 * (plant.x_max - plant.x_min) if plant.EQUILIBRIUM_START else 0.0
-    if st.diverged or abs(x) > tol or abs(v) > tol:
+    if st.diverged or abs(x - x0) > tol or abs(v) > tol:
         raise ProtocolError(
             f"a plant at rest with no drive must stay at rest: after {horizon:g} s, x = {x:g} m, v = {v:g} m/s"
         )
