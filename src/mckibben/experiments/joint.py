@@ -1,21 +1,28 @@
-"""The antagonistic joint's experiments on its twin (the joint's Figs. 6-10). Data only.
+"""The antagonistic joint's experiments on the shipped joint presets (the joint's Figs. 6-10). Data only.
 
 The paper (Tondu 2014, Section 4) only announces the antagonistic joint:
 it gives no joint experiment and no joint number, so everything here is a
-prediction of the model, not a reproduction. Scenarios, each on the twin
-(:func:`joint_twin`: two pneumatic chains, textile sleeve friction per
-muscle, an encoder, stops) under the sampled integral action (10 ms):
+prediction of the model, not a reproduction. Scenarios, each on a shipped
+preset (:func:`joint_twin`: by default ``laas-elbow`` with its own pressure
+model, sleeve friction, encoder and stops; see
+:mod:`mckibben.models.joint_presets`) under the sampled integral action (the
+preset's period):
 
-* steps of +-0.2 and +-0.5 rad, up and back down, under several loads at
+* steps of 0.2 and 0.5 rad, up and back down, under several loads at
   the link, measured per segment (:func:`step_experiment`);
 * sinusoid tracking at 0.1, 0.5 and 1 Hz: error, gain and phase lag
   (:func:`sine_experiment`);
 * a torque on the link caught and released (a hand holding it): deviation,
   recovery, stability (:func:`perturbation_experiment`);
 * stiffness against ``P0`` from a slow external torque ramp, open loop
-  (constant pressures ``P0``, ``P0``: against the closed form
-  ``2 K2 P0 + G``) and closed loop (integral action: infinite in theory; the
-  apparent stiffness is measured) (:func:`stiffness_experiment`).
+  (both pressures ``P0``: against the closed form
+  :meth:`~mckibben.models.joint.AntagonisticJoint.stiffness`) and closed
+  loop (integral action: infinite in theory; the apparent stiffness is
+  measured) (:func:`stiffness_experiment`).
+
+Where the scenarios go is read off each preset (:func:`scenario`): the
+angles the preset can hold at its ``P0`` under the heaviest load with
+unclipped pressures, so that a refitted preset keeps sensible scenarios.
 
 Angles in rad, torques in N m, pressures in bar where a name says so (Pa in
 the models), integral gains ``k_I`` in bar/(rad s) (the joint's gain on the
@@ -30,6 +37,7 @@ Tondu 2014, Section 4 (the antagonistic actuator announced), Section 3.2
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -45,28 +53,33 @@ from ..control.integral import IntegralController
 from ..control.reference import CallableReference, StepSequence
 from ..errors import ParameterError
 from ..layout import Layout
-from ..models.friction import from_ratios
-from ..models.joint import AntagonisticJoint
 from ..models.joint_plant import JointPlant
-from ..models.mckibben import BAR, TonduLopezMuscle
-from ..models.pneumatics import PneumaticChain
+from ..models.joint_presets import JointPreset, load_joint_preset
+from ..models.mckibben import BAR
 from ..sim.engine import SimulationResult, SimulationWarning, simulate
 
 __all__ = [
-    "TWIN_SOURCE",
+    "DEFAULT_PRESET",
+    "STEP_PRESETS",
     "JOINT_LOADS",
-    "STEPS_RAD",
+    "STEP_SIZES_RAD",
     "SINE_FREQUENCIES",
-    "P0_LEVELS_BAR",
+    "P0_FRACTIONS",
     "CONTROL_PERIOD_S",
-    "ENCODER_COUNTS",
     "RECOVERY_BAND_RAD",
+    "joint_preset",
+    "twin_source",
     "joint_twin",
     "joint_controller",
+    "JointScenario",
+    "holdable_range",
+    "scenario",
+    "p0_levels",
     "HoldCommand",
     "run_joint",
     "GainTuning",
     "tune_joint_gain",
+    "preset_gain",
     "JointStepRun",
     "step_experiment",
     "JointSineRun",
@@ -80,70 +93,175 @@ __all__ = [
     "stiffness_experiment",
 ]
 
-TWIN_SOURCE = (
-    "muscles l0 = 0.185 m, r0 = 0.0085 m, alpha0 = 20 deg, k = 1.25; eps0 = 0.15, R = 0.015 m, "
-    "I = 0.0036 kg m^2 (the LAAS-CNRS elbow, gkharish/pneumaticarm7R); assumed: link 0.5 kg at 0.12 m, "
-    "viscous 0.05 N m s/rad, stops -0.03 and 1.5 rad, textile sleeve friction F_s/F_ref = 0.01, "
-    "F_k/F_ref = 0.02, v_k = 0.01 m/s, the single-muscle twin's pneumatic chain per muscle, "
-    "a 4096-count encoder"
-)
-"""Where the twin's numbers come from, and which are our assumptions (the report prints it)."""
+DEFAULT_PRESET = "laas-elbow"
+"""The joint every scenario runs on unless told otherwise (:data:`~mckibben.models.joint_presets.JOINT_PRESET_NAMES`)."""
+STEP_PRESETS = ("laas-elbow", "rayon-joint")
+"""The presets the report steps (each with its own gain)."""
 JOINT_LOADS = (0.0, 0.5, 1.0)
-"""Point loads at the link's centre of mass for the steps, kg."""
-STEPS_RAD = ((0.3, 0.5), (0.2, 0.7))
-"""``(low, high)`` of the +-0.2 and +-0.5 rad steps (up, then back down), rad."""
+"""Point loads at the link for the steps, kg."""
+STEP_SIZES_RAD = (0.2, 0.5)
+"""Sizes of the steps (up, then back down), rad; narrowed where a preset cannot hold them (:func:`scenario`)."""
 SINE_FREQUENCIES = (0.1, 0.5, 1.0)
 """Tracking frequencies, Hz."""
-P0_LEVELS_BAR = (1.0, 2.0, 3.0, 4.0)
-"""Co-contraction pressures of the stiffness experiment, bar (gauge)."""
+SINE_AMPLITUDE_RAD = 0.3
+"""The sinusoid's amplitude, rad, at most :data:`SINE_SHARE` of the holdable half-range."""
+P0_FRACTIONS = (0.2, 0.4, 0.6, 0.8)
+"""Co-contraction pressures of the stiffness experiment, as fractions of the preset's full scale ``max_bar``."""
 CONTROL_PERIOD_S = 0.01
-"""The integral action's sampling period on the twin, s."""
-ENCODER_COUNTS = 4096
-"""Counts per joint revolution of the twin's encoder (our assumption: 1.53 mrad)."""
+"""The integral action's sampling period where the preset names none, s."""
 RECOVERY_BAND_RAD = 0.005
-"""Deviation under which the perturbed joint counts as recovered, rad (about 3 encoder counts)."""
+"""Deviation under which the perturbed joint counts as recovered, rad."""
 OVERSHOOT_LIMIT_PCT = 2.0
 """Largest overshoot of an acceptable step when the gain is tuned, % (the single-muscle twin's rule)."""
 GAIN_MARGIN = 1.5
 """The tuned gain, multiplied by this, must still give acceptable steps (the single-muscle twin's rule)."""
+HOLD_SHARE = 0.9
+"""Share of the pressure room (``min(P0, P_max - P0)``) that bounds the holdable angles."""
+STOP_MARGIN_RAD = 0.05
+"""Distance kept from either end of the range of motion, rad."""
+STEP_SHARE = 0.8
+"""A step spans at most this share of the holdable range."""
+SINE_SHARE = 0.6
+"""The sinusoid's amplitude is at most this share of the holdable half-range."""
+PERTURBATION_DEFLECTION_RAD = 0.1
+"""The hand's torque is the one that would deflect the uncontrolled joint by this much (``S`` times it), rad."""
+STIFFNESS_DEFLECTION_RAD = 0.05
+"""The torque ramp goes beyond the friction torque by ``S`` times this, rad."""
 
 
-def joint_twin(p0_bar: float = 2.0, load_kg: float = 0.0, *, friction: bool = True,
-               encoder_counts: int = ENCODER_COUNTS) -> JointPlant:
-    """The joint twin of these experiments (see :data:`TWIN_SOURCE`), at ``P0`` (bar) with a load (kg).
+@functools.lru_cache(maxsize=8)
+def _shipped(name: str) -> JointPreset:
+    return load_joint_preset(name)
 
-    ``friction=False`` leaves the sleeve friction out (the viscous joint
-    friction stays). Until a preset ``laas-elbow`` is loaded from a file,
-    this function is the one place the twin is built.
+
+def joint_preset(preset=DEFAULT_PRESET) -> JointPreset:
+    """A shipped preset by name (read once), or a :class:`JointPreset` passed through."""
+    if isinstance(preset, JointPreset):
+        return preset
+    return _shipped(preset) if isinstance(preset, str) else load_joint_preset(preset)
+
+
+def twin_source(preset=DEFAULT_PRESET) -> str:
+    """One line on where the preset's numbers come from, with its main numbers (for the report)."""
+    spec = joint_preset(preset)
+    j, m = spec.joint, spec.joint.muscle
+    lo, hi = j.theta_range
+    pressure = ("ideal lag T = %g s" % spec.lag if spec.pressure_model == "lag" else
+                "the twin's pneumatic chain per muscle (I/P converter %g s, orifice, varying volume)"
+                % spec.pneumatics.converter.time_constant)
+    fric = "no sleeve friction" if spec.friction_law is None else f"sleeve friction {spec.friction_law!r} per muscle"
+    return (f"{spec.name} ({spec.source}; every number tagged with its source in the preset file): muscles "
+            f"l0 = {m.length:g} m, r0 = {m.radius:g} m, alpha0 = {m.braid_angle_deg:g} deg, k = {m.k:g}; "
+            f"eps0 = {j.pre_contraction:g}, R = {j.pulley_radius:g} m, I = {j.inertia:g} kg m^2, link "
+            f"{j.link_mass:g} kg at {j.link_com:g} m, viscous {j.viscous:g} N m s/rad, range {lo:g} to {hi:g} rad; "
+            f"{pressure}; {fric}; P0 = {spec.p0 / BAR:g} bar of {spec.p_max_bar:g} bar")
+
+
+def joint_twin(p0_bar: float | None = None, load_kg: float = 0.0, *, preset=DEFAULT_PRESET, friction: bool = True,
+               pressure: str | None = None) -> JointPlant:
+    """The joint of these experiments: ``preset`` (name or :class:`JointPreset`) at ``P0`` (bar) with a load (kg).
+
+    ``p0_bar`` None: the preset's. ``pressure``: ``"lag"`` (the ideal
+    joint) or ``"twin"``; None: the preset's own model. ``friction=False``
+    leaves the sleeve friction out (the viscous joint friction stays). The
+    controller period is the preset's (else :data:`CONTROL_PERIOD_S`).
 
     References
     ----------
     Tondu 2014, Section 4; Section 3.2 (the pneumatic chain), Eq. (6) (friction scaled by the pressure).
     """
-    p0 = validate_nonnegative("p0_bar", p0_bar, "bar")
-    muscle = TonduLopezMuscle(0.185, 0.0085, 20.0, 1.25)
-    joint = AntagonisticJoint(muscle, 0.015, 0.15, 0.0036, link_mass=0.5, link_com=0.12, viscous=0.05,
-                              load_mass=validate_nonnegative("load_kg", load_kg, "kg"), stops=(-0.03, 1.5))
-    plant = JointPlant(joint, p0 * BAR, pneumatics=PneumaticChain(), encoder_counts=encoder_counts,
-                       period=CONTROL_PERIOD_S, name="joint twin")
-    if not friction:
-        return plant
-    law = from_ratios("textile", plant.f_ref, fs_ratio=0.01, fk_ratio=0.02, vk=0.01)
-    return dataclasses.replace(plant, friction=law)
+    spec = joint_preset(preset)
+    plant = spec.plant(p0_bar, validate_nonnegative("load_kg", load_kg, "kg"), pressure)
+    if plant.period is None:
+        plant = dataclasses.replace(plant, period=CONTROL_PERIOD_S)
+    return plant if friction else dataclasses.replace(plant, friction=None)
 
 
 def joint_controller(plant: JointPlant, k_bar: float) -> IntegralController:
     """The sampled integral action ``dP = k_I int (theta_d - theta) dt`` with ``k_I`` in bar/(rad s).
 
-    No lag of its own (the twin's pneumatics are the lag), period
-    :data:`CONTROL_PERIOD_S`.
+    No lag of its own (the pneumatics are the lag); the plant's period (else :data:`CONTROL_PERIOD_S`), s.
 
     References
     ----------
     Tondu 2014, Eq. (7), on the pressure difference of the joint.
     """
     k = validate_positive("k_bar", k_bar, "bar/(rad s)")
-    return IntegralController(k_i=plant.controller_gain(k * BAR), lag=0.0, period=CONTROL_PERIOD_S)
+    period = plant.period if plant.period is not None else CONTROL_PERIOD_S
+    return IntegralController(k_i=plant.controller_gain(k * BAR), lag=0.0, period=period)
+
+
+# -- where the scenarios go ----------------------------------------------------------------
+@dataclass(frozen=True)
+class JointScenario:
+    """Where a preset's scenarios go, read off its holdable range (all angles in rad).
+
+    Attributes
+    ----------
+    holdable : (float, float)
+        The angles held at ``P0`` under the heaviest load with both pressures inside
+        ``HOLD_SHARE`` of their room, within the range of motion less ``STOP_MARGIN_RAD``.
+    centre : float
+        Its middle: the sinusoid's offset, the perturbed angle.
+    steps : tuple of (float, float)
+        ``(low, high)`` of each step of :data:`STEP_SIZES_RAD`, centred on ``centre``.
+    sine_amplitude : float
+    """
+
+    holdable: tuple[float, float]
+    centre: float
+    steps: tuple[tuple[float, float], ...]
+    sine_amplitude: float
+
+
+def holdable_range(plant: JointPlant) -> tuple[float, float]:
+    """The angles (rad) ``plant`` holds at its ``P0`` with ``|dP|`` at most ``HOLD_SHARE min(P0, P_max - P0)``.
+
+    The static equilibria at the two extreme differences, inside the range
+    of motion less :data:`STOP_MARGIN_RAD` at each end.
+
+    References
+    ----------
+    Tondu 2014, Section 4 (co-contraction: ``P1 = P0 + dP``, ``P2 = P0 - dP``).
+    """
+    p0 = float(plant.p0_at(0.0))
+    room = HOLD_SHARE * min(p0, plant.p_max - p0, plant.dp_span)
+    if room <= 0.0:
+        raise ParameterError(f"`plant` holds nothing at P0 = {p0 / BAR:g} bar: P0 must lie strictly inside "
+                             f"(0, {plant.p_max / BAR:g}) bar")
+    j = plant.joint
+    lo, hi = sorted((j.equilibrium(p0 - room, p0 + room), j.equilibrium(p0 + room, p0 - room)))
+    r_lo, r_hi = j.theta_range
+    lo, hi = max(lo, r_lo + STOP_MARGIN_RAD), min(hi, r_hi - STOP_MARGIN_RAD)
+    if not lo < hi:
+        raise ParameterError(f"`plant` holds no angle at P0 = {p0 / BAR:g} bar inside its range of motion "
+                             f"({r_lo:g}, {r_hi:g}) rad")
+    return float(lo), float(hi)
+
+
+def scenario(preset=DEFAULT_PRESET, loads=JOINT_LOADS) -> JointScenario:
+    """The scenario levels of ``preset`` (name or :class:`JointPreset`) at its ``P0``, for loads up to ``max(loads)``.
+
+    Each step of :data:`STEP_SIZES_RAD` is centred on the holdable range's
+    middle, narrowed to :data:`STEP_SHARE` of that range where it is wider;
+    the sinusoid's amplitude is :data:`SINE_AMPLITUDE_RAD`, at most
+    :data:`SINE_SHARE` of the half-range.
+    """
+    heaviest = max((validate_nonnegative("loads[i]", m, "kg") for m in loads), default=0.0)
+    lo, hi = holdable_range(joint_twin(None, heaviest, preset=preset))
+    c, width = 0.5 * (lo + hi), hi - lo
+    steps = tuple((c - 0.5 * d, c + 0.5 * d) for d in (min(s, STEP_SHARE * width) for s in STEP_SIZES_RAD))
+    return JointScenario((lo, hi), c, steps, min(SINE_AMPLITUDE_RAD, SINE_SHARE * 0.5 * width))
+
+
+def p0_levels(preset=DEFAULT_PRESET) -> tuple[float, ...]:
+    """The stiffness experiment's ``P0`` levels, bar: :data:`P0_FRACTIONS` of the preset's ``max_bar``."""
+    full = joint_preset(preset).p_max_bar
+    return tuple(f * full for f in P0_FRACTIONS)
+
+
+_p0_levels = p0_levels
+"""The same, for a scope where the name ``p0_levels`` is an argument."""
 
 
 _HOLD_PARAMS = Layout("u", units=("",))
@@ -210,12 +328,14 @@ def run_joint(plant: JointPlant, controller, reference, t_end: float, *, torque=
 @dataclass(frozen=True)
 class GainTuning:
     """The gain picked by :func:`tune_joint_gain`: ``k_bar`` in bar/(rad s), its step's t95 (s) and overshoot (%),
-    every trial as ``(k_bar, t95_s or None, worst overshoot %)``."""
+    every trial as ``(k_bar, t95_s or None, worst overshoot %)``; ``source``: ``"tuned"`` or ``"file"``
+    (the preset's ``[control] k_i_bar_per_rad_s``, its step measured but not tuned)."""
 
     k_bar: float
     t95_s: float | None
     overshoot_pct: float
     trials: tuple[tuple[float, float | None, float], ...]
+    source: str = "tuned"
 
 
 def _trial(plant, k_bar, step, t_seg):
@@ -228,20 +348,23 @@ def _trial(plant, k_bar, step, t_seg):
     return t95, max(s.overshoot_pct for s in moves)
 
 
-def tune_joint_gain(plant: JointPlant | None = None, *, step=STEPS_RAD[0], t_seg: float = 5.0,
+def tune_joint_gain(plant: JointPlant | None = None, *, step=None, t_seg: float = 5.0,
                     margin: float = GAIN_MARGIN, k_grid=None) -> GainTuning:
-    """The joint's ``k_I`` (bar/(rad s)) by the single-muscle twin's rule, on the +-0.2 rad step.
+    """The joint's ``k_I`` (bar/(rad s)) by the single-muscle twin's rule, on a 0.2 rad step.
 
     The fastest 95 % response (the slower of up and down) among the gains
     whose steps settle within ``t_seg`` s with at most 2 % overshoot, and
     stay so at ``margin`` times the gain. Grid: 0.3 to 10 bar/(rad s),
-    ratio 1.15, unless ``k_grid`` is given.
+    ratio 1.15, unless ``k_grid`` is given. ``plant`` None: the default
+    preset's; ``step`` ``(low, high)`` in rad, None: the first step of the
+    default preset's :func:`scenario` (give one for another plant).
 
     References
     ----------
     Tondu 2014, Section 3.2 ("quasi-absence of overshooting").
     """
     plant = joint_twin() if plant is None else plant
+    step = scenario().steps[0] if step is None else step
     cache: dict[float, tuple] = {}
 
     def trial(k):
@@ -262,13 +385,30 @@ def tune_joint_gain(plant: JointPlant | None = None, *, step=STEPS_RAD[0], t_seg
     return GainTuning(best, t95, os_, tuple((k, *v) for k, v in sorted(cache.items())))
 
 
+def preset_gain(preset=DEFAULT_PRESET, *, t_seg: float = 5.0) -> GainTuning:
+    """The gain of ``preset``: its file's ``[control] k_i_bar_per_rad_s`` if it has one, else tuned.
+
+    Either way on the preset's twin, on the first step of its :func:`scenario`.
+
+    References
+    ----------
+    Tondu 2014, Section 3.2.
+    """
+    spec = joint_preset(preset)
+    plant, step = joint_twin(preset=spec), scenario(spec).steps[0]
+    if spec.k_i is None:
+        return tune_joint_gain(plant, step=step, t_seg=t_seg)
+    t95, os_ = _trial(plant, spec.k_i, step, t_seg)
+    return GainTuning(float(spec.k_i), t95, os_, ((float(spec.k_i), t95, os_),), "file")
+
+
 # -- steps --------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class JointStepRun:
     """One load and one step size: low, up to high at ``times[0]``, back down at ``times[1]`` (s).
 
-    ``load_kg`` in kg, ``step`` ``(low, high)`` in rad, ``k_bar`` in bar/(rad s); ``segments`` are the
-    run's step segments (:func:`~mckibben.analysis.metrics.segment_metrics`; angles in rad where
+    ``load_kg`` in kg, ``step`` ``(low, high)`` in rad, ``k_bar`` in bar/(rad s), ``preset`` the joint's
+    name; ``segments`` are the run's step segments (:func:`~mckibben.analysis.metrics.segment_metrics`; angles in rad where
     the fields say m): 0 the hold at the low level (zero-size: the run starts there at rest), 1 the
     rise, 2 the fall.
     """
@@ -279,6 +419,7 @@ class JointStepRun:
     times: tuple[float, float]
     result: SimulationResult
     segments: RunSegments
+    preset: str = ""
 
     @property
     def rise(self):
@@ -296,26 +437,29 @@ class JointStepRun:
         return self.result.plant.resolution
 
 
-def step_experiment(*, k_bar: float, loads=JOINT_LOADS, steps=STEPS_RAD, p0_bar: float = 2.0,
-                    t_seg: float = 8.0) -> tuple[JointStepRun, ...]:
-    """Every step of ``steps`` (rad) at every load (kg): ``t_seg`` s high, then ``t_seg`` s low again.
+def step_experiment(*, k_bar: float, preset=DEFAULT_PRESET, loads=JOINT_LOADS, steps=None,
+                    p0_bar: float | None = None, t_seg: float = 8.0) -> tuple[JointStepRun, ...]:
+    """Every step of ``steps`` (rad) at every load (kg) on ``preset``: ``t_seg`` s high, then ``t_seg`` s low.
 
     Each run starts at rest at the low level (the equilibrium start) and
-    steps up after 1 s. ``k_bar`` in bar/(rad s), ``p0_bar`` in bar.
+    steps up after 1 s. ``steps`` None: the preset's :func:`scenario`
+    (for these loads); ``k_bar`` in bar/(rad s), ``p0_bar`` in bar (None: the preset's).
 
     References
     ----------
     Tondu 2014, Section 3.2 (Figs. 6-8 for the single muscle).
     """
+    spec = joint_preset(preset)
+    steps = scenario(spec, loads).steps if steps is None else steps
     t_up, t_down = 1.0, 1.0 + t_seg
     runs = []
     for lo, hi in steps:
         ref = StepSequence((0.0, t_up, t_down), (lo, hi, lo))
         for load in loads:
-            plant = joint_twin(p0_bar, load)
+            plant = joint_twin(p0_bar, load, preset=spec)
             res = run_joint(plant, joint_controller(plant, k_bar), ref, t_down + t_seg)
-            runs.append(JointStepRun(float(load), (lo, hi), float(k_bar), (t_up, t_down), res,
-                                     segment_metrics(res, reference=ref)))
+            runs.append(JointStepRun(float(load), (float(lo), float(hi)), float(k_bar), (t_up, t_down), res,
+                                     segment_metrics(res, reference=ref), spec.name))
     return tuple(runs)
 
 
@@ -337,6 +481,7 @@ class JointSineRun:
         Amplitude of ``theta`` over that of ``theta_d`` at ``f`` (least squares over the analysed periods).
     phase_lag_deg : float
         How far ``theta`` lags ``theta_d`` at ``f``, degrees, in [-90, 270) (positive: behind).
+    preset : str
     """
 
     frequency_hz: float
@@ -352,6 +497,7 @@ class JointSineRun:
     rms_error_rad: float
     gain: float
     phase_lag_deg: float
+    preset: str = ""
 
 
 def harmonic(t, y, frequency: float) -> tuple[float, float]:
@@ -371,12 +517,13 @@ def _sine_reference(offset: float, amplitude: float, frequency: float, t_hold: f
     return CallableReference(sine)
 
 
-def sine_experiment(*, k_bar: float, frequencies=SINE_FREQUENCIES, loads=(0.0,), offset: float = 0.5,
-                    amplitude: float = 0.3, periods: int = 3, t_hold: float = 1.0,
-                    p0_bar: float = 2.0) -> tuple[JointSineRun, ...]:
+def sine_experiment(*, k_bar: float, preset=DEFAULT_PRESET, frequencies=SINE_FREQUENCIES, loads=(0.0,),
+                    offset: float | None = None, amplitude: float | None = None, periods: int = 3,
+                    t_hold: float = 1.0, p0_bar: float | None = None) -> tuple[JointSineRun, ...]:
     """Track ``periods`` periods at each frequency (Hz) and load (kg); analyse all but the first period.
 
-    ``offset``, ``amplitude`` in rad, ``t_hold`` s, ``k_bar`` bar/(rad s), ``p0_bar`` bar.
+    ``offset``, ``amplitude`` in rad (None: the preset's :func:`scenario`),
+    ``t_hold`` s, ``k_bar`` bar/(rad s), ``p0_bar`` bar (None: the preset's).
 
     References
     ----------
@@ -385,22 +532,31 @@ def sine_experiment(*, k_bar: float, frequencies=SINE_FREQUENCIES, loads=(0.0,),
     if isinstance(periods, bool) or not isinstance(periods, (int, np.integer)) or periods < 2:
         raise ParameterError(f"`periods` must be a whole number >= 2 (the first period is not analysed); "
                              f"got {periods!r}")
+    spec = joint_preset(preset)
+    if offset is None or amplitude is None:
+        sc = scenario(spec, loads)
+        offset = sc.centre if offset is None else offset
+        amplitude = sc.sine_amplitude if amplitude is None else amplitude
     runs = []
     for f in frequencies:
         f = validate_positive("frequencies[i]", f, "Hz")
         T = 1.0 / f
         ref = _sine_reference(offset, amplitude, f, t_hold)
         for load in loads:
-            plant = joint_twin(p0_bar, load)
+            plant = joint_twin(p0_bar, load, preset=spec)
             res = run_joint(plant, joint_controller(plant, k_bar), ref, t_hold + periods * T)
-            sel = res.t >= t_hold + T
-            t, e = res.t[sel], (res.x_ref - res.x)[sel]
-            amp, ph = harmonic(t - t_hold, res.x[sel], f)
-            runs.append(JointSineRun(float(f), float(load), float(k_bar), float(offset), float(amplitude),
-                                     float(t_hold), res, t, e, float(np.max(np.abs(e))),
-                                     float(np.sqrt(np.mean(e * e))), amp / amplitude,
-                                     (90.0 - math.degrees(ph)) % 360.0 - 90.0))
+            runs.append(_sine_run(res, f, load, k_bar, offset, amplitude, t_hold, spec.name))
     return tuple(runs)
+
+
+def _sine_run(res, f, load, k_bar, offset, amplitude, t_hold, name) -> JointSineRun:
+    """The analysed run: every sample after the first period."""
+    sel = res.t >= t_hold + 1.0 / f
+    t, e = res.t[sel], (res.x_ref - res.x)[sel]
+    amp, ph = harmonic(t - t_hold, res.x[sel], f)
+    return JointSineRun(float(f), float(load), float(k_bar), float(offset), float(amplitude), float(t_hold), res,
+                        t, e, float(np.max(np.abs(e))), float(np.sqrt(np.mean(e * e))), amp / amplitude,
+                        (90.0 - math.degrees(ph)) % 360.0 - 90.0, name)
 
 
 # -- perturbation ---------------------------------------------------------------------------
@@ -428,6 +584,7 @@ class JointPerturbation:
         below :data:`RECOVERY_BAND_RAD` until the release (the end), s; None if it never does.
     stable : bool
         Not diverged, and back within the band after the release until the end.
+    preset : str
     """
 
     theta_rad: float
@@ -444,6 +601,7 @@ class JointPerturbation:
     recovery_held_s: float | None
     recovery_release_s: float | None
     stable: bool
+    preset: str = ""
 
 
 def _recovery(t, d, t0, t1, band) -> float | None:
@@ -456,10 +614,22 @@ def _recovery(t, d, t0, t1, band) -> float | None:
     return 0.0 if idx.size == 0 else float(tt[idx[-1] + 1] - t0)
 
 
-def perturbation_experiment(*, k_bar: float, theta: float = 0.5, torque: float = -0.5,
-                            hold: tuple[float, float] = (3.0, 6.0), t_end: float = 12.0, load_kg: float = 0.0,
-                            p0_bar: float = 2.0, band: float = RECOVERY_BAND_RAD) -> JointPerturbation:
+def _holding_stiffness(plant: JointPlant, theta: float) -> float:
+    """The closed-form stiffness (N m/rad) at ``theta`` (rad) under the pressures that hold it."""
+    _, u = plant.equilibrium_start(theta)
+    return float(plant.joint.stiffness(theta, *plant.pressures(u)))
+
+
+def perturbation_experiment(*, k_bar: float, preset=DEFAULT_PRESET, theta: float | None = None,
+                            torque: float | None = None, hold: tuple[float, float] = (3.0, 6.0),
+                            t_end: float = 12.0, load_kg: float = 0.0, p0_bar: float | None = None,
+                            band: float = RECOVERY_BAND_RAD) -> JointPerturbation:
     """Hold ``theta`` (rad); a hand applies ``torque`` (N m) over ``hold`` (s) and lets go; run to ``t_end`` s.
+
+    ``theta`` None: the middle of the preset's :func:`scenario`; ``torque``
+    None: the one that would push the uncontrolled joint down by
+    :data:`PERTURBATION_DEFLECTION_RAD` (``-S`` times it, ``S`` the
+    closed-form stiffness at the holding pressures).
 
     References
     ----------
@@ -468,21 +638,23 @@ def perturbation_experiment(*, k_bar: float, theta: float = 0.5, torque: float =
     t0, t1 = (validate_nonnegative("hold[0]", hold[0], "s"), validate_positive("hold[1]", hold[1], "s"))
     if not t0 < t1 < t_end:
         raise ParameterError(f"`hold` must satisfy hold[0] < hold[1] < t_end = {t_end:g} s; got {hold!r}")
-    plant = joint_twin(p0_bar, load_kg)
+    spec = joint_preset(preset)
+    plant = joint_twin(p0_bar, load_kg, preset=spec)
+    theta = scenario(spec, (load_kg,)).centre if theta is None else float(theta)
+    stiff = _holding_stiffness(plant, theta)
+    torque = -PERTURBATION_DEFLECTION_RAD * stiff if torque is None else float(torque)
 
     def hand(t):
         return np.where((t >= t0) & (t < t1), torque, 0.0)
 
-    res = run_joint(plant, joint_controller(plant, k_bar), float(theta), t_end, torque=hand)
+    res = run_joint(plant, joint_controller(plant, k_bar), theta, t_end, torque=hand)
     d = res.x - theta
-    _, u = plant.equilibrium_start(theta)
-    stiff = float(plant.joint.stiffness(theta, *plant.pressures(u)))
     held, after = (res.t >= t0) & (res.t < t1), res.t >= t1
     rec_release = _recovery(res.t, d, t1, res.t[-1], band)
-    return JointPerturbation(float(theta), float(torque), float(load_kg), float(k_bar), float(p0_bar), (t0, t1),
+    return JointPerturbation(theta, torque, float(load_kg), float(k_bar), float(plant.p0_at(0.0)) / BAR, (t0, t1),
                              res, d, torque / stiff, float(np.max(np.abs(d[held]))),
                              float(np.max(np.abs(d[after]))), _recovery(res.t, d, t0, t1 - res.dt, band),
-                             rec_release, bool(not res.diverged and rec_release is not None))
+                             rec_release, bool(not res.diverged and rec_release is not None), spec.name)
 
 
 # -- stiffness --------------------------------------------------------------------------------
@@ -494,6 +666,9 @@ class StiffnessRow:
     ----------
     p0_bar : float
         bar.
+    theta_rad : float
+        Where the ramp starts: the open-loop rest at ``P1 = P2 = P0``
+        (:meth:`AntagonisticJoint.equilibrium`), rad; the closed loop holds it.
     torque_max_Nm, ramp_s : float
         The ramp: 0 to ``torque_max_Nm`` (N m) over ``ramp_s`` (s), then held.
     friction_torque_Nm : float
@@ -501,7 +676,8 @@ class StiffnessRow:
         open-loop joint does not move below it (the ramp goes this far
         beyond it by ``torque_span``).
     closed_form_Nm_per_rad : float
-        ``S = 2 K2 P0 + G`` at ``theta = 0`` (:meth:`AntagonisticJoint.stiffness`), N m/rad.
+        ``S`` at ``theta_rad``, ``P1 = P2 = P0`` (:meth:`AntagonisticJoint.stiffness`; ``2 K2 P0 + G``
+        where that angle is 0 and gravity's zero too), N m/rad.
     open_loop_Nm_per_rad : float
         ``1 / (d theta / d tau)`` fitted on the open-loop run (constant
         pressures ``P0``) while the link slides, N m/rad.
@@ -519,9 +695,11 @@ class StiffnessRow:
         Largest ``|theta - theta_d|`` over the last second, the torque held ``hold_s`` s, rad:
         the integral's answer once it has had time (stiction makes it slow: the link only moves
         back once the pressures have turned the static torque through twice the friction torque).
+    preset : str
     """
 
     p0_bar: float
+    theta_rad: float
     torque_max_Nm: float
     ramp_s: float
     friction_torque_Nm: float
@@ -534,6 +712,7 @@ class StiffnessRow:
     closed_loop_deviation_rad: float
     closed_loop_apparent_Nm_per_rad: float
     closed_loop_steady_rad: float
+    preset: str = ""
 
 
 def friction_torque(plant: JointPlant, p1: float, p2: float) -> float:
@@ -564,35 +743,42 @@ def _open_loop_slope(res: SimulationResult, tau: np.ndarray, lo: float, hi: floa
     return float(np.polyfit(tau[sel], res.x[sel], 1)[0])
 
 
-def stiffness_row(p0_bar: float, *, k_bar: float, torque_span: float = 0.3, ramp_s: float = 5.0,
-                  hold_s: float = 10.0, friction: bool = True) -> StiffnessRow:
+def stiffness_row(p0_bar: float, *, k_bar: float, preset=DEFAULT_PRESET, torque_span: float | None = None,
+                  ramp_s: float = 5.0, hold_s: float = 10.0, friction: bool = True) -> StiffnessRow:
     """One ``P0`` (bar) of :func:`stiffness_experiment` (``torque_span`` N m, ``ramp_s``, ``hold_s`` s)."""
-    plant = joint_twin(p0_bar, 0.0, friction=friction)
-    p0 = p0_bar * BAR
+    spec = joint_preset(preset)
+    plant = joint_twin(p0_bar, 0.0, preset=spec, friction=friction)
+    p0 = float(plant.p0_at(0.0))
+    theta = plant.joint.equilibrium(p0, p0)
+    s_form = float(plant.joint.stiffness(theta, p0, p0))
     tau_f = friction_torque(plant, p0, p0)
-    tau_max = tau_f + validate_positive("torque_span", torque_span, "N m")
+    span = STIFFNESS_DEFLECTION_RAD * s_form if torque_span is None else validate_positive(
+        "torque_span", torque_span, "N m")
+    tau_max = tau_f + span
     t0 = 1.0
     t_end = t0 + ramp_s + hold_s
     fn = _ramp(t0, validate_positive("ramp_s", ramp_s, "s"), tau_max)
-    opened = run_joint(plant, HoldCommand(0.5), 0.0, t_end, torque=fn)
-    closed = run_joint(plant, joint_controller(plant, k_bar), 0.0, t_end, torque=fn)
+    opened = run_joint(plant, HoldCommand(0.5, period=joint_controller(plant, k_bar).period), theta, t_end,
+                       torque=fn)
+    closed = run_joint(plant, joint_controller(plant, k_bar), theta, t_end, torque=fn)
     tau = fn(opened.t)
-    slope = _open_loop_slope(opened, tau, tau_f + 0.25 * torque_span, tau_max)
-    s_form = float(plant.joint.stiffness(0.0, p0, p0))
-    s_open = 1.0 / slope
+    s_open = 1.0 / _open_loop_slope(opened, tau, tau_f + 0.25 * span, tau_max)
     end = int(np.argmin(np.abs(closed.t - (t0 + ramp_s))))
-    dev = abs(float(closed.x[end]))
-    steady = float(np.max(np.abs(closed.x[closed.t >= closed.t[-1] - 1.0])))
-    return StiffnessRow(float(p0_bar), tau_max, float(ramp_s), tau_f, s_form, s_open, s_open / s_form - 1.0,
-                        opened, closed, tau, dev, tau_max / dev if dev > 0.0 else math.inf, steady)
+    dev = abs(float(closed.x[end]) - theta)
+    steady = float(np.max(np.abs(closed.x[closed.t >= closed.t[-1] - 1.0] - theta)))
+    return StiffnessRow(float(p0_bar), float(theta), tau_max, float(ramp_s), tau_f, s_form, s_open,
+                        s_open / s_form - 1.0, opened, closed, tau, dev, tau_max / dev if dev > 0.0 else math.inf,
+                        steady, spec.name)
 
 
-def stiffness_experiment(*, k_bar: float, p0_levels=P0_LEVELS_BAR, torque_span: float = 0.3,
+def stiffness_experiment(*, k_bar: float, preset=DEFAULT_PRESET, p0_levels=None, torque_span: float | None = None,
                          ramp_s: float = 5.0, hold_s: float = 10.0, friction: bool = True) -> tuple[StiffnessRow, ...]:
-    """The joint's stiffness against ``P0`` (bar): a slow torque ramp at ``theta_d = 0``, open and closed loop.
+    """The joint's stiffness against ``P0`` (bar): a slow torque ramp from the rest at equal pressures.
 
-    The ramp rises from 0 at 1 s to the sleeves' static friction torque
-    plus ``torque_span`` (N m) over ``ramp_s`` (s), then holds for
+    At each ``P0`` (None: :func:`p0_levels` of the preset) the link rests
+    at ``theta_eq(P0, P0)``; the ramp rises from 0 at 1 s to the sleeves'
+    static friction torque plus ``torque_span`` (N m; None: ``S`` times
+    :data:`STIFFNESS_DEFLECTION_RAD`) over ``ramp_s`` (s), then holds for
     ``hold_s`` (s). Open loop (both muscles held at ``P0``) the slope of
     ``theta`` against the torque while the link slides gives ``1 / S``
     (a friction that stays constant while it slides only shifts the line);
@@ -603,5 +789,7 @@ def stiffness_experiment(*, k_bar: float, p0_levels=P0_LEVELS_BAR, torque_span: 
     ----------
     Tondu 2014, Section 4 (the stiffness set by the co-contraction); Eq. (7).
     """
-    return tuple(stiffness_row(p, k_bar=k_bar, torque_span=torque_span, ramp_s=ramp_s, hold_s=hold_s,
-                               friction=friction) for p in p0_levels)
+    spec = joint_preset(preset)
+    levels = _p0_levels(spec) if p0_levels is None else p0_levels
+    return tuple(stiffness_row(p, k_bar=k_bar, preset=spec, torque_span=torque_span, ramp_s=ramp_s, hold_s=hold_s,
+                               friction=friction) for p in levels)
