@@ -2,10 +2,14 @@
 
 import csv
 import importlib
+import math
 import re
 
+import numpy as np
 import pytest
 
+from mckibben.analysis.joint_stability import ki_max_closed_form
+from mckibben.errors import ParameterError
 from mckibben.experiments import joint as ej
 from mckibben.report import joint as rj
 from mckibben.report.paper import NO_DATA
@@ -15,7 +19,7 @@ rep = importlib.import_module("mckibben.report.reproduce")
 
 @pytest.fixture(scope="module")
 def section(tmp_path_factory):
-    """The whole section, run once (about 2 s): its folder, lines, verdicts and the figures drawn."""
+    """The whole section, run once (under 10 s): its folder, lines, verdicts and the figures drawn."""
     out = tmp_path_factory.mktemp("joint")
     drawn = []
     real = rj._save_with_data
@@ -46,11 +50,15 @@ def test_every_scenario_writes_a_figure_its_data_and_its_table(section):
             rows = _rows(out / name)
             assert len(rows) >= 2 and all(len(r) == len(rows[0]) for r in rows), name
     assert "theta_rad" in _rows(out / "joint_steps.csv")[0]
-    assert _rows(out / "joint_stiffness_table.csv")[0][:5] == [
-        "p0_bar", "torque_max_Nm", "friction_torque_Nm", "closed_form_Nm_per_rad", "open_loop_Nm_per_rad"]
-    assert len(_rows(out / "joint_stiffness_table.csv")) == 1 + len(ej.P0_LEVELS_BAR)
-    assert len(_rows(out / "joint_steps_table.csv")) == 1 + 2 * len(ej.STEPS_RAD) * len(ej.JOINT_LOADS)
+    assert _rows(out / "joint_stiffness_table.csv")[0][:6] == [
+        "p0_bar", "rest_rad", "torque_max_Nm", "friction_torque_Nm", "closed_form_Nm_per_rad", "open_loop_Nm_per_rad"]
+    assert len(_rows(out / "joint_stiffness_table.csv")) == 1 + len(ej.P0_FRACTIONS)
+    steps = _rows(out / "joint_steps_table.csv")
+    assert len(steps) == 1 + 2 * len(ej.STEP_SIZES_RAD) * len(ej.JOINT_LOADS) * len(ej.STEP_PRESETS)
+    assert {r[0] for r in steps[1:]} == set(ej.STEP_PRESETS)
     assert len(_rows(out / "joint_sines_table.csv")) == 1 + len(ej.SINE_FREQUENCIES)
+    assert len(_rows(out / "joint_stability_map.csv")) == 1 + len(ej.MAP_P0_FRACTIONS) * len(ej.MAP_LOADS_KG)
+    assert len(_rows(out / "joint_stability_map_table.csv")) == 2
 
 
 def test_every_figure_says_it_is_not_the_papers_and_labels_its_axes(section):
@@ -74,6 +82,46 @@ def test_the_stiffness_table_holds_the_measured_numbers_the_markdown_prints(sect
         opened = float(r[head.index("open_loop_Nm_per_rad")])
         assert abs(opened / closed - 1.0) < 0.05
         assert f"| {float(r[0]):g} | " in text and f"{opened:.3f}" in text
+
+
+def _table(path) -> list[dict]:
+    rows = _rows(path)
+    return [dict(zip(rows[0], r)) for r in rows[1:]]
+
+
+def test_the_map_holds_the_closed_form_bound_of_each_point_and_rises_with_p0(section):
+    out = section[0]
+    (nominal,) = _table(out / "joint_stability_map_table.csv")
+    theta = float(nominal["theta_rad"])
+    cells = _table(out / "joint_stability_map.csv")
+    plant = ej.joint_twin()
+    for cell in cells[:: max(1, len(cells) // 6)]:
+        p = ej.joint_twin(float(cell["p0_bar"]), float(cell["load_kg"]))
+        value = float(cell["ki_max_closed_form_bar_per_rad_s"])
+        if math.isnan(value):  # not holdable there with unclipped pressures: the point must say so
+            with pytest.raises(ParameterError):
+                ki_max_closed_form(p, theta)
+        else:
+            assert value == pytest.approx(ki_max_closed_form(p, theta) / 1e5, rel=1e-7)
+    # co-contraction stiffens the joint (S = 2 K2 P0 + ...), and the bound grows with the stiffness
+    no_load = [float(c["ki_max_linear_bar_per_rad_s"]) for c in cells if float(c["load_kg"]) == 0.0]
+    held = np.array([v for v in no_load if not math.isnan(v)])
+    assert held.size >= 3 and np.all(np.diff(held) > 0.0)
+    assert float(nominal["p0_bar"]) == pytest.approx(plant.p0 / 1e5)
+
+
+def test_the_gain_in_use_lies_below_both_bounds_and_the_text_says_by_how_much(section):
+    out, lines, _, _ = section
+    text = "\n".join(lines)
+    (row,) = _table(out / "joint_stability_map_table.csv")
+    k, lin, closed = (float(row[c]) for c in ("k_bar_per_rad_s", "ki_max_linear_bar_per_rad_s",
+                                              "ki_max_closed_form_bar_per_rad_s"))
+    # its steps settle without overshoot (the steps table), so it must be a stable gain
+    assert 0.0 < k < lin and k < closed
+    assert float(row["margin_linear"]) == pytest.approx(lin / k, rel=1e-7)
+    assert f"a margin of {lin / k:.2f}x" in text and f"linear bound {lin:.2f}" in text
+    steps = _table(out / "joint_steps_table.csv")
+    assert all(r["settled"] == "True" for r in steps if r["preset"] == ej.DEFAULT_PRESET)
 
 
 def test_the_section_states_that_the_paper_has_no_joint_data(section):

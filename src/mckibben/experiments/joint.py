@@ -47,6 +47,7 @@ import numpy as np
 from numba import njit
 
 from .._validate import validate_interval, validate_nonnegative, validate_positive
+from ..analysis.joint_stability import JointStabilityMap, ki_max_closed_form, ki_max_linear, stability_map
 from ..analysis.metrics import RunSegments, segment_metrics
 from ..control.base import Controller, check_holding
 from ..control.integral import IntegralController
@@ -91,10 +92,15 @@ __all__ = [
     "friction_torque",
     "stiffness_row",
     "stiffness_experiment",
+    "MAP_P0_FRACTIONS",
+    "MAP_LOADS_KG",
+    "JointStabilityRun",
+    "stability_experiment",
 ]
 
 DEFAULT_PRESET = "laas-elbow"
-"""The joint every scenario runs on unless told otherwise (:data:`~mckibben.models.joint_presets.JOINT_PRESET_NAMES`)."""
+"""The joint every scenario runs on unless told otherwise (one of
+:data:`~mckibben.models.joint_presets.JOINT_PRESET_NAMES`)."""
 STEP_PRESETS = ("laas-elbow", "rayon-joint")
 """The presets the report steps (each with its own gain)."""
 JOINT_LOADS = (0.0, 0.5, 1.0)
@@ -127,6 +133,10 @@ PERTURBATION_DEFLECTION_RAD = 0.1
 """The hand's torque is the one that would deflect the uncontrolled joint by this much (``S`` times it), rad."""
 STIFFNESS_DEFLECTION_RAD = 0.05
 """The torque ramp goes beyond the friction torque by ``S`` times this, rad."""
+MAP_P0_FRACTIONS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+"""``P0`` of the stability map, as fractions of the preset's ``max_bar``."""
+MAP_LOADS_KG = (0.0, 0.5, 1.0, 1.5, 2.0)
+"""Loads of the stability map, kg."""
 
 
 @functools.lru_cache(maxsize=8)
@@ -408,7 +418,8 @@ class JointStepRun:
     """One load and one step size: low, up to high at ``times[0]``, back down at ``times[1]`` (s).
 
     ``load_kg`` in kg, ``step`` ``(low, high)`` in rad, ``k_bar`` in bar/(rad s), ``preset`` the joint's
-    name; ``segments`` are the run's step segments (:func:`~mckibben.analysis.metrics.segment_metrics`; angles in rad where
+    name; ``segments`` are the run's step segments
+    (:func:`~mckibben.analysis.metrics.segment_metrics`; angles in rad where
     the fields say m): 0 the hold at the low level (zero-size: the run starts there at rest), 1 the
     rise, 2 the fall.
     """
@@ -793,3 +804,64 @@ def stiffness_experiment(*, k_bar: float, preset=DEFAULT_PRESET, p0_levels=None,
     levels = _p0_levels(spec) if p0_levels is None else p0_levels
     return tuple(stiffness_row(p, k_bar=k_bar, preset=spec, torque_span=torque_span, ramp_s=ramp_s, hold_s=hold_s,
                                friction=friction) for p in levels)
+
+
+# -- stability ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class JointStabilityRun:
+    """The largest stable ``k_I`` over ``P0`` and the load, and the gain's margin at the nominal point.
+
+    Attributes
+    ----------
+    preset : str
+    k_bar : float
+        The gain in use, bar/(rad s).
+    theta_rad : float
+        The angle of the map and of the nominal point (the scenario's middle at no load), rad.
+    p0_bar : float
+        The nominal ``P0`` (the preset's), bar; the nominal load is 0 kg.
+    map : JointStabilityMap
+        :func:`~mckibben.analysis.joint_stability.stability_map` (Pa/(rad s)), the linear bound
+        sampled at the controller's period.
+    closed_form_bar, linear_bar : float
+        The two bounds at the nominal point, bar/(rad s).
+    """
+
+    preset: str
+    k_bar: float
+    theta_rad: float
+    p0_bar: float
+    map: JointStabilityMap
+    closed_form_bar: float
+    linear_bar: float
+
+    @property
+    def margin_linear(self) -> float:
+        """``linear_bar / k_bar``: how many times the gain may grow before the sampled loop goes unstable."""
+        return self.linear_bar / self.k_bar
+
+    @property
+    def margin_closed_form(self) -> float:
+        """``closed_form_bar / k_bar`` (the ideal joint's Routh-Hurwitz bound)."""
+        return self.closed_form_bar / self.k_bar
+
+
+def stability_experiment(*, k_bar: float, preset=DEFAULT_PRESET, p0_values_bar=None, loads=MAP_LOADS_KG,
+                         theta: float | None = None) -> JointStabilityRun:
+    """The stability map of ``preset`` over ``P0`` (bar; None: :data:`MAP_P0_FRACTIONS` of ``max_bar``) and
+    loads (kg) at ``theta`` (rad; None: the scenario's middle at no load), and the margin of ``k_bar``
+    (bar/(rad s)) at the preset's ``P0`` without load.
+
+    References
+    ----------
+    Tondu 2014, Section 2.3 (the muscle's bound, Eq. (17)), Section 4.
+    """
+    spec = joint_preset(preset)
+    plant = joint_twin(preset=spec)
+    theta = scenario(spec, (0.0,)).centre if theta is None else float(theta)
+    ctl = joint_controller(plant, k_bar)
+    p0s = [f * spec.p_max_bar for f in MAP_P0_FRACTIONS] if p0_values_bar is None else list(p0_values_bar)
+    m = stability_map(plant, np.asarray(p0s, float) * BAR, loads, theta, controller=ctl)
+    closed = ki_max_closed_form(plant, theta) / BAR
+    linear = ki_max_linear(plant, theta, controller=ctl) / BAR
+    return JointStabilityRun(spec.name, float(k_bar), theta, spec.p0 / BAR, m, closed, linear)
