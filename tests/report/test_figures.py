@@ -28,7 +28,8 @@ PAPER_NUMBERING = {
     "fig10a": "Fig. 10a", "fig10b": "Fig. 10b", "fig10c": "Fig. 10c", "fig10d": "Fig. 10d",
 }
 NOT_IN_PAPER = {"perturbation_plastic", "stability_map", "stability_near_363", "twin_rayon_steps",
-                "twin_metal_steps", "joint_steps", "joint_sines", "joint_perturbation", "joint_stiffness"}
+                "twin_metal_steps", "joint_steps", "joint_sines", "joint_perturbation", "joint_stiffness",
+                "joint_stability_map"}
 
 
 def _res(t, x, x_ref, *, u=None, extras=None):

@@ -116,6 +116,7 @@ PAPER_FIGURES = (
     PaperFigure("joint_sines", "", "Antagonistic joint twin: sinusoid tracking"),
     PaperFigure("joint_perturbation", "", "Antagonistic joint twin: torque caught and released"),
     PaperFigure("joint_stiffness", "", "Antagonistic joint twin: stiffness against P0"),
+    PaperFigure("joint_stability_map", "", "Antagonistic joint: largest stable k_I over P0 and load"),
 )
 """Every figure ``mckibben reproduce`` writes, in the paper's numbering (Tondu 2014, Figs. 1-10).
 
