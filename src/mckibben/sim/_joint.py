@@ -34,6 +34,7 @@ from numba import njit
 
 from mckibben.control.cocontraction import schedule_value, split
 from mckibben.models.joint_plant import JOINT_PARAMS, JOINT_STATE, MAX_SCHEDULE
+from mckibben.sim._pneumatic import chamber_slope, chamber_volume, mass_flow
 from mckibben.sim.counters import (
     C_EVENTS,
     C_HARD_STOP,
@@ -93,32 +94,17 @@ def static_torque(q, th, p1, p2):
 
 @njit(cache=True, error_model="numpy")
 def _volume(q, x):
-    e = 1.0 - x / q[L0]
-    return q[V_DEAD] + q[V_MUSCLE] * (e - e * e * e * q[COS2A0])
+    return chamber_volume(q[V_DEAD], q[V_MUSCLE], q[COS2A0], q[L0], x)
 
 
 @njit(cache=True, error_model="numpy")
 def _dvdx(q, x):
-    e = 1.0 - x / q[L0]
-    return q[V_MUSCLE] * (3.0 * e * e * q[COS2A0] - 1.0) / q[L0]
-
-
-@njit(cache=True, error_model="numpy")
-def _phi(r, b, rl):
-    if r <= b:
-        return 1.0
-    if r < rl:
-        t = (r - b) / (1.0 - b)
-        return math.sqrt(1.0 - t * t)
-    t = (rl - b) / (1.0 - b)
-    return math.sqrt(1.0 - t * t) * (1.0 - r) / (1.0 - rl)
+    return chamber_slope(q[V_MUSCLE], q[COS2A0], q[L0], x)
 
 
 @njit(cache=True, error_model="numpy")
 def _flow(q, up, dn):
-    if up >= dn:
-        return q[C_RHO] * up * _phi(dn / up, q[B_CRIT], q[R_LAM])
-    return -q[C_RHO] * dn * _phi(up / dn, q[B_CRIT], q[R_LAM])
+    return mass_flow(q[C_RHO], q[B_CRIT], q[R_LAM], up, dn)
 
 
 @njit(cache=True, error_model="numpy")

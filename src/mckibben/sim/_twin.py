@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from ..models.rig import TWIN_PARAMS, TWIN_STATE
+from ._pneumatic import chamber_slope, chamber_volume, mass_flow
 from .counters import (
     C_DIVERGED_AT,
     C_EVENTS,
@@ -63,32 +64,17 @@ def _force(q, p, x):
 
 @njit(cache=True, error_model="numpy")
 def _volume(q, x):
-    e = 1.0 - x / q[LENGTH]
-    return q[V_DEAD] + q[V_MUSCLE] * (e - e * e * e * q[COS2A0])
+    return chamber_volume(q[V_DEAD], q[V_MUSCLE], q[COS2A0], q[LENGTH], x)
 
 
 @njit(cache=True, error_model="numpy")
 def _dvdx(q, x):
-    e = 1.0 - x / q[LENGTH]
-    return q[V_MUSCLE] * (3.0 * e * e * q[COS2A0] - 1.0) / q[LENGTH]
+    return chamber_slope(q[V_MUSCLE], q[COS2A0], q[LENGTH], x)
 
 
 @njit(cache=True, error_model="numpy")
-def _phi(r, b, rl):
-    if r <= b:
-        return 1.0
-    if r < rl:
-        t = (r - b) / (1.0 - b)
-        return math.sqrt(1.0 - t * t)
-    t = (rl - b) / (1.0 - b)
-    return math.sqrt(1.0 - t * t) * (1.0 - r) / (1.0 - rl)
-
-
-@njit(cache=True, error_model="numpy")
-def _flow(q, p_up_abs, p_dn_abs):
-    if p_up_abs >= p_dn_abs:
-        return q[C_RHO] * p_up_abs * _phi(p_dn_abs / p_up_abs, q[B_CRIT], q[R_LAM])
-    return -q[C_RHO] * p_dn_abs * _phi(p_up_abs / p_dn_abs, q[B_CRIT], q[R_LAM])
+def _flow(q, up, dn):
+    return mass_flow(q[C_RHO], q[B_CRIT], q[R_LAM], up, dn)
 
 
 @njit(cache=True, error_model="numpy")
