@@ -78,23 +78,23 @@ def test_compare_static_against_the_model():
     pts = settled_points(EXCERPT, settle_s=1.0)
     c = compare_static(pts, j)
     on = pts["branch"] != "vented"
+    # the preset is in the logs' frame with the recorded pressures: its equilibrium is compared as it is
     expected = np.array([j.equilibrium(p1 * BAR, p2 * BAR) for p1, p2 in zip(pts["p1_bar"], pts["p2_bar"])])
-    assert np.allclose(c.points["model_theta_rad"], expected + c.offset_rad)
-    assert np.mean(c.points["error_rad"][on]) == pytest.approx(0.0, abs=1e-12)  # the fitted offset
+    assert np.allclose(c.points["model_theta_rad"], expected)
+    assert np.allclose(c.points["error_rad"], pts["theta_rad"] - expected)
     up = on & (pts["branch"] == "up")
     assert c.rms_rad["up"] == pytest.approx(np.sqrt(np.mean(c.points["error_rad"][up] ** 2)))
     assert np.isnan(c.rms_rad["p0"])  # no compliance log in the excerpt
-    fixed = compare_static(pts, j, theta_offset=0.9)
-    assert fixed.offset_rad == 0.9
-    assert np.allclose(fixed.points["error_rad"], pts["theta_rad"] - expected - 0.9)
-    # the model is near the data within its rough hand choice (the README's hysteresis is ~0.05 rad)
-    assert c.rms_rad["difference"] < 0.1
+    # without stiction the equilibrium lies between the two branches: within the README's 0.03-0.07 rad
+    # hysteresis of both, and the way up below it, the way back above it
+    assert c.rms_rad["difference"] < 0.07
+    assert np.all(c.points["error_rad"][up] < 0.0) and np.all(c.points["error_rad"][pts["branch"] == "down"] > 0.0)
 
 
 def test_the_figure_and_its_csv(tmp_path):
     j = load_joint_preset("laas-elbow").joint
     c = compare_static(settled_points(EXCERPT), j)
-    model = model_paths(c.points, j, c.offset_rad, n=10)
+    model = model_paths(c.points, j, n=10)
     assert model["theta_rad"].size == 2 * 10  # two legs between three pressurised plateaus
     assert np.allclose(model["theta_rad"][0], c.points["model_theta_rad"][1])
     png = figure_static_map(c.points, model, tmp_path / "map.png", note="test")
@@ -131,11 +131,11 @@ def test_data_dir_from_the_environment(tmp_path, monkeypatch):
 # -- the static refit ------------------------------------------------------------------------------------------
 
 from mckibben.experiments.joint_data import (  # noqa: E402
-    FIT_LOGS, FIT_PARAMETERS, VALIDATION_LOGS, LOG_FILES, fit_static, fitted_joint, friction_cap, model_pressures,
+    FIT_LOGS, FIT_PARAMETERS, VALIDATION_LOGS, LOG_FILES, fit_static, fitted_joint, friction_cap,
     predict_points, quasi_static_path,
 )
 
-TRUE_X = (1.5, -0.02, 4.0, 0.3, 20.0)  # offset rad, theta_g rad (logs' frame), G N m, threshold bar, F_s N
+TRUE_X = (1.5, -0.02, 4.0, 0.3, 20.0)  # theta_s rad, theta_g rad, G N m, threshold bar, F_s N (logs' frame)
 
 
 def _synthetic_points(joint, x, rest):
@@ -169,9 +169,12 @@ def test_the_fit_recovers_known_parameters_from_model_generated_points():
     assert set(fit.points["set"][fit.points["file"] == "d.csv"]) == {"validation"}
     assert fit.rms_rad[("validation", "pooled")] == pytest.approx(fit.rms_rad[("validation", "d.csv")])
     assert fit.rms_rad[("validation", "pooled")] < 2e-3 and ("fit", "d.csv") not in fit.rms_rad
-    # the fitted gravity sits in the joint: G = m g l_c and theta_g in the model's frame
-    assert fit.joint.gravity_torque == pytest.approx(fit.x["gravity_torque_Nm"])
-    assert fit.joint.gravity_zero == pytest.approx(fit.x["gravity_zero_rad"] - fit.x["offset_rad"])
+    # the fitted values are the joint's own parameters (the logs' frame, recorded pressures)
+    j = fit.joint
+    assert j.gravity_torque == pytest.approx(fit.x["gravity_torque_Nm"])
+    assert j.gravity_zero == fit.x["gravity_zero_rad"] and j.symmetric_angle == fit.x["symmetric_angle_rad"]
+    assert j.pressure_threshold == pytest.approx(fit.x["pressure_threshold_bar"] * BAR)
+    assert j.theta_range[0] == pytest.approx(-0.01) and j.load_mass == 0.0
 
 
 def test_validation_rms_is_computed_on_the_logs_left_out():
@@ -187,7 +190,7 @@ def test_validation_rms_is_computed_on_the_logs_left_out():
 
 def test_the_quasi_static_branches_are_the_roots_of_tau_equal_plus_minus_the_cap():
     joint = fitted_joint(load_joint_preset("laas-elbow").joint, TRUE_X, -0.01)
-    p_lo, p_hi = model_pressures([1.0, 2.6], 0.3), model_pressures([3.2, 1.6], 0.3)
+    p_lo, p_hi = np.array([1.0, 2.6]) * BAR, np.array([3.2, 1.6]) * BAR  # recorded: the joint has P_th
     up, top, down = quasi_static_path(joint, p_lo[[0, 1, 0]], p_hi[[0, 1, 0]], 20.0)
     cap = friction_cap(joint, p_lo[0], p_hi[0], 20.0)
     assert float(joint.torque(up, p_lo[0], p_hi[0])) == pytest.approx(cap, abs=2e-3 * cap)
@@ -211,3 +214,7 @@ def test_fit_refusals():
     pts = _synthetic_points(joint, TRUE_X, -0.01)
     with pytest.raises(DataError, match="fit_logs"):
         fit_static(pts, joint, fit_logs=("nope.csv",))
+    import dataclasses
+
+    with pytest.raises(DataError, match="link_com"):
+        fitted_joint(dataclasses.replace(joint, link_com=0.0), TRUE_X, -0.01)

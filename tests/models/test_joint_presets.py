@@ -167,3 +167,29 @@ def test_refusals_outside_files(tmp_path):
     for kw, name in (({"p0_bar": 9.0}, "p0_bar"), ({"load_kg": -1.0}, "load_kg"), ({"pressure": "air"}, "pressure")):
         with pytest.raises(ParameterError, match=name):
             p.plant(**kw)
+
+
+def test_laas_elbow_carries_what_the_static_fit_of_the_logs_gives():
+    """The [F] numbers of laas-elbow.toml are fit_static's on the LAAS logs (rounded as the file writes them);
+    where the logs are not present the folder lookup must say so (the check then has nothing to read)."""
+    from mckibben.errors import DataError
+    from mckibben.experiments import joint_data as jd
+
+    try:
+        folder = jd.data_dir()
+    except DataError:
+        with pytest.raises(DataError, match=jd.DATA_ENV):
+            jd.data_dir()
+        return
+    p = load_joint_preset("laas-elbow")
+    fit = jd.fit_static(jd.all_settled_points(folder), p.joint)
+    j, x = p.joint, fit.x
+    assert j.symmetric_angle == pytest.approx(x["symmetric_angle_rad"], abs=5e-4)
+    assert j.gravity_zero == pytest.approx(x["gravity_zero_rad"], abs=5e-5)
+    assert j.gravity_torque == pytest.approx(x["gravity_torque_Nm"], abs=5e-3)
+    assert j.pressure_threshold / BAR == pytest.approx(x["pressure_threshold_bar"], abs=5e-4)
+    assert p.friction_law.f_s == pytest.approx(x["sleeve_friction_N"], abs=0.05)
+    assert j.theta_range[0] == pytest.approx(fit.rest_rad, abs=5e-5)
+    # I = S / w^2 at the logs' operating point (recorded P1 = P2 = P0) with the identified 7.53 rad/s
+    th = fit.joint.equilibrium(p.p0, p.p0)
+    assert j.inertia == pytest.approx(float(fit.joint.stiffness(th, p.p0, p.p0)) / 7.53**2, rel=1e-3)

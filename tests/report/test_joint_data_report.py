@@ -8,9 +8,10 @@ import csv
 
 from mckibben.experiments import joint_data as jd
 from mckibben.models.joint_presets import load_joint_preset
+from mckibben.models.mckibben import BAR
 from mckibben.report.joint_data import SECTION_TITLE, real_data_section
 
-X = (1.5, -0.02, 4.0, 0.3, 20.0)  # offset rad, theta_g rad (logs' frame), G N m, threshold bar, F_s N
+X = (1.5, -0.02, 4.0, 0.3, 20.0)  # theta_s rad, theta_g rad, G N m, threshold bar, F_s N (logs' frame)
 PLANS = {"simwithinitpres": [(0.8, 3.4), (2.8, 1.4), (0.8, 3.4)], "compliancetest": [(1.0, 2.0), (2.5, 3.5), (1.0, 2.0)]}
 
 
@@ -20,8 +21,7 @@ def _write_logs(folder, rest=-0.01, seconds=3.0, dt=0.01):
     for k, name in enumerate(jd.LOG_FILES):
         plan = [(p1 + 0.1 * k, p2 + 0.1 * k) for p1, p2 in PLANS[name[:14] if name.startswith("compliance")
                                                                 else "simwithinitpres"]]
-        th = jd.quasi_static_path(joint, jd.model_pressures([p[0] for p in plan], X[3]),
-                                  jd.model_pressures([p[1] for p in plan], X[3]), X[4]) + X[0]
+        th = jd.quasi_static_path(joint, [p[0] * BAR for p in plan], [p[1] * BAR for p in plan], X[4])
         rows, t = [], 0.0
         for (p1, p2), angle in zip([(0.0, 0.0)] + plan + [(0.0, 0.0)], [rest, *th, rest]):
             for _ in range(int(seconds / dt)):

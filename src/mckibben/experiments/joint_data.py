@@ -8,10 +8,12 @@ changes and keeps the settled angle at the end of each plateau, tagged by the
 branch it lies on; :func:`compare_static` sets the model's
 ``joint.equilibrium(p1, p2)`` beside them.
 
-Two frames: the logs' angle zero is not the muscles' symmetric point (equal
-pressures hold the arm near 0.85 rad of the logs), so the model's angle is
-shifted by one offset ``theta_log = theta_model + offset``, fitted (the mean
-residual over the pressurised plateaus) unless given.
+One frame: the model's angles are the logs' own (the joint's
+``symmetric_angle`` places the muscles' symmetric point in the encoder's
+frame) and its pressures are the recorded ones (its ``pressure_threshold``
+is the pressure a muscle needs before it pulls), so the logs are compared
+with the model as they are, without an offset or a pressure correction.
+:func:`fit_static` fits those parameters of the joint itself.
 
 References
 ----------
@@ -32,7 +34,7 @@ from ..models.mckibben import BAR
 
 __all__ = ["LOG_FILES", "DATA_ENV", "data_dir", "read_log", "settled_points", "all_settled_points",
            "StaticComparison", "compare_static", "model_paths", "FIT_LOGS", "VALIDATION_LOGS", "FIT_PARAMETERS",
-           "friction_cap", "quasi_static_path", "fitted_joint", "model_pressures", "predict_points", "StaticFit",
+           "friction_cap", "quasi_static_path", "fitted_joint", "predict_points", "StaticFit",
            "fit_static", "model_branches"]
 
 LOG_FILES = (
@@ -178,9 +180,7 @@ class StaticComparison:
     ----------
     points : dict of arrays
         The measured plateaus (:func:`settled_points`) with ``model_theta_rad`` (the model's
-        ``equilibrium(p1, p2)`` in the logs' frame, rad) and ``error_rad`` (measured - model).
-    offset_rad : float
-        ``theta_log - theta_model``, rad.
+        ``equilibrium(p1, p2)``, rad) and ``error_rad`` (measured - model, rad).
     rms_rad : dict
         Model rms error per branch (``"up"``, ``"down"``) and per log kind (``"difference"``, ``"p0"``), rad,
         over the pressurised plateaus.
@@ -190,7 +190,6 @@ class StaticComparison:
     """
 
     points: dict
-    offset_rad: float
     rms_rad: dict
     hysteresis: dict
 
@@ -222,18 +221,16 @@ def _hysteresis(points: dict, tol_bar: float) -> dict:
     return out
 
 
-def compare_static(points: dict, joint, *, theta_offset: float | None = None, tol_bar: float = 0.1
-                   ) -> StaticComparison:
-    """The model's ``joint.equilibrium(p1, p2)`` at the logs' plateau pressures, its error and the hysteresis.
+def compare_static(points: dict, joint, *, tol_bar: float = 0.1) -> StaticComparison:
+    """The model's ``joint.equilibrium(p1, p2)`` at the logs' recorded plateau pressures, its error and the
+    hysteresis, in the logs' own frame (the joint's ``symmetric_angle`` and ``pressure_threshold`` carry it).
 
     Parameters
     ----------
     points : dict of arrays
         From :func:`settled_points` or :func:`all_settled_points`.
     joint : AntagonisticJoint
-        The model (e.g. ``load_joint_preset("laas-elbow").joint``).
-    theta_offset : float or None
-        ``theta_log - theta_model``, rad; None: the mean residual over the pressurised plateaus.
+        The model in the logs' frame (e.g. ``load_joint_preset("laas-elbow").joint``).
     tol_bar : float
         Pressures equal within this (bar) pair an up and a down plateau.
 
@@ -245,19 +242,18 @@ def compare_static(points: dict, joint, *, theta_offset: float | None = None, to
     if not np.any(on):
         raise DataError("`points` has no pressurised plateau to compare")
     model = joint.static_map(points["p1_bar"] * BAR, points["p2_bar"] * BAR)
-    offset = float(np.mean(points["theta_rad"][on] - model[on])) if theta_offset is None else float(theta_offset)
-    table = dict(points, model_theta_rad=model + offset, error_rad=points["theta_rad"] - model - offset)
+    table = dict(points, model_theta_rad=model, error_rad=points["theta_rad"] - model)
     rms = {}
     for key, sel in (("up", points["branch"] == "up"), ("down", points["branch"] == "down"),
                      ("difference", on & (points["driver"] == "difference")), ("p0", on & (points["driver"] == "p0"))):
         rms[key] = float(np.sqrt(np.mean(table["error_rad"][sel] ** 2))) if np.any(sel) else float("nan")
-    return StaticComparison(points=table, offset_rad=offset, rms_rad=rms,
+    return StaticComparison(points=table, rms_rad=rms,
                             hysteresis=_hysteresis(points, validate_positive("tol_bar", tol_bar, "bar")))
 
 
-def model_paths(points: dict, joint, offset_rad: float, n: int = 30) -> dict:
-    """The model's equilibrium along each log's pressure path (straight lines between its plateaus), in the
-    logs' frame: ``file``, ``driver``, ``x_bar``, ``p1_bar``, ``p2_bar``, ``theta_rad`` (rad)."""
+def model_paths(points: dict, joint, n: int = 30) -> dict:
+    """The model's equilibrium along each log's pressure path (straight lines between its plateaus, ``n``
+    points a leg): ``file``, ``driver``, ``x_bar``, ``p1_bar``, ``p2_bar`` (bar), ``theta_rad`` (rad)."""
     parts = []
     for name in dict.fromkeys(points["file"]):
         sel = (points["file"] == name) & (points["branch"] != "vented")
@@ -271,13 +267,13 @@ def model_paths(points: dict, joint, offset_rad: float, n: int = 30) -> dict:
         x = 0.5 * (q1 + q2) if driver == "p0" else q1 - q2
         parts.append({"file": np.full(q1.size, name), "driver": np.full(q1.size, driver), "x_bar": x,
                       "p1_bar": q1, "p2_bar": q2,
-                      "theta_rad": joint.static_map(q1 * BAR, q2 * BAR) + offset_rad})
+                      "theta_rad": joint.static_map(q1 * BAR, q2 * BAR)})
     if not parts:
         raise DataError("`points` has no log with two pressurised plateaus")
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
-# -- the static refit: frame offset, gravity, threshold and sleeve friction -------------------------------------
+# -- the static refit: the joint's symmetric angle, gravity, threshold and sleeve friction ----------------------
 
 FIT_LOGS = ("simwithinitpres2step.csv", "simwithinitpres6step1.csv", "simwithinitpres10step1.csv",
             "compliancetestinitpres2step15.csv")
@@ -285,12 +281,14 @@ FIT_LOGS = ("simwithinitpres2step.csv", "simwithinitpres6step1.csv", "simwithini
 compliance test (the only kind of log that moves ``P0``, so it must be in both sets)."""
 VALIDATION_LOGS = tuple(f for f in LOG_FILES if f not in FIT_LOGS)
 """The logs kept out of the fit: the model is judged on them."""
-FIT_PARAMETERS = ("offset_rad", "gravity_zero_rad", "gravity_torque_Nm", "threshold_bar", "sleeve_friction_N")
-"""What :func:`fit_static` fits (its ``x`` in this order): ``theta_log - theta_model`` (rad); where the link
-hangs straight down, in the logs' frame (rad); ``G = m g l_c`` (N m); a pressure threshold taken off both
-recorded pressures (bar: the muscles' bladder needs it before they pull; Tondu-Lopez has none); the sleeve
-friction ``F_s`` per muscle at full-scale pressure (N, Eq. (6) scaled by ``P / P_max``)."""
-_BOUNDS = ((0.0, -1.5, 0.0, -1.0, 0.0), (3.0, 1.5, 30.0, 1.5, 200.0))
+FIT_PARAMETERS = ("symmetric_angle_rad", "gravity_zero_rad", "gravity_torque_Nm", "pressure_threshold_bar",
+                  "sleeve_friction_N")
+"""What :func:`fit_static` fits (its ``x`` in this order), each a parameter of the joint file: ``theta_s``,
+where both muscles are at ``eps0`` (rad, the logs' frame); ``theta_g``, where the link hangs straight down
+(rad); ``G = m g l_c`` (N m, set as ``link_mass`` at ``link_com``); ``P_th``, the pressure a muscle needs
+before it pulls (bar; Tondu-Lopez has none); the sleeve friction ``F_s`` per muscle at full-scale pressure
+(N, Eq. (6) scaled by the recorded ``P / P_max`` as the joint's kernel scales it)."""
+_BOUNDS = ((0.0, -1.5, 0.0, 0.0, 0.0), (3.0, 1.5, 30.0, 1.5, 200.0))
 _GRID = 801
 
 
@@ -313,15 +311,19 @@ def _crossing(grid: np.ndarray, f: np.ndarray, theta: float, up: bool, end: floa
 def friction_cap(joint, p1, p2, sleeve_friction: float):
     """The sleeves' largest static torque ``R F_s (P1 + P2) / P_max``, N m (pressures Pa, ``F_s`` N at ``P_max``).
 
+    The pressures are the recorded ones (not less the threshold): the activation ``u = P / P_max`` that
+    scales the friction in the joint's kernel (``sim._joint``), so a fitted ``F_s`` is the preset's.
+
     References
     ----------
     Tondu 2014, Eq. (6) (the stiction force scaled by the activation ``u = P / P_max``), one per muscle.
     """
-    return joint.pulley_radius * sleeve_friction * (np.asarray(p1, float) + np.asarray(p2, float)) / joint.p_max
+    p = np.maximum(np.asarray(p1, float), 0.0) + np.maximum(np.asarray(p2, float), 0.0)
+    return joint.pulley_radius * sleeve_friction * p / joint.p_max
 
 
 def quasi_static_path(joint, p1, p2, sleeve_friction: float, start: float | None = None) -> np.ndarray:
-    """The settled angles (rad, model frame) of a sequence of pressure plateaus under sleeve stiction.
+    """The settled angles (rad) of a sequence of pressure plateaus under sleeve stiction.
 
     From ``start`` (rad; None: the lower end of :attr:`theta_range`, the stop) each plateau's pressures
     ``p1``, ``p2`` (Pa) move the link only if the static torque ``tau`` (N m) exceeds the stiction cap
@@ -348,32 +350,27 @@ def quasi_static_path(joint, p1, p2, sleeve_friction: float, start: float | None
 
 
 def fitted_joint(joint, x, rest_rad: float):
-    """``joint`` with the fitted gravity (``gravity_zero``, ``link_mass`` at its ``link_com``) and its lower
-    stop at the logs' vented rest ``rest_rad`` (logs' frame, rad); ``x`` as :data:`FIT_PARAMETERS`."""
+    """``joint`` with the fitted parameters ``x`` (:data:`FIT_PARAMETERS`: ``symmetric_angle``,
+    ``gravity_zero``, ``link_mass`` giving ``G`` at its ``link_com``, no load, ``pressure_threshold``) and
+    one stop, at the logs' vented rest ``rest_rad`` (rad); the upper end is the muscles' own limit."""
     import dataclasses
 
-    off, g0, g_torque = float(x[0]), float(x[1]), float(x[2])
+    theta_s, g0, g_torque, p_th = float(x[0]), float(x[1]), float(x[2]), float(x[3])
     if joint.link_com <= 0.0:
         raise DataError(f"`joint.link_com` must be > 0 m to carry a fitted gravity torque; got {joint.link_com!r}")
-    hi = joint.theta_limits[1] if joint.stops is None else joint.stops[1]
-    return dataclasses.replace(joint, gravity_zero=g0 - off, link_mass=g_torque / (joint.g * joint.link_com),
-                               load_mass=0.0, stops=(rest_rad - off, hi))
-
-
-def model_pressures(p_bar, threshold_bar: float):
-    """The muscles' effective gauge pressure, Pa, of a recorded one (bar): ``max(P - threshold, 0)``."""
-    return np.maximum(np.asarray(p_bar, float) - threshold_bar, 0.0) * BAR
+    free = dataclasses.replace(joint, symmetric_angle=theta_s, gravity_zero=g0, stops=None, load_mass=0.0,
+                               link_mass=g_torque / (joint.g * joint.link_com), pressure_threshold=p_th * BAR)
+    return dataclasses.replace(free, stops=(rest_rad, free.theta_limits[1]))
 
 
 def predict_points(points: dict, joint, x, rest_rad: float) -> np.ndarray:
-    """The model's settled angle (logs' frame, rad) at every plateau of ``points``, log by log, each log
-    starting on the stop; ``x`` as :data:`FIT_PARAMETERS`, ``joint`` the base geometry."""
+    """The model's settled angle (rad) at every plateau of ``points`` (recorded pressures), log by log, each
+    log starting on the stop; ``x`` as :data:`FIT_PARAMETERS`, ``joint`` the base geometry."""
     j = fitted_joint(joint, x, rest_rad)
     out = np.empty(points["theta_rad"].size)
     for name in dict.fromkeys(points["file"]):
         sel = points["file"] == name
-        out[sel] = quasi_static_path(j, model_pressures(points["p1_bar"][sel], x[3]),
-                                     model_pressures(points["p2_bar"][sel], x[3]), x[4]) + x[0]
+        out[sel] = quasi_static_path(j, points["p1_bar"][sel] * BAR, points["p2_bar"][sel] * BAR, x[4])
     return out
 
 
@@ -386,11 +383,11 @@ class StaticFit:
     x : dict
         The fitted values by :data:`FIT_PARAMETERS` name (rad, rad, N m, bar, N).
     joint : AntagonisticJoint
-        The base joint with the fitted gravity and stop (:func:`fitted_joint`), model frame.
+        The base joint with the fitted parameters and stop (:func:`fitted_joint`), in the logs' frame.
     rest_rad : float
-        The vented rest (the stop), logs' frame, rad: the mean vented angle of the fit logs.
+        The vented rest (the lower stop), rad: the mean vented angle of the fit logs.
     points : dict of arrays
-        Every plateau with ``model_theta_rad`` (logs' frame, rad), ``error_rad`` (measured - model) and
+        Every plateau with ``model_theta_rad`` (rad), ``error_rad`` (measured - model) and
         ``set`` (``"fit"`` or ``"validation"``).
     rms_rad : dict
         rms error, rad, keyed ``(set, what)`` with ``set`` in ``"fit"``, ``"validation"``, ``"all"`` and
@@ -438,8 +435,8 @@ def _pairs(points: dict) -> dict:
 def fit_static(points: dict, joint, *, fit_logs=FIT_LOGS, x0=(1.2, 0.0, 3.0, 0.2, 15.0)) -> StaticFit:
     """Least squares of the settled angles of the ``fit_logs`` over :data:`FIT_PARAMETERS`.
 
-    The model of a plateau is :func:`predict_points` (the stiction quasi-static path from the stop, with
-    the pressures less the threshold); the residuals are measured - model angles (rad) of every plateau of
+    The model of a plateau is :func:`predict_points` (the stiction quasi-static path from the stop, at the
+    recorded pressures, the joint's threshold in its force); the residuals are measured - model angles (rad) of every plateau of
     the fit logs, vented ones included (they pin ``theta_g``: the vented link must rest on the stop). The
     sleeve friction is pinned by the up/down pairs (the branches' gap) since the mean level is not.
 
@@ -448,7 +445,8 @@ def fit_static(points: dict, joint, *, fit_logs=FIT_LOGS, x0=(1.2, 0.0, 3.0, 0.2
     points : dict of arrays
         :func:`all_settled_points`.
     joint : AntagonisticJoint
-        The base geometry (muscles, pulley, pre-contraction, ``link_com``); its gravity and stops are refit.
+        The base geometry (muscles, pulley, pre-contraction, ``link_com``); its symmetric angle, gravity,
+        threshold and stops are refit.
     fit_logs : sequence of str
         File names fitted; every other log of ``points`` is the validation set.
     x0 : sequence of 5 floats
@@ -478,20 +476,20 @@ def fit_static(points: dict, joint, *, fit_logs=FIT_LOGS, x0=(1.2, 0.0, 3.0, 0.2
 
 def model_branches(fit: StaticFit, n: int = 30) -> dict:
     """The fitted model's up and down branches along each log's pressure path (straight lines between its
-    pressurised plateaus), logs' frame: ``file``, ``driver``, ``branch`` (``"up"``: the root of
-    ``tau = +cap`` reached from below; ``"down"``: of ``tau = -cap`` from above), ``x_bar``, ``p1_bar``,
-    ``p2_bar`` (recorded, bar), ``theta_rad`` (rad).
+    pressurised plateaus): ``file``, ``driver``, ``branch`` (``"up"``: the root of ``tau = +cap`` reached
+    from below; ``"down"``: of ``tau = -cap`` from above), ``x_bar``, ``p1_bar``, ``p2_bar`` (recorded,
+    bar), ``theta_rad`` (rad).
 
     References
     ----------
     Tondu 2014, Eq. (6) and Section 4.
     """
-    path = model_paths(fit.points, fit.joint, 0.0, n=n)
-    x = [fit.x[k] for k in FIT_PARAMETERS]
-    q1, q2 = model_pressures(path["p1_bar"], x[3]), model_pressures(path["p2_bar"], x[3])
+    path = model_paths(fit.points, fit.joint, n=n)
+    f_s = fit.x["sleeve_friction_N"]
+    q1, q2 = path["p1_bar"] * BAR, path["p2_bar"] * BAR
     lo, hi = fit.joint.theta_range
     parts = []
     for branch, start in (("up", lo), ("down", hi)):
-        th = np.array([quasi_static_path(fit.joint, [a], [b], x[4], start=start)[0] for a, b in zip(q1, q2)])
-        parts.append(dict(path, branch=np.full(th.size, branch), theta_rad=th + x[0]))
+        th = np.array([quasi_static_path(fit.joint, [a], [b], f_s, start=start)[0] for a, b in zip(q1, q2)])
+        parts.append(dict(path, branch=np.full(th.size, branch), theta_rad=th))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

@@ -137,14 +137,15 @@ def real_data_section(out, path=None) -> tuple[list[str], list[Verdict]]:
                 "(`shared/data/laas-elbow`) to compare the model with them.", ""], []
     out = Path(out)
     points = jd.all_settled_points(folder)
-    fit = jd.fit_static(points, load_joint_preset("laas-elbow").joint)
+    preset = load_joint_preset("laas-elbow")
+    fit = jd.fit_static(points, preset.joint)
     figure_static_map(fit.points, jd.model_branches(fit, n=20), out / "joint_static_map.png",
                       note=f"rms: fit logs {fit.rms_rad[('fit', 'pooled')]:.3f} rad, validation logs "
                       f"{fit.rms_rad[('validation', 'pooled')]:.3f} rad (pressurised plateaus)")
     rows = [(s, w, v) for (s, w), v in fit.rms_rad.items()]
     write_csv({"set": [r[0] for r in rows], "what": [r[1] for r in rows], "rms_rad": [r[2] for r in rows]},
               out / "joint_data_rms.csv")
-    return real_data_lines(fit), [_verdict(fit)]
+    return real_data_lines(fit, preset), [_verdict(fit)]
 
 
 def _verdict(fit) -> Verdict:
@@ -157,25 +158,45 @@ def _verdict(fit) -> Verdict:
                    "the paper has no joint data; the LAAS-CNRS elbow's open-loop logs stand in")
 
 
-def real_data_lines(fit) -> list[str]:
-    """The markdown of the real-data section from a :class:`~mckibben.experiments.joint_data.StaticFit`."""
+def real_data_lines(fit, preset=None) -> list[str]:
+    """The markdown of the real-data section from a :class:`~mckibben.experiments.joint_data.StaticFit`
+    (``preset``: the laas-elbow JointPreset whose values are printed beside the fit's, or None)."""
     x = fit.x
     lines = [SECTION_TITLE, "",
              "Open-loop logs of the LAAS-CNRS elbow (gkharish/pneumaticarm_dentification, 100 Hz): the settled "
              "angle at the end of every pressure plateau, on the way up and on the way back. The laas-elbow "
-             "preset's geometry is kept ([P7R]); five numbers are fitted by least squares of the settled angles "
-             f"of the fit logs ({', '.join(jd.FIT_LOGS)}) and the model is judged on the others "
-             f"({', '.join(jd.VALIDATION_LOGS)}). Model of a plateau: from the previous angle the link moves only "
-             "if the static torque beats the sleeves' stiction R F_s (P1 + P2) / P_max, and stops where "
-             "tau = +cap going up, -cap going down.", "",
-             "![LAAS elbow static map](joint_static_map.png)", "",
-             "| fitted | value |", "|---|---|",
-             f"| frame offset theta_log - theta_model | {x['offset_rad']:.3f} rad |",
-             f"| gravity's zero theta_g (logs' frame) | {x['gravity_zero_rad']:.3f} rad |",
-             f"| G = m g l_c | {x['gravity_torque_Nm']:.2f} N m |",
-             f"| pressure threshold (off both muscles) | {x['threshold_bar']:.3f} bar |",
-             f"| sleeve friction F_s per muscle at 5 bar | {x['sleeve_friction_N']:.1f} N |", ""]
-    return lines + _rms_lines(fit) + _hysteresis_lines(fit) + _verdict_lines(fit)
+             "preset's geometry is kept ([P7R]); five of the joint's own parameters are fitted by least squares "
+             f"of the settled angles of the fit logs ({', '.join(jd.FIT_LOGS)}) and the model is judged on the "
+             f"others ({', '.join(jd.VALIDATION_LOGS)}). One frame: the model's angles are the logs' (the "
+             "symmetric angle theta_s places the muscles' symmetric point in the encoder's frame) and its "
+             "pressures the recorded ones (the pressure threshold P_th is in the muscle force), so no offset and "
+             "no pressure correction stand between the logs and the model. Model of a plateau: from the previous "
+             "angle the link moves only if the static torque beats the sleeves' stiction R F_s (P1 + P2) / P_max, "
+             "and stops where tau = +cap going up, -cap going down.", "",
+             "![LAAS elbow static map](joint_static_map.png)", ""]
+    return lines + _fit_table(fit, preset) + _rms_lines(fit) + _hysteresis_lines(fit) + _verdict_lines(fit)
+
+
+def _fit_table(fit, preset) -> list[str]:
+    """The fitted values beside the laas-elbow preset's (``preset``: a JointPreset or None)."""
+    from ..models.mckibben import BAR
+
+    x, j = fit.x, None if preset is None else preset.joint
+    have = {"symmetric_angle_rad": j and j.symmetric_angle, "gravity_zero_rad": j and j.gravity_zero,
+            "gravity_torque_Nm": j and j.gravity_torque,
+            "pressure_threshold_bar": j and j.pressure_threshold / BAR,
+            "sleeve_friction_N": preset and preset.friction_law and preset.friction_law.f_s}
+    rows = (("symmetric angle theta_s (both muscles at eps0)", "symmetric_angle_rad", "rad", 4),
+            ("gravity's zero theta_g (the link hangs down)", "gravity_zero_rad", "rad", 4),
+            ("G = m g l_c", "gravity_torque_Nm", "N m", 3),
+            ("pressure threshold P_th (a muscle pulls with P - P_th)", "pressure_threshold_bar", "bar", 3),
+            ("sleeve friction F_s per muscle at 5 bar", "sleeve_friction_N", "N", 2))
+    lines = ["| fitted | value | laas-elbow preset |", "|---|---|---|"]
+    for label, key, unit, nd in rows:
+        shown = "-" if have[key] is None else f"{have[key]:.{nd}f} {unit}"
+        lines.append(f"| {label} | {x[key]:.{nd}f} {unit} | {shown} |")
+    return lines + [f"| vented rest (the lower stop) | {fit.rest_rad:.4f} rad | "
+                    f"{'-' if j is None else f'{j.theta_range[0]:.4f} rad'} |", ""]
 
 
 def _rms_lines(fit) -> list[str]:
@@ -201,18 +222,21 @@ def _verdict_lines(fit) -> list[str]:
     r, h, x = fit.rms_rad, fit.hysteresis, fit.x
     comp = ", ".join(f"{v:.3f}" for (s, w), v in r.items() if s == "all" and str(w).startswith("compliance"))
     trend = np.corrcoef(h["p1_bar"], h["measured_rad"])[0, 1] if h["file"].size > 2 else float("nan")
+    lo, _ = fit.joint.theta_range
     return [
         f"What the model reproduces: the static map of both kinds of log within {r[('validation', 'pooled')]:.3f} "
         f"rad rms on logs it was not fitted on ({r[('fit', 'pooled')]:.3f} on the fit logs), including the "
-        f"compliance tests' rise with P0 at constant P1 - P2 (rms {comp} rad on those logs), the vented rest on the stop (theta_g at the stop: the forearm hangs down), and a "
-        f"hysteresis of {np.min(h['model_rad']):.3f}-{np.max(h['model_rad']):.3f} rad against the measured "
-        f"{np.min(h['measured_rad']):.3f}-{np.max(h['measured_rad']):.3f}.",
+        f"compliance tests' rise with P0 at constant P1 - P2 (rms {comp} rad on those logs), the vented rest "
+        f"(theta_g = {x['gravity_zero_rad']:.4f} rad, {1e3 * (x['gravity_zero_rad'] - lo):.1f} mrad above the stop: "
+        f"the forearm hangs down), and a hysteresis of {np.min(h['model_rad']):.3f}-{np.max(h['model_rad']):.3f} "
+        f"rad against the measured {np.min(h['measured_rad']):.3f}-{np.max(h['measured_rad']):.3f}.",
         "",
         "What it does not: the measured hysteresis shrinks as P1 grows (correlation with P1 "
-        f"{trend:+.2f}), the model's stays near 2 cap / S; the frame offset ({x['offset_rad']:.2f} rad) puts the "
-        "muscles' symmetric point above the logs' range, so the muscles run far from their symmetric state; "
-        f"G = {x['gravity_torque_Nm']:.2f} N m is an effective load (forearm, wrist, hand), not a measured "
-        f"mass; the {x['threshold_bar']:.2f} bar threshold is applied to the logs' pressures here, the joint "
-        "model has no such parameter; dynamics (the ~1.1 Hz ringing) are not compared here.",
+        f"{trend:+.2f}), the model's stays near 2 cap / S; the symmetric angle theta_s = "
+        f"{x['symmetric_angle_rad']:.2f} rad lies above the logs' range, so the muscles run far from their "
+        f"symmetric state (muscle 1 near its rest length at theta = 0); G = {x['gravity_torque_Nm']:.2f} N m is an "
+        f"effective load (forearm, wrist, hand), not a measured mass; the threshold P_th = "
+        f"{x['pressure_threshold_bar']:.2f} bar is a fitted stand-in for the bladder's elasticity (Tondu-Lopez "
+        "has none).",
         "",
     ]
