@@ -218,3 +218,95 @@ def test_fit_refusals():
 
     with pytest.raises(DataError, match="link_com"):
         fitted_joint(dataclasses.replace(joint, link_com=0.0), TRUE_X, -0.01)
+
+
+# -- the dynamics against the logs --------------------------------------------------------------------------
+
+import dataclasses  # noqa: E402
+
+from mckibben.experiments.joint_data import (  # noqa: E402
+    compare_dynamics, pressure_steps, replay_log, replay_plant, step_ringing,
+)
+
+
+def _log(p1, p2, theta0, dt=0.01):
+    p1, p2 = np.asarray(p1, float), np.asarray(p2, float)
+    return {"t_s": np.arange(p1.size) * dt, "p1_bar": p1, "p2_bar": p2, "theta_rad": np.full(p1.size, theta0)}
+
+
+def test_a_frictionless_replay_settles_at_the_equilibrium_and_rings_at_the_linear_frequency():
+    pre = load_joint_preset("laas-elbow")
+    plant = replay_plant(dataclasses.replace(pre.plant(), friction=None))
+    assert plant.lag == 0.0 and not plant.twin
+    j = plant.joint
+    a, b = (1.6, 2.6), (2.1, 2.1)
+    n0, n1 = 200, 1800
+    log = _log([a[0]] * n0 + [b[0]] * n1, [a[1]] * n0 + [b[1]] * n1, j.equilibrium(a[0] * BAR, a[1] * BAR))
+    th = replay_log(log, plant)
+    assert np.allclose(th[:n0], th[0], atol=1e-9)  # at rest at its equilibrium under the first pressures
+    eq = j.equilibrium(b[0] * BAR, b[1] * BAR)
+    assert th[-1] == pytest.approx(eq, abs=1e-4)
+    # the damped frequency of the linearisation at the new equilibrium (closed-form stiffness)
+    w = np.sqrt(float(j.stiffness(eq, b[0] * BAR, b[1] * BAR)) / j.total_inertia)
+    zeta = j.viscous / (2.0 * w * j.total_inertia)
+    steps = pressure_steps(dict(log, theta_rad=th))
+    assert [k for k, _ in steps] == [n0] and steps[0][1] == 1.0
+    ring = step_ringing(log["t_s"], th, n0, 1.0)
+    assert ring["frequency_hz"] == pytest.approx(w * np.sqrt(1.0 - zeta**2) / (2.0 * np.pi), rel=0.04)
+
+
+def test_the_replay_sticks_below_the_fits_friction_cap_and_moves_above_it():
+    """The cap of the static fit (friction_cap, recorded pressures) is the kernel's: the fitted F_s is the plant's."""
+    pre = load_joint_preset("laas-elbow")
+    plant = replay_plant(pre.plant())
+    j, f_s = plant.joint, pre.friction_law.f_s
+    p2 = 2.1 * BAR
+    th0 = j.equilibrium(2.1 * BAR, p2)
+    for factor, moves in ((0.9, False), (1.1, True)):
+        # the P1 whose static torque at th0 is factor x the cap
+        from scipy.optimize import brentq
+
+        p1 = brentq(lambda p: float(j.torque(th0, p, p2) - factor * friction_cap(j, p, p2, f_s)), 2.1 * BAR, 4 * BAR)
+        th = replay_log(_log([2.1] * 10 + [p1 / BAR] * 100, [2.1] * 110, th0), plant)
+        assert (abs(th[-1] - th0) > 1e-4) == moves, (factor, th[-1] - th0)
+
+
+def test_step_ringing_of_a_damped_cosine():
+    t = np.arange(400) * 0.01
+    w, sig = 2.0 * np.pi * 1.3, 1.5
+    k = 50
+    th = np.where(t < t[k], 0.0, 1.0 - np.exp(-sig * (t - t[k])) * np.cos(w * (t - t[k])))
+    r = step_ringing(t, th, k, 1.0)
+    assert r["frequency_hz"] == pytest.approx(1.3, rel=0.03)
+    # d/dt = 0 where tan(w t) = -sig / w: the first peak, and its height above the angle 2 s after the step
+    tp = (np.pi - np.arctan(sig / w)) / w
+    assert r["peak_s"] == pytest.approx(tp, abs=0.011)
+    curve = lambda s: 1.0 - np.exp(-sig * s) * np.cos(w * s)  # noqa: E731
+    assert r["overshoot_rad"] == pytest.approx(curve(tp) - curve(2.0), abs=0.02)
+    # a falling step is read in its own direction
+    assert step_ringing(t, -th, k, -1.0)["frequency_hz"] == pytest.approx(r["frequency_hz"])
+
+
+def test_compare_dynamics_rms_per_log_and_set(tmp_path):
+    pre = load_joint_preset("laas-elbow")
+    plant = replay_plant(pre.plant())
+    names = ("a.csv", "b.csv")
+    for i, name in enumerate(names):
+        log = _log([0.0] * 100 + [1.5] * 300 + [2.5 + 0.2 * i] * 300, [0.0] * 100 + [2.7] * 300 + [1.7] * 300, -0.01)
+        log["theta_rad"] = replay_log(log, plant) + (0.02 if name == "b.csv" else 0.0)
+        with open(tmp_path / name, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["t_s", "p1_bar", "p2_bar", "theta_rad"])
+            w.writerows(zip(*(log[c] for c in ("t_s", "p1_bar", "p2_bar", "theta_rad"))))
+    d = compare_dynamics(pre.plant(), tmp_path, files=names, fit_logs=("a.csv",))
+    assert d.lag_s == 0.0 and d.sets == {"a.csv": "fit", "b.csv": "validation"}
+    assert d.rms_rad[("fit", "a.csv")] < 1e-6  # the log is the model's own replay (written at 6 digits)
+    # b's angle is its replay + 0.02 rad but starts at rest 0.02 rad higher on the stop: compare its samples
+    b = d.traces["b.csv"]
+    assert d.rms_rad[("validation", "b.csv")] == pytest.approx(np.sqrt(np.mean((b["model_theta_rad"] - b["theta_rad"]) ** 2)))
+    assert d.rms_rad[("validation", "pooled")] == d.rms_rad[("validation", "b.csv")]
+    assert ("fit", "b.csv") not in d.rms_rad
+    assert list(d.ringing["file"]) == ["a.csv", "b.csv"]  # one step between pressurised plateaus each
+    assert d.ringing["measured_frequency_hz"][0] == pytest.approx(d.ringing["model_frequency_hz"][0])
+    with pytest.raises(ParameterError, match="lag"):
+        replay_plant(pre.plant(), lag=-1.0)

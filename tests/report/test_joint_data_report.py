@@ -61,4 +61,17 @@ def test_with_logs_the_section_has_the_figure_the_split_and_the_row(tmp_path):
         assert ("validation", f) in rms and ("fit", f) not in rms
         assert f"| {f} | validation |" in text
     assert "no paper data: compared with the LAAS logs" == rows[0].paper
-    assert f"{X[2]:.2f} N m" in text  # the fitted G is recovered and printed
+    assert f"| G = m g l_c | {X[2]:.3f} N m |" in text  # the fitted G is recovered and printed
+    # the dynamics: the preset replayed on every log, one figure of two logs (one fit, one validation)
+    assert (out / "joint_dynamics.png").stat().st_size > 1000
+    with open(out / "joint_dynamics.csv") as fh:
+        drawn = {r["file"] for r in csv.DictReader(fh)}
+    assert drawn == {jd.FIT_LOGS[0], jd.VALIDATION_LOGS[0]}
+    with open(out / "joint_dynamics_steps.csv") as fh:
+        steps = list(csv.DictReader(fh))
+    assert len(steps) == 2 * len(jd.LOG_FILES)  # two steps between the three pressurised plateaus of each log
+    for f in jd.LOG_FILES:
+        assert sum(ln.startswith(f"| {f} |") for ln in lines) == 3  # static rms, hysteresis pair, dynamic rms
+    assert "### Dynamics" in text and "What the dynamics reproduce" in text and "What they do not" in text
+    assert len(rows) == 2 and rows[1].claim.endswith("step responses")
+    assert "theta_log - theta_model" not in text and "no offset" in text  # one frame: the logs are the model's

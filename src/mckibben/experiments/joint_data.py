@@ -30,12 +30,14 @@ import numpy as np
 
 from .._validate import validate_nonnegative, validate_positive
 from ..errors import DataError
+from ..models.joint_plant import JOINT_PARAMS, JOINT_STATE
 from ..models.mckibben import BAR
 
 __all__ = ["LOG_FILES", "DATA_ENV", "data_dir", "read_log", "settled_points", "all_settled_points",
            "StaticComparison", "compare_static", "model_paths", "FIT_LOGS", "VALIDATION_LOGS", "FIT_PARAMETERS",
            "friction_cap", "quasi_static_path", "fitted_joint", "predict_points", "StaticFit",
-           "fit_static", "model_branches"]
+           "fit_static", "model_branches", "replay_plant", "replay_log", "pressure_steps", "step_ringing",
+           "DynamicsComparison", "compare_dynamics"]
 
 LOG_FILES = (
     "simwithinitpres2step.csv", "simwithinitpres4step1.csv", "simwithinitpres6step1.csv",
@@ -493,3 +495,185 @@ def model_branches(fit: StaticFit, n: int = 30) -> dict:
         th = np.array([quasi_static_path(fit.joint, [a], [b], f_s, start=start)[0] for a, b in zip(q1, q2)])
         parts.append(dict(path, branch=np.full(th.size, branch), theta_rad=th))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+# -- the dynamics against the logs: the preset driven open loop by the recorded pressures -------------------------
+
+TAU_EXT = JOINT_PARAMS.index("tau_ext")
+"""Index of the external torque in the joint's packed parameters (0 in a replay)."""
+S_X, S_P1, S_P2, S_PC1, S_PC2 = (JOINT_STATE.index(n) for n in ("x", "p1", "p2", "pc1", "pc2"))
+RING_WINDOW_S = 2.0
+"""A step's first overshoot peak is looked for over this long after the step, s."""
+RING_SMOOTH = 7
+"""Samples of the moving average taken before the extrema are read (70 ms at 100 Hz: the 1e-3 rad noise)."""
+
+
+def replay_plant(plant, lag: float = 0.0):
+    """The ideal joint of ``plant`` (no pneumatic chain) whose pressures follow their commands through ``lag``
+    (s; 0: the pressures are the commands), for a replay of recorded pressures."""
+    import dataclasses
+
+    return dataclasses.replace(plant, pneumatics=None, lag=validate_nonnegative("lag", lag, "s"))
+
+
+def replay_log(log: dict, plant) -> np.ndarray:
+    """The angle (rad) of ``plant`` driven open loop by a log's recorded pressures, at the log's samples.
+
+    The plant's compiled kernel advances sample to sample (``advance_pressures``), each recorded pressure
+    pair (bar) held over its interval, no external torque; it starts at rest at the log's first angle
+    (clipped to the range of motion) with the first recorded pressures. Use :func:`replay_plant` for
+    pressures that are the logged ones. A state that turns non-finite leaves NaN from there on.
+
+    References
+    ----------
+    Tondu 2014, Section 4 and Eq. (6).
+    """
+    from ..sim.counters import COUNTERS
+    from ..sim.kernels import plant_kernels
+
+    kern = plant_kernels(plant)
+    q = plant.pack()
+    t, p1, p2 = log["t_s"], log["p1_bar"] * BAR, log["p2_bar"] * BAR
+    lo, hi = plant.joint.theta_range
+    st = plant.initial_state(float(np.clip(log["theta_rad"][0], lo, hi)))
+    st[S_P1], st[S_PC1], st[S_P2], st[S_PC2] = p1[0], p1[0], p2[0], p2[0]
+    kern.start(q, st)
+    q[TAU_EXT] = 0.0
+    steps = np.diff(t)
+    if not np.all(steps > 0.0):
+        raise DataError("`log` times must increase strictly")
+    dt_max = float(np.max(steps))
+    hsub = dt_max / plant.substeps(dt_max)
+    cnt = np.zeros(COUNTERS.size, dtype=np.int64)
+    out = np.full(t.size, np.nan)
+    out[0] = st[S_X]
+    for k in range(t.size - 1):
+        if not kern.advance_pressures(q, st, p1[k], p2[k], steps[k], hsub, cnt):
+            break
+        out[k + 1] = st[S_X]
+    return out
+
+
+def pressure_steps(log: dict, tol_bar: float = 0.05) -> list[tuple[int, float]]:
+    """``(index, direction)`` of each step between two pressurised plateaus of a log (``tol_bar``: a larger
+    change between samples is a step, bar); ``direction`` is +1 where the recorded angle rises across it
+    (its mean over the next second against the sample before), -1 where it falls."""
+    p1, p2, th, t = log["p1_bar"], log["p2_bar"], log["theta_rad"], log["t_s"]
+    on = (p1 > VENTED_BAR) | (p2 > VENTED_BAR)
+    idx = np.flatnonzero((np.abs(np.diff(p1)) > tol_bar) | (np.abs(np.diff(p2)) > tol_bar)) + 1
+    out = []
+    for k in idx:
+        if on[k - 1] and on[k]:
+            after = th[(t >= t[k] + 1.0) & (t <= t[k] + 2.0)]
+            if after.size:
+                out.append((int(k), 1.0 if np.mean(after) >= th[k - 1] else -1.0))
+    return out
+
+
+def step_ringing(t: np.ndarray, theta: np.ndarray, k: int, direction: float) -> dict:
+    """The first overshoot of a step at sample ``k``: ``peak_s`` (s from the step to the first extremum in
+    ``direction``), ``half_period_s`` (from it to the next extremum, the link's return: a trough, or where
+    stiction holds it) and ``frequency_hz = 1 / (2 half_period)``; ``overshoot_rad`` (peak beyond the
+    angle 2 s later). Extrema of the moving average of :data:`RING_SMOOTH` samples.
+
+    A Coulomb friction shifts each half-swing's centre but not its duration, so the half period is the
+    oscillator's own whether the link rings on or sticks at its first return.
+    """
+    w = RING_SMOOTH
+    sm = direction * np.convolve(theta, np.ones(w) / w, mode="same")
+    win = np.flatnonzero((t >= t[k]) & (t <= t[k] + RING_WINDOW_S) & np.isfinite(sm))
+    if win.size < 2 * w:
+        return {"peak_s": np.nan, "half_period_s": np.nan, "frequency_hz": np.nan, "overshoot_rad": np.nan}
+    ip = win[np.argmax(sm[win])]
+    back = np.flatnonzero((t > t[ip]) & (t <= t[ip] + 0.5 * RING_WINDOW_S) & np.isfinite(sm))
+    it = back[np.argmin(sm[back])] if back.size else ip
+    half = float(t[it] - t[ip])
+    late = np.flatnonzero(t >= t[k] + RING_WINDOW_S)
+    settled = sm[late[0]] if late.size else sm[win[-1]]
+    return {"peak_s": float(t[ip] - t[k]), "half_period_s": half,
+            "frequency_hz": 0.5 / half if half > 0.0 else np.nan, "overshoot_rad": float(sm[ip] - settled)}
+
+
+@dataclass(frozen=True)
+class DynamicsComparison:
+    """The preset's joint driven open loop by the logs' recorded pressures, beside the recorded angles.
+
+    Attributes
+    ----------
+    traces : dict
+        Per log file: ``t_s`` (s), ``p1_bar``, ``p2_bar`` (recorded, bar), ``theta_rad`` (measured, rad),
+        ``model_theta_rad`` (simulated, rad).
+    sets : dict
+        Per log file: ``"fit"`` or ``"validation"`` (:data:`FIT_LOGS`).
+    rms_rad : dict
+        rms of simulated - measured angle over each whole log, rad, keyed ``(set, file)``, and pooled over
+        every sample of a set, ``(set, "pooled")`` with ``set`` in ``"fit"``, ``"validation"``, ``"all"``.
+    ringing : dict of arrays
+        Per step between pressurised plateaus (:func:`pressure_steps`): ``file``, ``set``, ``t_step_s``,
+        ``direction``, ``settled_gap_rad`` (model - measured angle 2 to 2.5 s after the step, times
+        ``direction``: positive where the model stays beyond the measured angle), and for ``measured_`` and
+        ``model_``: ``peak_s``, ``half_period_s``, ``frequency_hz``, ``overshoot_rad`` (:func:`step_ringing`).
+    lag_s : float
+        The pressures' lag of the replay, s (0: the recorded pressures act at once).
+    """
+
+    traces: dict
+    sets: dict
+    rms_rad: dict
+    ringing: dict
+    lag_s: float
+
+    def mean_frequency_hz(self, which: str = "measured", set_: str = "all") -> float:
+        """Mean ringing frequency, Hz, of the ``"measured"`` or ``"model"`` angle over a set's steps."""
+        sel = np.ones(self.ringing["file"].size, bool) if set_ == "all" else self.ringing["set"] == set_
+        f = self.ringing[f"{which}_frequency_hz"][sel]
+        return float(np.nanmean(f)) if np.any(np.isfinite(f)) else float("nan")
+
+
+def _ringing_table(traces: dict, sets: dict) -> dict:
+    rows = []
+    for name, tr in traces.items():
+        for k, d in pressure_steps({"t_s": tr["t_s"], "p1_bar": tr["p1_bar"], "p2_bar": tr["p2_bar"],
+                                    "theta_rad": tr["theta_rad"]}):
+            meas = step_ringing(tr["t_s"], tr["theta_rad"], k, d)
+            model = step_ringing(tr["t_s"], tr["model_theta_rad"], k, d)
+            late = (tr["t_s"] >= tr["t_s"][k] + RING_WINDOW_S) & (tr["t_s"] <= tr["t_s"][k] + RING_WINDOW_S + 0.5)
+            gap = d * float(np.mean(tr["model_theta_rad"][late] - tr["theta_rad"][late])) if np.any(late) else np.nan
+            rows.append({"file": name, "set": sets[name], "t_step_s": tr["t_s"][k], "direction": d,
+                         "settled_gap_rad": gap,
+                         **{f"measured_{a}": b for a, b in meas.items()}, **{f"model_{a}": b for a, b in model.items()}})
+    keys = ("file", "set", "t_step_s", "direction", "settled_gap_rad", *(f"{w}_{a}" for w in ("measured", "model")
+                                                      for a in ("peak_s", "half_period_s", "frequency_hz", "overshoot_rad")))
+    return {k: np.array([r[k] for r in rows], dtype=str if k in ("file", "set") else float) for k in keys}
+
+
+def compare_dynamics(plant, path=None, *, files=LOG_FILES, fit_logs=FIT_LOGS, lag: float = 0.0
+                     ) -> DynamicsComparison:
+    """Drive ``plant`` (e.g. ``load_joint_preset("laas-elbow").plant()``) open loop by each log's recorded
+    pressures over the whole log (:func:`replay_log` on :func:`replay_plant` with ``lag``, s) and compare its
+    angle with the measured one: rms per log and set, and each step's first overshoot (:func:`step_ringing`).
+
+    ``path``: the logs' folder (:func:`data_dir`); ``files``: the logs replayed; ``fit_logs``: those of the
+    static fit (the others are the validation set).
+
+    References
+    ----------
+    Tondu 2014, Section 4 and Eq. (6).
+    """
+    folder = data_dir(path)
+    ideal = replay_plant(plant, lag)
+    traces, sets = {}, {}
+    for name in files:
+        log = read_log(folder / name)
+        traces[name] = dict(log, model_theta_rad=replay_log(log, ideal))
+        sets[name] = "fit" if name in fit_logs else "validation"
+    rms = {}
+    for s in ("fit", "validation", "all"):
+        err = [traces[f]["model_theta_rad"] - traces[f]["theta_rad"] for f in files if s in ("all", sets[f])]
+        for f, e in zip([f for f in files if s in ("all", sets[f])], err):
+            if s != "all":
+                rms[(s, f)] = float(np.sqrt(np.mean(e ** 2)))
+        if err:
+            rms[(s, "pooled")] = float(np.sqrt(np.mean(np.concatenate(err) ** 2)))
+    return DynamicsComparison(traces=traces, sets=sets, rms_rad=rms, ringing=_ringing_table(traces, sets),
+                              lag_s=ideal.lag)

@@ -17,7 +17,8 @@ from ..experiments import joint_data as jd
 from .figures import PaperFigure, _note, _save_with_data, _stack, _subplots
 from .paper import NO_DATA, Verdict
 
-__all__ = ["STATIC_MAP_FIGURE", "figure_static_map", "real_data_section", "real_data_lines"]
+__all__ = ["STATIC_MAP_FIGURE", "DYNAMICS_FIGURE", "figure_static_map", "figure_dynamics", "real_data_section",
+           "real_data_lines", "dynamics_lines"]
 
 SECTION_TITLE = "## Antagonistic joint: real data (LAAS elbow)"
 
@@ -25,6 +26,11 @@ STATIC_MAP_FIGURE = PaperFigure(
     "joint_static_map", "", "LAAS elbow: settled angles, up and down branches, against the static model"
 )
 """The figure :func:`figure_static_map` draws (not a figure of the paper)."""
+DYNAMICS_FIGURE = PaperFigure(
+    "joint_dynamics", "", "LAAS elbow: measured angle against the preset driven by the recorded pressures"
+)
+"""The figure :func:`figure_dynamics` draws (not a figure of the paper)."""
+_ZOOM_S = (-0.5, 3.0)
 
 _PANELS = (("difference", "P1 - P2 (bar), P1 + P2 held"), ("p0", "P0 = (P1 + P2) / 2 (bar), P1 - P2 held"))
 _MARKERS = {"up": ("^", "measured, way up"), "down": ("v", "measured, way back")}
@@ -117,12 +123,74 @@ def figure_static_map(points, model_points, path, *, note: str = "") -> Path:
     return _save_with_data(fig, _stack(parts), path)
 
 
+def _zoom(ax, tr, k, name: str) -> None:
+    t = tr["t_s"]
+    sel = (t >= t[k] + _ZOOM_S[0]) & (t <= t[k] + _ZOOM_S[1])
+    ax.plot(t[sel] - t[k], tr["theta_rad"][sel], lw=1.0, label="measured")
+    ax.plot(t[sel] - t[k], tr["model_theta_rad"][sel], lw=1.0, label="model")
+    ax.set_xlabel(f"time from the step at {t[k]:.1f} s (s)")
+    ax.set_title(f"{name}: first step between pressurised plateaus", fontsize=9)
+    ax.grid(alpha=0.3)
+
+
+def figure_dynamics(dyn, path, *, files=None, note: str = "") -> Path:
+    """Measured against simulated angle (rad) over time for a few logs: the whole log and its first step.
+
+    Parameters
+    ----------
+    dyn : DynamicsComparison
+        From ``experiments.joint_data.compare_dynamics``.
+    path : path-like
+        The PNG; beside it a CSV with columns ``file``, ``t_s``, ``measured_rad``, ``model_rad``.
+    files : sequence of str or None
+        The logs drawn (None: the first fit log and the first validation log).
+    note : str
+        A line under the axes.
+
+    References
+    ----------
+    Tondu 2014, Section 4.
+    """
+    from ..experiments.joint_data import pressure_steps
+
+    traces = getattr(dyn, "traces", None)
+    if not isinstance(traces, dict) or not traces:
+        raise ParameterError(f"`dyn` must be a DynamicsComparison with traces; got {type(dyn).__name__}")
+    if files is None:
+        files = [next((f for f, s in dyn.sets.items() if s == want), None) for want in ("fit", "validation")]
+        files = [f for f in files if f is not None]
+    missing = [f for f in files if f not in traces]
+    if missing or not files:
+        raise ParameterError(f"`files` must name logs of `dyn` ({', '.join(traces)}); got {list(files)!r}")
+    fig, axes = _subplots(len(files), 2, figsize=(12, 3.4 * len(files)), squeeze=False)
+    parts = []
+    for row, name in zip(axes, files):
+        tr = dyn.traces[name]
+        row[0].plot(tr["t_s"], tr["theta_rad"], lw=0.8, label="measured")
+        row[0].plot(tr["t_s"], tr["model_theta_rad"], lw=0.8, label="model (recorded pressures)")
+        row[0].set_title(f"{name} ({dyn.sets[name]} log)", fontsize=9)
+        row[0].set_xlabel("t (s)")
+        row[0].set_ylabel("theta (rad)")
+        row[0].grid(alpha=0.3)
+        steps = pressure_steps(tr)
+        if steps:
+            _zoom(row[1], tr, steps[0][0], name)
+        parts.append({"file": np.full(tr["t_s"].size, name), "t_s": tr["t_s"], "measured_rad": tr["theta_rad"],
+                      "model_rad": tr["model_theta_rad"]})
+    axes[0][0].legend(fontsize=8, loc="upper left")
+    fig.suptitle(DYNAMICS_FIGURE.title + f" (pressure lag {dyn.lag_s:g} s)", fontsize=11)
+    _note(fig, note)
+    return _save_with_data(fig, _stack(parts), path)
+
+
 def real_data_section(out, path=None) -> tuple[list[str], list[Verdict]]:
     """The report's real-data section: the laas-elbow preset refit on the logs' fit set and judged on the
     others; writes ``joint_static_map.png``/``.csv`` and ``joint_data_rms.csv`` into ``out``.
 
     ``path``: the logs' folder (None: ``experiments.joint_data.data_dir``). Without the logs the section
-    is one line saying how to point to them, and no row. Returns the markdown lines and the paper-vs-ours row.
+    is one line saying how to point to them, and no row. Also drives the preset open loop by every log's
+    recorded pressures (``joint_dynamics.png``/``.csv``, ``joint_dynamics_steps.csv``). Returns the markdown
+    lines and the paper-vs-ours rows.
 
     References
     ----------
@@ -145,7 +213,14 @@ def real_data_section(out, path=None) -> tuple[list[str], list[Verdict]]:
     rows = [(s, w, v) for (s, w), v in fit.rms_rad.items()]
     write_csv({"set": [r[0] for r in rows], "what": [r[1] for r in rows], "rms_rad": [r[2] for r in rows]},
               out / "joint_data_rms.csv")
-    return real_data_lines(fit, preset), [_verdict(fit)]
+    plant = preset.plant()
+    dyn = jd.compare_dynamics(plant, folder)
+    lagged = jd.compare_dynamics(plant, folder, lag=preset.lag)
+    figure_dynamics(dyn, out / "joint_dynamics.png",
+                    note=f"rms over whole logs: fit {dyn.rms_rad[('fit', 'pooled')]:.3f} rad, validation "
+                    f"{dyn.rms_rad[('validation', 'pooled')]:.3f} rad; pressures as recorded (no lag)")
+    write_csv(dict(dyn.ringing), out / "joint_dynamics_steps.csv")
+    return real_data_lines(fit, preset) + dynamics_lines(dyn, lagged), [_verdict(fit), _dynamics_verdict(dyn)]
 
 
 def _verdict(fit) -> Verdict:
@@ -240,3 +315,74 @@ def _verdict_lines(fit) -> list[str]:
         "has none).",
         "",
     ]
+
+
+def _dynamics_verdict(dyn) -> Verdict:
+    ours = (f"open-loop replay of the recorded pressures: rms {dyn.rms_rad[('validation', 'pooled')]:.3f} rad on "
+            f"the validation logs ({dyn.rms_rad[('fit', 'pooled')]:.3f} on the fit logs); first-overshoot ringing "
+            f"{dyn.mean_frequency_hz('model'):.2f} Hz vs measured {dyn.mean_frequency_hz('measured'):.2f} Hz")
+    return Verdict("Antagonistic joint against a real elbow's step responses", "Section 4 (LAAS logs)",
+                   "no paper data: compared with the LAAS logs", ours, NO_DATA,
+                   "the paper has no joint data; the LAAS-CNRS elbow's open-loop logs stand in")
+
+
+def dynamics_lines(dyn, lagged=None) -> list[str]:
+    """The markdown of the dynamics comparison (``lagged``: the same replay with the preset's pressure lag)."""
+    lines = ["### Dynamics: the preset driven by the recorded pressures", "",
+             "The laas-elbow preset (ideal pressures, sleeve stiction, viscous friction) is driven open loop by "
+             "each log's recorded pressures, sample by sample, from rest at the log's first angle, over the whole "
+             "log (no external torque); its angle is compared with the measured one. A step's ringing is read "
+             "off its first overshoot: half the period from the overshoot's peak to the link's return (the next "
+             "extremum, or where stiction holds it; a Coulomb friction does not change that duration).", "",
+             "![LAAS elbow dynamics](joint_dynamics.png)", ""]
+    head = "| log | set | rms, pressures as recorded (rad) |"
+    if lagged is not None:
+        head += f" rms, pressure lag {lagged.lag_s:g} s (rad) |"
+    lines += [head, "|---|---|---|" + ("---|" if lagged is not None else "")]
+    for name, s in dyn.sets.items():
+        row = f"| {name} | {s} | {dyn.rms_rad[(s, name)]:.4f} |"
+        lines.append(row + (f" {lagged.rms_rad[(s, name)]:.4f} |" if lagged is not None else ""))
+    for s in ("fit", "validation", "all"):
+        row = f"| pooled | {s} | {dyn.rms_rad[(s, 'pooled')]:.4f} |"
+        lines.append(row + (f" {lagged.rms_rad[(s, 'pooled')]:.4f} |" if lagged is not None else ""))
+    lines += ["", "| steps | set | ringing measured (Hz) | model (Hz) | peak after the step, measured (s) | model (s) "
+              "| overshoot measured (rad) | model (rad) |", "|---|---|---|---|---|---|---|---|"]
+    r = dyn.ringing
+    for s in ("fit", "validation", "all"):
+        sel = np.ones(r["file"].size, bool) if s == "all" else r["set"] == s
+        if np.any(sel):
+            m = {k: float(np.nanmean(v[sel])) for k, v in r.items() if k not in ("file", "set")}
+            lines.append(f"| {int(np.count_nonzero(sel))} | {s} | {m['measured_frequency_hz']:.2f} | "
+                         f"{m['model_frequency_hz']:.2f} | {m['measured_peak_s']:.2f} | {m['model_peak_s']:.2f} | "
+                         f"{m['measured_overshoot_rad']:.3f} | {m['model_overshoot_rad']:.3f} |")
+    lines += ["", "Data: `joint_dynamics.csv`, `joint_dynamics_steps.csv`.", ""]
+    return lines + _dynamics_claims(dyn, lagged)
+
+
+def _dynamics_claims(dyn, lagged) -> list[str]:
+    r = dyn.ringing
+    if not r["file"].size:
+        return ["No step between pressurised plateaus in these logs: no ringing to compare.", ""]
+    fm, fs = dyn.mean_frequency_hz("measured"), dyn.mean_frequency_hz("model")
+    peak_m, peak_s = float(np.nanmean(r["measured_peak_s"])), float(np.nanmean(r["model_peak_s"]))
+    ov_m, ov_s = float(np.nanmean(r["measured_overshoot_rad"])), float(np.nanmean(r["model_overshoot_rad"]))
+    worst = max(dyn.sets, key=lambda f: dyn.rms_rad[(dyn.sets[f], f)])
+    text = [f"What the dynamics reproduce: the whole logs within {dyn.rms_rad[('validation', 'pooled')]:.3f} rad rms "
+            f"on the validation logs ({dyn.rms_rad[('fit', 'pooled')]:.3f} on the fit logs) from the recorded "
+            f"pressures alone; a lightly damped step response ringing at {fs:.2f} Hz against the measured "
+            f"{fm:.2f} Hz (first overshoot, mean over {r['file'].size} steps)."]
+    if lagged is not None:
+        lp = float(np.nanmean(lagged.ringing["model_peak_s"]))
+        text[0] += (f" The first peak comes {peak_s:.2f} s after a step with the pressures as recorded, "
+                    f"{lp:.2f} s with the preset's {lagged.lag_s:g} s pressure lag, measured {peak_m:.2f} s: the "
+                    "recorded pressures are steps, the muscles' pressure is not.")
+    gap = float(np.nanmean(r["settled_gap_rad"]))
+    text += ["", f"What they do not: the first overshoot ({ov_s:.3f} rad in the model with the pressures as "
+             f"recorded against {ov_m:.3f} measured) and where the link then settles: 2 s after a step the model "
+             f"sits {gap:+.3f} rad beyond the measured angle in the step's direction (mean over the steps); in the "
+             "figure the model's stiction (the cap the static hysteresis needs) holds the link at its first "
+             "return where the real arm rings on (worst log "
+             f"{worst}, rms {dyn.rms_rad[(dyn.sets[worst], worst)]:.3f} rad); the measured first overshoot rings "
+             f"at {fm:.2f} Hz = {2.0 * np.pi * fm:.1f} rad/s, the identification's 7.53 rad/s set the preset's "
+             "inertia.", ""]
+    return text
