@@ -8,10 +8,12 @@ changes and keeps the settled angle at the end of each plateau, tagged by the
 branch it lies on; :func:`compare_static` sets the model's
 ``joint.equilibrium(p1, p2)`` beside them.
 
-Two frames: the logs' angle zero is not the muscles' symmetric point (equal
-pressures hold the arm near 0.85 rad of the logs), so the model's angle is
-shifted by one offset ``theta_log = theta_model + offset``, fitted (the mean
-residual over the pressurised plateaus) unless given.
+One frame: the model's angles are the logs' own (the joint's
+``symmetric_angle`` places the muscles' symmetric point in the encoder's
+frame) and its pressures are the recorded ones (its ``pressure_threshold``
+is the pressure a muscle needs before it pulls), so the logs are compared
+with the model as they are, without an offset or a pressure correction.
+:func:`fit_static` fits those parameters of the joint itself.
 
 References
 ----------
@@ -28,12 +30,14 @@ import numpy as np
 
 from .._validate import validate_nonnegative, validate_positive
 from ..errors import DataError
+from ..models.joint_plant import JOINT_PARAMS, JOINT_STATE
 from ..models.mckibben import BAR
 
 __all__ = ["LOG_FILES", "DATA_ENV", "data_dir", "read_log", "settled_points", "all_settled_points",
            "StaticComparison", "compare_static", "model_paths", "FIT_LOGS", "VALIDATION_LOGS", "FIT_PARAMETERS",
-           "friction_cap", "quasi_static_path", "fitted_joint", "model_pressures", "predict_points", "StaticFit",
-           "fit_static", "model_branches"]
+           "friction_cap", "quasi_static_path", "fitted_joint", "predict_points", "StaticFit",
+           "fit_static", "model_branches", "replay_plant", "replay_log", "pressure_steps", "step_ringing",
+           "DynamicsComparison", "compare_dynamics"]
 
 LOG_FILES = (
     "simwithinitpres2step.csv", "simwithinitpres4step1.csv", "simwithinitpres6step1.csv",
@@ -178,9 +182,7 @@ class StaticComparison:
     ----------
     points : dict of arrays
         The measured plateaus (:func:`settled_points`) with ``model_theta_rad`` (the model's
-        ``equilibrium(p1, p2)`` in the logs' frame, rad) and ``error_rad`` (measured - model).
-    offset_rad : float
-        ``theta_log - theta_model``, rad.
+        ``equilibrium(p1, p2)``, rad) and ``error_rad`` (measured - model, rad).
     rms_rad : dict
         Model rms error per branch (``"up"``, ``"down"``) and per log kind (``"difference"``, ``"p0"``), rad,
         over the pressurised plateaus.
@@ -190,7 +192,6 @@ class StaticComparison:
     """
 
     points: dict
-    offset_rad: float
     rms_rad: dict
     hysteresis: dict
 
@@ -222,18 +223,16 @@ def _hysteresis(points: dict, tol_bar: float) -> dict:
     return out
 
 
-def compare_static(points: dict, joint, *, theta_offset: float | None = None, tol_bar: float = 0.1
-                   ) -> StaticComparison:
-    """The model's ``joint.equilibrium(p1, p2)`` at the logs' plateau pressures, its error and the hysteresis.
+def compare_static(points: dict, joint, *, tol_bar: float = 0.1) -> StaticComparison:
+    """The model's ``joint.equilibrium(p1, p2)`` at the logs' recorded plateau pressures, its error and the
+    hysteresis, in the logs' own frame (the joint's ``symmetric_angle`` and ``pressure_threshold`` carry it).
 
     Parameters
     ----------
     points : dict of arrays
         From :func:`settled_points` or :func:`all_settled_points`.
     joint : AntagonisticJoint
-        The model (e.g. ``load_joint_preset("laas-elbow").joint``).
-    theta_offset : float or None
-        ``theta_log - theta_model``, rad; None: the mean residual over the pressurised plateaus.
+        The model in the logs' frame (e.g. ``load_joint_preset("laas-elbow").joint``).
     tol_bar : float
         Pressures equal within this (bar) pair an up and a down plateau.
 
@@ -245,19 +244,18 @@ def compare_static(points: dict, joint, *, theta_offset: float | None = None, to
     if not np.any(on):
         raise DataError("`points` has no pressurised plateau to compare")
     model = joint.static_map(points["p1_bar"] * BAR, points["p2_bar"] * BAR)
-    offset = float(np.mean(points["theta_rad"][on] - model[on])) if theta_offset is None else float(theta_offset)
-    table = dict(points, model_theta_rad=model + offset, error_rad=points["theta_rad"] - model - offset)
+    table = dict(points, model_theta_rad=model, error_rad=points["theta_rad"] - model)
     rms = {}
     for key, sel in (("up", points["branch"] == "up"), ("down", points["branch"] == "down"),
                      ("difference", on & (points["driver"] == "difference")), ("p0", on & (points["driver"] == "p0"))):
         rms[key] = float(np.sqrt(np.mean(table["error_rad"][sel] ** 2))) if np.any(sel) else float("nan")
-    return StaticComparison(points=table, offset_rad=offset, rms_rad=rms,
+    return StaticComparison(points=table, rms_rad=rms,
                             hysteresis=_hysteresis(points, validate_positive("tol_bar", tol_bar, "bar")))
 
 
-def model_paths(points: dict, joint, offset_rad: float, n: int = 30) -> dict:
-    """The model's equilibrium along each log's pressure path (straight lines between its plateaus), in the
-    logs' frame: ``file``, ``driver``, ``x_bar``, ``p1_bar``, ``p2_bar``, ``theta_rad`` (rad)."""
+def model_paths(points: dict, joint, n: int = 30) -> dict:
+    """The model's equilibrium along each log's pressure path (straight lines between its plateaus, ``n``
+    points a leg): ``file``, ``driver``, ``x_bar``, ``p1_bar``, ``p2_bar`` (bar), ``theta_rad`` (rad)."""
     parts = []
     for name in dict.fromkeys(points["file"]):
         sel = (points["file"] == name) & (points["branch"] != "vented")
@@ -271,13 +269,13 @@ def model_paths(points: dict, joint, offset_rad: float, n: int = 30) -> dict:
         x = 0.5 * (q1 + q2) if driver == "p0" else q1 - q2
         parts.append({"file": np.full(q1.size, name), "driver": np.full(q1.size, driver), "x_bar": x,
                       "p1_bar": q1, "p2_bar": q2,
-                      "theta_rad": joint.static_map(q1 * BAR, q2 * BAR) + offset_rad})
+                      "theta_rad": joint.static_map(q1 * BAR, q2 * BAR)})
     if not parts:
         raise DataError("`points` has no log with two pressurised plateaus")
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
-# -- the static refit: frame offset, gravity, threshold and sleeve friction -------------------------------------
+# -- the static refit: the joint's symmetric angle, gravity, threshold and sleeve friction ----------------------
 
 FIT_LOGS = ("simwithinitpres2step.csv", "simwithinitpres6step1.csv", "simwithinitpres10step1.csv",
             "compliancetestinitpres2step15.csv")
@@ -285,12 +283,14 @@ FIT_LOGS = ("simwithinitpres2step.csv", "simwithinitpres6step1.csv", "simwithini
 compliance test (the only kind of log that moves ``P0``, so it must be in both sets)."""
 VALIDATION_LOGS = tuple(f for f in LOG_FILES if f not in FIT_LOGS)
 """The logs kept out of the fit: the model is judged on them."""
-FIT_PARAMETERS = ("offset_rad", "gravity_zero_rad", "gravity_torque_Nm", "threshold_bar", "sleeve_friction_N")
-"""What :func:`fit_static` fits (its ``x`` in this order): ``theta_log - theta_model`` (rad); where the link
-hangs straight down, in the logs' frame (rad); ``G = m g l_c`` (N m); a pressure threshold taken off both
-recorded pressures (bar: the muscles' bladder needs it before they pull; Tondu-Lopez has none); the sleeve
-friction ``F_s`` per muscle at full-scale pressure (N, Eq. (6) scaled by ``P / P_max``)."""
-_BOUNDS = ((0.0, -1.5, 0.0, -1.0, 0.0), (3.0, 1.5, 30.0, 1.5, 200.0))
+FIT_PARAMETERS = ("symmetric_angle_rad", "gravity_zero_rad", "gravity_torque_Nm", "pressure_threshold_bar",
+                  "sleeve_friction_N")
+"""What :func:`fit_static` fits (its ``x`` in this order), each a parameter of the joint file: ``theta_s``,
+where both muscles are at ``eps0`` (rad, the logs' frame); ``theta_g``, where the link hangs straight down
+(rad); ``G = m g l_c`` (N m, set as ``link_mass`` at ``link_com``); ``P_th``, the pressure a muscle needs
+before it pulls (bar; Tondu-Lopez has none); the sleeve friction ``F_s`` per muscle at full-scale pressure
+(N, Eq. (6) scaled by the recorded ``P / P_max`` as the joint's kernel scales it)."""
+_BOUNDS = ((0.0, -1.5, 0.0, 0.0, 0.0), (3.0, 1.5, 30.0, 1.5, 200.0))
 _GRID = 801
 
 
@@ -313,15 +313,19 @@ def _crossing(grid: np.ndarray, f: np.ndarray, theta: float, up: bool, end: floa
 def friction_cap(joint, p1, p2, sleeve_friction: float):
     """The sleeves' largest static torque ``R F_s (P1 + P2) / P_max``, N m (pressures Pa, ``F_s`` N at ``P_max``).
 
+    The pressures are the recorded ones (not less the threshold): the activation ``u = P / P_max`` that
+    scales the friction in the joint's kernel (``sim._joint``), so a fitted ``F_s`` is the preset's.
+
     References
     ----------
     Tondu 2014, Eq. (6) (the stiction force scaled by the activation ``u = P / P_max``), one per muscle.
     """
-    return joint.pulley_radius * sleeve_friction * (np.asarray(p1, float) + np.asarray(p2, float)) / joint.p_max
+    p = np.maximum(np.asarray(p1, float), 0.0) + np.maximum(np.asarray(p2, float), 0.0)
+    return joint.pulley_radius * sleeve_friction * p / joint.p_max
 
 
 def quasi_static_path(joint, p1, p2, sleeve_friction: float, start: float | None = None) -> np.ndarray:
-    """The settled angles (rad, model frame) of a sequence of pressure plateaus under sleeve stiction.
+    """The settled angles (rad) of a sequence of pressure plateaus under sleeve stiction.
 
     From ``start`` (rad; None: the lower end of :attr:`theta_range`, the stop) each plateau's pressures
     ``p1``, ``p2`` (Pa) move the link only if the static torque ``tau`` (N m) exceeds the stiction cap
@@ -348,32 +352,27 @@ def quasi_static_path(joint, p1, p2, sleeve_friction: float, start: float | None
 
 
 def fitted_joint(joint, x, rest_rad: float):
-    """``joint`` with the fitted gravity (``gravity_zero``, ``link_mass`` at its ``link_com``) and its lower
-    stop at the logs' vented rest ``rest_rad`` (logs' frame, rad); ``x`` as :data:`FIT_PARAMETERS`."""
+    """``joint`` with the fitted parameters ``x`` (:data:`FIT_PARAMETERS`: ``symmetric_angle``,
+    ``gravity_zero``, ``link_mass`` giving ``G`` at its ``link_com``, no load, ``pressure_threshold``) and
+    one stop, at the logs' vented rest ``rest_rad`` (rad); the upper end is the muscles' own limit."""
     import dataclasses
 
-    off, g0, g_torque = float(x[0]), float(x[1]), float(x[2])
+    theta_s, g0, g_torque, p_th = float(x[0]), float(x[1]), float(x[2]), float(x[3])
     if joint.link_com <= 0.0:
         raise DataError(f"`joint.link_com` must be > 0 m to carry a fitted gravity torque; got {joint.link_com!r}")
-    hi = joint.theta_limits[1] if joint.stops is None else joint.stops[1]
-    return dataclasses.replace(joint, gravity_zero=g0 - off, link_mass=g_torque / (joint.g * joint.link_com),
-                               load_mass=0.0, stops=(rest_rad - off, hi))
-
-
-def model_pressures(p_bar, threshold_bar: float):
-    """The muscles' effective gauge pressure, Pa, of a recorded one (bar): ``max(P - threshold, 0)``."""
-    return np.maximum(np.asarray(p_bar, float) - threshold_bar, 0.0) * BAR
+    free = dataclasses.replace(joint, symmetric_angle=theta_s, gravity_zero=g0, stops=None, load_mass=0.0,
+                               link_mass=g_torque / (joint.g * joint.link_com), pressure_threshold=p_th * BAR)
+    return dataclasses.replace(free, stops=(rest_rad, free.theta_limits[1]))
 
 
 def predict_points(points: dict, joint, x, rest_rad: float) -> np.ndarray:
-    """The model's settled angle (logs' frame, rad) at every plateau of ``points``, log by log, each log
-    starting on the stop; ``x`` as :data:`FIT_PARAMETERS`, ``joint`` the base geometry."""
+    """The model's settled angle (rad) at every plateau of ``points`` (recorded pressures), log by log, each
+    log starting on the stop; ``x`` as :data:`FIT_PARAMETERS`, ``joint`` the base geometry."""
     j = fitted_joint(joint, x, rest_rad)
     out = np.empty(points["theta_rad"].size)
     for name in dict.fromkeys(points["file"]):
         sel = points["file"] == name
-        out[sel] = quasi_static_path(j, model_pressures(points["p1_bar"][sel], x[3]),
-                                     model_pressures(points["p2_bar"][sel], x[3]), x[4]) + x[0]
+        out[sel] = quasi_static_path(j, points["p1_bar"][sel] * BAR, points["p2_bar"][sel] * BAR, x[4])
     return out
 
 
@@ -386,11 +385,11 @@ class StaticFit:
     x : dict
         The fitted values by :data:`FIT_PARAMETERS` name (rad, rad, N m, bar, N).
     joint : AntagonisticJoint
-        The base joint with the fitted gravity and stop (:func:`fitted_joint`), model frame.
+        The base joint with the fitted parameters and stop (:func:`fitted_joint`), in the logs' frame.
     rest_rad : float
-        The vented rest (the stop), logs' frame, rad: the mean vented angle of the fit logs.
+        The vented rest (the lower stop), rad: the mean vented angle of the fit logs.
     points : dict of arrays
-        Every plateau with ``model_theta_rad`` (logs' frame, rad), ``error_rad`` (measured - model) and
+        Every plateau with ``model_theta_rad`` (rad), ``error_rad`` (measured - model) and
         ``set`` (``"fit"`` or ``"validation"``).
     rms_rad : dict
         rms error, rad, keyed ``(set, what)`` with ``set`` in ``"fit"``, ``"validation"``, ``"all"`` and
@@ -438,8 +437,8 @@ def _pairs(points: dict) -> dict:
 def fit_static(points: dict, joint, *, fit_logs=FIT_LOGS, x0=(1.2, 0.0, 3.0, 0.2, 15.0)) -> StaticFit:
     """Least squares of the settled angles of the ``fit_logs`` over :data:`FIT_PARAMETERS`.
 
-    The model of a plateau is :func:`predict_points` (the stiction quasi-static path from the stop, with
-    the pressures less the threshold); the residuals are measured - model angles (rad) of every plateau of
+    The model of a plateau is :func:`predict_points` (the stiction quasi-static path from the stop, at the
+    recorded pressures, the joint's threshold in its force); the residuals are measured - model angles (rad) of every plateau of
     the fit logs, vented ones included (they pin ``theta_g``: the vented link must rest on the stop). The
     sleeve friction is pinned by the up/down pairs (the branches' gap) since the mean level is not.
 
@@ -448,7 +447,8 @@ def fit_static(points: dict, joint, *, fit_logs=FIT_LOGS, x0=(1.2, 0.0, 3.0, 0.2
     points : dict of arrays
         :func:`all_settled_points`.
     joint : AntagonisticJoint
-        The base geometry (muscles, pulley, pre-contraction, ``link_com``); its gravity and stops are refit.
+        The base geometry (muscles, pulley, pre-contraction, ``link_com``); its symmetric angle, gravity,
+        threshold and stops are refit.
     fit_logs : sequence of str
         File names fitted; every other log of ``points`` is the validation set.
     x0 : sequence of 5 floats
@@ -478,20 +478,202 @@ def fit_static(points: dict, joint, *, fit_logs=FIT_LOGS, x0=(1.2, 0.0, 3.0, 0.2
 
 def model_branches(fit: StaticFit, n: int = 30) -> dict:
     """The fitted model's up and down branches along each log's pressure path (straight lines between its
-    pressurised plateaus), logs' frame: ``file``, ``driver``, ``branch`` (``"up"``: the root of
-    ``tau = +cap`` reached from below; ``"down"``: of ``tau = -cap`` from above), ``x_bar``, ``p1_bar``,
-    ``p2_bar`` (recorded, bar), ``theta_rad`` (rad).
+    pressurised plateaus): ``file``, ``driver``, ``branch`` (``"up"``: the root of ``tau = +cap`` reached
+    from below; ``"down"``: of ``tau = -cap`` from above), ``x_bar``, ``p1_bar``, ``p2_bar`` (recorded,
+    bar), ``theta_rad`` (rad).
 
     References
     ----------
     Tondu 2014, Eq. (6) and Section 4.
     """
-    path = model_paths(fit.points, fit.joint, 0.0, n=n)
-    x = [fit.x[k] for k in FIT_PARAMETERS]
-    q1, q2 = model_pressures(path["p1_bar"], x[3]), model_pressures(path["p2_bar"], x[3])
+    path = model_paths(fit.points, fit.joint, n=n)
+    f_s = fit.x["sleeve_friction_N"]
+    q1, q2 = path["p1_bar"] * BAR, path["p2_bar"] * BAR
     lo, hi = fit.joint.theta_range
     parts = []
     for branch, start in (("up", lo), ("down", hi)):
-        th = np.array([quasi_static_path(fit.joint, [a], [b], x[4], start=start)[0] for a, b in zip(q1, q2)])
-        parts.append(dict(path, branch=np.full(th.size, branch), theta_rad=th + x[0]))
+        th = np.array([quasi_static_path(fit.joint, [a], [b], f_s, start=start)[0] for a, b in zip(q1, q2)])
+        parts.append(dict(path, branch=np.full(th.size, branch), theta_rad=th))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+# -- the dynamics against the logs: the preset driven open loop by the recorded pressures -------------------------
+
+TAU_EXT = JOINT_PARAMS.index("tau_ext")
+"""Index of the external torque in the joint's packed parameters (0 in a replay)."""
+S_X, S_P1, S_P2, S_PC1, S_PC2 = (JOINT_STATE.index(n) for n in ("x", "p1", "p2", "pc1", "pc2"))
+RING_WINDOW_S = 2.0
+"""A step's first overshoot peak is looked for over this long after the step, s."""
+RING_SMOOTH = 7
+"""Samples of the moving average taken before the extrema are read (70 ms at 100 Hz: the 1e-3 rad noise)."""
+
+
+def replay_plant(plant, lag: float = 0.0):
+    """The ideal joint of ``plant`` (no pneumatic chain) whose pressures follow their commands through ``lag``
+    (s; 0: the pressures are the commands), for a replay of recorded pressures."""
+    import dataclasses
+
+    return dataclasses.replace(plant, pneumatics=None, lag=validate_nonnegative("lag", lag, "s"))
+
+
+def replay_log(log: dict, plant) -> np.ndarray:
+    """The angle (rad) of ``plant`` driven open loop by a log's recorded pressures, at the log's samples.
+
+    The plant's compiled kernel advances sample to sample (``advance_pressures``), each recorded pressure
+    pair (bar) held over its interval, no external torque; it starts at rest at the log's first angle
+    (clipped to the range of motion) with the first recorded pressures. Use :func:`replay_plant` for
+    pressures that are the logged ones. A state that turns non-finite leaves NaN from there on.
+
+    References
+    ----------
+    Tondu 2014, Section 4 and Eq. (6).
+    """
+    from ..sim.counters import COUNTERS
+    from ..sim.kernels import plant_kernels
+
+    kern = plant_kernels(plant)
+    q = plant.pack()
+    t, p1, p2 = log["t_s"], log["p1_bar"] * BAR, log["p2_bar"] * BAR
+    lo, hi = plant.joint.theta_range
+    st = plant.initial_state(float(np.clip(log["theta_rad"][0], lo, hi)))
+    st[S_P1], st[S_PC1], st[S_P2], st[S_PC2] = p1[0], p1[0], p2[0], p2[0]
+    kern.start(q, st)
+    q[TAU_EXT] = 0.0
+    steps = np.diff(t)
+    if not np.all(steps > 0.0):
+        raise DataError("`log` times must increase strictly")
+    dt_max = float(np.max(steps))
+    hsub = dt_max / plant.substeps(dt_max)
+    cnt = np.zeros(COUNTERS.size, dtype=np.int64)
+    out = np.full(t.size, np.nan)
+    out[0] = st[S_X]
+    for k in range(t.size - 1):
+        if not kern.advance_pressures(q, st, p1[k], p2[k], steps[k], hsub, cnt):
+            break
+        out[k + 1] = st[S_X]
+    return out
+
+
+def pressure_steps(log: dict, tol_bar: float = 0.05) -> list[tuple[int, float]]:
+    """``(index, direction)`` of each step between two pressurised plateaus of a log (``tol_bar``: a larger
+    change between samples is a step, bar); ``direction`` is +1 where the recorded angle rises across it
+    (its mean over the next second against the sample before), -1 where it falls."""
+    p1, p2, th, t = log["p1_bar"], log["p2_bar"], log["theta_rad"], log["t_s"]
+    on = (p1 > VENTED_BAR) | (p2 > VENTED_BAR)
+    idx = np.flatnonzero((np.abs(np.diff(p1)) > tol_bar) | (np.abs(np.diff(p2)) > tol_bar)) + 1
+    out = []
+    for k in idx:
+        if on[k - 1] and on[k]:
+            after = th[(t >= t[k] + 1.0) & (t <= t[k] + 2.0)]
+            if after.size:
+                out.append((int(k), 1.0 if np.mean(after) >= th[k - 1] else -1.0))
+    return out
+
+
+def step_ringing(t: np.ndarray, theta: np.ndarray, k: int, direction: float) -> dict:
+    """The first overshoot of a step at sample ``k``: ``peak_s`` (s from the step to the first extremum in
+    ``direction``), ``half_period_s`` (from it to the next extremum, the link's return: a trough, or where
+    stiction holds it) and ``frequency_hz = 1 / (2 half_period)``; ``overshoot_rad`` (peak beyond the
+    angle 2 s later). Extrema of the moving average of :data:`RING_SMOOTH` samples.
+
+    A Coulomb friction shifts each half-swing's centre but not its duration, so the half period is the
+    oscillator's own whether the link rings on or sticks at its first return.
+    """
+    w = RING_SMOOTH
+    sm = direction * np.convolve(theta, np.ones(w) / w, mode="same")
+    win = np.flatnonzero((t >= t[k]) & (t <= t[k] + RING_WINDOW_S) & np.isfinite(sm))
+    if win.size < 2 * w:
+        return {"peak_s": np.nan, "half_period_s": np.nan, "frequency_hz": np.nan, "overshoot_rad": np.nan}
+    ip = win[np.argmax(sm[win])]
+    back = np.flatnonzero((t > t[ip]) & (t <= t[ip] + 0.5 * RING_WINDOW_S) & np.isfinite(sm))
+    it = back[np.argmin(sm[back])] if back.size else ip
+    half = float(t[it] - t[ip])
+    late = np.flatnonzero(t >= t[k] + RING_WINDOW_S)
+    settled = sm[late[0]] if late.size else sm[win[-1]]
+    return {"peak_s": float(t[ip] - t[k]), "half_period_s": half,
+            "frequency_hz": 0.5 / half if half > 0.0 else np.nan, "overshoot_rad": float(sm[ip] - settled)}
+
+
+@dataclass(frozen=True)
+class DynamicsComparison:
+    """The preset's joint driven open loop by the logs' recorded pressures, beside the recorded angles.
+
+    Attributes
+    ----------
+    traces : dict
+        Per log file: ``t_s`` (s), ``p1_bar``, ``p2_bar`` (recorded, bar), ``theta_rad`` (measured, rad),
+        ``model_theta_rad`` (simulated, rad).
+    sets : dict
+        Per log file: ``"fit"`` or ``"validation"`` (:data:`FIT_LOGS`).
+    rms_rad : dict
+        rms of simulated - measured angle over each whole log, rad, keyed ``(set, file)``, and pooled over
+        every sample of a set, ``(set, "pooled")`` with ``set`` in ``"fit"``, ``"validation"``, ``"all"``.
+    ringing : dict of arrays
+        Per step between pressurised plateaus (:func:`pressure_steps`): ``file``, ``set``, ``t_step_s``,
+        ``direction``, ``settled_gap_rad`` (model - measured angle 2 to 2.5 s after the step, times
+        ``direction``: positive where the model stays beyond the measured angle), and for ``measured_`` and
+        ``model_``: ``peak_s``, ``half_period_s``, ``frequency_hz``, ``overshoot_rad`` (:func:`step_ringing`).
+    lag_s : float
+        The pressures' lag of the replay, s (0: the recorded pressures act at once).
+    """
+
+    traces: dict
+    sets: dict
+    rms_rad: dict
+    ringing: dict
+    lag_s: float
+
+    def mean_frequency_hz(self, which: str = "measured", set_: str = "all") -> float:
+        """Mean ringing frequency, Hz, of the ``"measured"`` or ``"model"`` angle over a set's steps."""
+        sel = np.ones(self.ringing["file"].size, bool) if set_ == "all" else self.ringing["set"] == set_
+        f = self.ringing[f"{which}_frequency_hz"][sel]
+        return float(np.nanmean(f)) if np.any(np.isfinite(f)) else float("nan")
+
+
+def _ringing_table(traces: dict, sets: dict) -> dict:
+    rows = []
+    for name, tr in traces.items():
+        for k, d in pressure_steps({"t_s": tr["t_s"], "p1_bar": tr["p1_bar"], "p2_bar": tr["p2_bar"],
+                                    "theta_rad": tr["theta_rad"]}):
+            meas = step_ringing(tr["t_s"], tr["theta_rad"], k, d)
+            model = step_ringing(tr["t_s"], tr["model_theta_rad"], k, d)
+            late = (tr["t_s"] >= tr["t_s"][k] + RING_WINDOW_S) & (tr["t_s"] <= tr["t_s"][k] + RING_WINDOW_S + 0.5)
+            gap = d * float(np.mean(tr["model_theta_rad"][late] - tr["theta_rad"][late])) if np.any(late) else np.nan
+            rows.append({"file": name, "set": sets[name], "t_step_s": tr["t_s"][k], "direction": d,
+                         "settled_gap_rad": gap,
+                         **{f"measured_{a}": b for a, b in meas.items()}, **{f"model_{a}": b for a, b in model.items()}})
+    keys = ("file", "set", "t_step_s", "direction", "settled_gap_rad", *(f"{w}_{a}" for w in ("measured", "model")
+                                                      for a in ("peak_s", "half_period_s", "frequency_hz", "overshoot_rad")))
+    return {k: np.array([r[k] for r in rows], dtype=str if k in ("file", "set") else float) for k in keys}
+
+
+def compare_dynamics(plant, path=None, *, files=LOG_FILES, fit_logs=FIT_LOGS, lag: float = 0.0
+                     ) -> DynamicsComparison:
+    """Drive ``plant`` (e.g. ``load_joint_preset("laas-elbow").plant()``) open loop by each log's recorded
+    pressures over the whole log (:func:`replay_log` on :func:`replay_plant` with ``lag``, s) and compare its
+    angle with the measured one: rms per log and set, and each step's first overshoot (:func:`step_ringing`).
+
+    ``path``: the logs' folder (:func:`data_dir`); ``files``: the logs replayed; ``fit_logs``: those of the
+    static fit (the others are the validation set).
+
+    References
+    ----------
+    Tondu 2014, Section 4 and Eq. (6).
+    """
+    folder = data_dir(path)
+    ideal = replay_plant(plant, lag)
+    traces, sets = {}, {}
+    for name in files:
+        log = read_log(folder / name)
+        traces[name] = dict(log, model_theta_rad=replay_log(log, ideal))
+        sets[name] = "fit" if name in fit_logs else "validation"
+    rms = {}
+    for s in ("fit", "validation", "all"):
+        err = [traces[f]["model_theta_rad"] - traces[f]["theta_rad"] for f in files if s in ("all", sets[f])]
+        for f, e in zip([f for f in files if s in ("all", sets[f])], err):
+            if s != "all":
+                rms[(s, f)] = float(np.sqrt(np.mean(e ** 2)))
+        if err:
+            rms[(s, "pooled")] = float(np.sqrt(np.mean(np.concatenate(err) ** 2)))
+    return DynamicsComparison(traces=traces, sets=sets, rms_rad=rms, ringing=_ringing_table(traces, sets),
+                              lag_s=ideal.lag)
