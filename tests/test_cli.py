@@ -70,8 +70,18 @@ def test_reproduce_writes_figures_and_report(tmp_path, capsys):
     assert "stability_map.png" in report and "Section 2.3" in report
     from mckibben.report.figures import PAPER_FIGURES
 
-    # every figure is one of the table's, named after the paper's figure, with its data beside it
-    assert sorted(p.stem for p in tmp_path.glob("*.png")) == sorted(f.stem for f in PAPER_FIGURES)
+    # every figure is one of the table's, named after the paper's figure, with its data beside it; the
+    # real-data figures of the joint come only where the LAAS elbow's logs are found
+    from mckibben.errors import DataError
+    from mckibben.experiments.joint_data import data_dir
+    from mckibben.report.joint_data import DYNAMICS_FIGURE, STATIC_MAP_FIGURE
+
+    try:
+        data_dir()
+        data_figures = [STATIC_MAP_FIGURE.stem, DYNAMICS_FIGURE.stem]
+    except DataError:
+        data_figures = []
+    assert sorted(p.stem for p in tmp_path.glob("*.png")) == sorted([f.stem for f in PAPER_FIGURES] + data_figures)
     for f in PAPER_FIGURES:
         assert (tmp_path / f"{f.stem}.png").read_bytes()[:4] == b"\x89PNG"
         assert (tmp_path / f"{f.stem}.csv").stat().st_size > 100

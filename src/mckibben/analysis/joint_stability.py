@@ -197,12 +197,13 @@ def _holding_pressures(plant: JointPlant, theta: float) -> tuple[float, float]:
 
 
 def _sleeve_damping(plant: JointPlant, p1: float, p2: float) -> float:
-    """``R^2 F_ref [f'(u1) + f'(u2)]``, N m s/rad: the sleeves' slope at ``omega -> 0+`` (0 without friction)."""
+    """``R^2 F_ref [f'(u1) + f'(u2)]``, N m s/rad: the sleeves' slope at ``omega -> 0+`` (0 without friction),
+    ``u = max(P - P_th, 0) / P_max`` as in the kernel."""
     law = plant.friction
     if law is None:
         return 0.0
-    f_ref, pm = plant.f_ref, plant.p_max
-    slope = law.damping_slope(p1 / pm, f_ref) + law.damping_slope(p2 / pm, f_ref)
+    f_ref, pm, th = plant.f_ref, plant.p_max, plant.joint.pressure_threshold
+    slope = law.damping_slope(max(p1 - th, 0.0) / pm, f_ref) + law.damping_slope(max(p2 - th, 0.0) / pm, f_ref)
     return plant.joint.pulley_radius**2 * f_ref * float(slope)
 
 

@@ -311,16 +311,18 @@ def _crossing(grid: np.ndarray, f: np.ndarray, theta: float, up: bool, end: floa
 
 
 def friction_cap(joint, p1, p2, sleeve_friction: float):
-    """The sleeves' largest static torque ``R F_s (P1 + P2) / P_max``, N m (pressures Pa, ``F_s`` N at ``P_max``).
+    """The sleeves' largest static torque ``R F_s (u1 + u2)``, N m, ``u = max(P - P_th, 0) / P_max`` (pressures
+    Pa, ``F_s`` N at ``P_max``).
 
-    The pressures are the recorded ones (not less the threshold): the activation ``u = P / P_max`` that
-    scales the friction in the joint's kernel (``sim._joint``), so a fitted ``F_s`` is the preset's.
+    The activation that scales the friction in the joint's kernel (``sim._joint``): the braid is pressed by
+    what the bladder does not spend on opening itself, so a fitted ``F_s`` is the preset's.
 
     References
     ----------
     Tondu 2014, Eq. (6) (the stiction force scaled by the activation ``u = P / P_max``), one per muscle.
     """
-    p = np.maximum(np.asarray(p1, float), 0.0) + np.maximum(np.asarray(p2, float), 0.0)
+    th = joint.pressure_threshold
+    p = np.maximum(np.asarray(p1, float) - th, 0.0) + np.maximum(np.asarray(p2, float) - th, 0.0)
     return joint.pulley_radius * sleeve_friction * p / joint.p_max
 
 

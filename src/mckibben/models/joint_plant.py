@@ -9,12 +9,13 @@ split into ``(P1, P2)`` by :class:`~mckibben.control.cocontraction.CoContraction
 Dynamics::
 
     I_tot omega' = R [F(x1, p1) - F(x2, p2)] - G sin(theta - theta_g) - c omega
-                   - R F_ref [f(p1 / P_max, R omega) - f(p2 / P_max, -R omega)] + tau_ext
+                   - R F_ref [f(u1, R omega) - f(u2, -R omega)] + tau_ext
 
 with ``f`` any registered friction law in its normalised form (Eq. (6) with
 true stiction, viscous, LuGre, ...), each muscle's scaled by its own pressure
-as in the paper (``u = p / P_max``), ``F_ref = F(0, P_max)``. Stiction: the
-link holds while the static torque stays within ``R F_ref (u1 + u2) r_s``.
+as in the paper (``u = max(p - P_th, 0) / P_max``: what the bladder does not
+spend on opening itself presses the braid), ``F_ref = F(0, P_max)``. Stiction:
+the link holds while the static torque stays within ``R F_ref (u1 + u2) r_s``.
 Stops at the ends of :attr:`AntagonisticJoint.theta_range` are inelastic.
 
 Two pressure models, as for the single muscle:

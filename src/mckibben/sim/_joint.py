@@ -117,7 +117,10 @@ def _pressure_rate(q, x, vx, p, c):
 
 @njit(cache=True, error_model="numpy")
 def _activation(q, p):
-    return (p if p > 0.0 else 0.0) / q[P_MAX]
+    """The sleeve's activation ``max(p - P_th, 0) / P_max``: the braid is pressed by what the bladder does not
+    spend on opening itself (Eq. (6)'s ``u``)."""
+    pe = p - q[P_TH]
+    return (pe if pe > 0.0 else 0.0) / q[P_MAX]
 
 
 @njit(cache=True, error_model="numpy")
