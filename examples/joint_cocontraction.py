@@ -7,14 +7,15 @@ through the preset's lag) under the single integral action on the pressure
 difference, ``dP = k_I int (theta_d - theta) dt``, with ``P1 = P0 + dP`` and
 ``P2 = P0 - dP``. The same 0.2 rad step at three co-contraction pressures
 ``P0``: the controller brings the angle to the same place every time, while
-the joint's stiffness ``S = -d tau / d theta`` (closed form; ``2 K2 P0 + G``
-at ``theta = 0``) grows with ``P0``. One gain for all three: a third of the
+the joint's stiffness ``S = -d tau / d theta`` (closed form; ``2 K2 (P0 - P_th)
++ G cos(theta_s - theta_g)`` at the symmetric angle ``theta_s``) grows with ``P0``. One gain for all three: a third of the
 smallest Routh-Hurwitz bound on ``k_I`` (bar/(rad s)) over them. With one
 gain the stiffer joint is the slower one: the loop's time constant is about
 ``S / (k_I B)``, ``B = d tau / d(dP)``.
 
-Left: the angle (rad) against time (s); right: the stiffness (N m/rad)
-against ``P0`` (bar), the three ``P0`` of the runs marked. Prints each run's
+Left: the angle (rad) against time (s); right: the stiffness (N m/rad) at the
+step's target under the pressures that hold it, against ``P0`` (bar), the
+three ``P0`` of the runs marked. Prints each run's
 95 % time (s) and final error (mrad) and the stiffness there.
 
 Run: ``python examples/joint_cocontraction.py [OUT_DIR]`` (the figure goes to
@@ -62,9 +63,22 @@ ax1.set_ylabel("angle theta (rad)")
 ax1.set_title(f"{PRESET}, ideal joint: the same step at three P0")
 ax1.legend(fontsize=8)
 
-p0_grid = np.linspace(0.05, 0.95, 50) * spec.p_max_bar
-ax2.plot(p0_grid, [float(spec.joint.stiffness(0.0, p * BAR, p * BAR)) for p in p0_grid], "k-",
-         label="closed form at theta = 0, dP = 0")
+def holding_stiffness(p0_bar):
+    """S (N m/rad) at the target under the pressures that hold it at P0 (bar); nan where a muscle is slack
+    (below its threshold pressure) or clipped, or none can hold it."""
+    plant = ej.joint_twin(p0_bar, preset=PRESET, pressure="lag")
+    try:
+        _, u = plant.equilibrium_start(high)
+    except mk.ParameterError:
+        return np.nan
+    p1, p2 = plant.pressures(u)
+    if not all(plant.joint.pressure_threshold < p < plant.p_max for p in (p1, p2)):
+        return np.nan
+    return float(plant.joint.stiffness(high, p1, p2))
+
+
+p0_grid = np.linspace(0.1, 0.9, 41) * spec.p_max_bar
+ax2.plot(p0_grid, [holding_stiffness(p) for p in p0_grid], "k-", label=f"closed form, held at {high:.3f} rad, both muscles pulling")
 ax2.plot(P0_BAR, stiffness, "o", label=f"held at {high:.3f} rad (the runs)")
 ax2.set_xlabel("co-contraction pressure P0 (bar)")
 ax2.set_ylabel("joint stiffness S (N m/rad)")

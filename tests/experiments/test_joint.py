@@ -32,11 +32,12 @@ def _fd_stiffness(joint, theta, p1, p2, h=1e-6):
 
 
 def _geometry_stiffness(spec, p0_pa):
-    """``2 K2 P0 + G cos(theta_g)`` at theta = 0, from the preset's muscle geometry."""
+    """``2 K2 (P0 - P_th) + G cos(theta_s - theta_g)`` at the symmetric angle theta_s (both muscles at eps0),
+    from the preset's muscle geometry: only the pressure above the threshold pulls."""
     j, m = spec.joint, spec.joint.muscle
     a = 3.0 / math.tan(math.radians(m.braid_angle_deg)) ** 2
     k2 = 2.0 * math.pi * m.radius**2 * a * m.k * (1.0 - m.k * j.pre_contraction) * j.pulley_radius**2 / m.length
-    return 2.0 * k2 * p0_pa + j.gravity_torque * math.cos(j.gravity_zero)
+    return 2.0 * k2 * (p0_pa - j.pressure_threshold) + j.gravity_torque * math.cos(j.symmetric_angle - j.gravity_zero)
 
 
 @pytest.mark.parametrize("name", ej.STEP_PRESETS)
@@ -52,7 +53,7 @@ def test_the_plant_is_the_preset_with_its_own_pressure_model_friction_and_load(n
     assert heavy.joint.gravity_torque - p.joint.gravity_torque == pytest.approx(1.0 * arm * G, rel=1e-3)
     assert ej.joint_twin(preset=name, friction=False).friction is None
     assert not ej.joint_twin(preset=name, pressure="lag").twin
-    s = float(heavy.joint.stiffness(0.0, 3.0 * BAR, 3.0 * BAR))
+    s = float(heavy.joint.stiffness(heavy.joint.symmetric_angle, 3.0 * BAR, 3.0 * BAR))
     assert s == pytest.approx(_geometry_stiffness(dataclasses.replace(spec, joint=heavy.joint), 3.0 * BAR), rel=1e-9)
     with pytest.raises(ParameterError, match="`p0_bar` must lie in"):
         ej.joint_twin(-1.0, preset=name)
@@ -75,30 +76,78 @@ def test_the_controller_gain_is_the_joint_gain_over_twice_the_span():
         ej.joint_controller(p, 0.0)
 
 
+def _holding(plant, theta):
+    """``(dP in Pa, S in N m/rad)`` holding ``theta`` (rad): the plant's own equilibrium start, S by differences."""
+    _, u = plant.equilibrium_start(theta)
+    p1, p2 = plant.pressures(u)
+    return 0.5 * (p1 - p2), _fd_stiffness(plant.joint, theta, p1, p2)
+
+
+@pytest.mark.parametrize("load", ej.JOINT_LOADS)
 @pytest.mark.parametrize("name", ej.STEP_PRESETS)
-def test_the_holdable_range_ends_where_the_pressure_room_runs_out(name):
-    plant = ej.joint_twin(None, max(ej.JOINT_LOADS), preset=name)
+def test_the_holdable_range_ends_where_room_stiffness_or_motion_runs_out(name, load):
+    plant = ej.joint_twin(None, load, preset=name)
+    j, p0 = plant.joint, plant.p0
     lo, hi = ej.holdable_range(plant)
-    r_lo, r_hi = plant.joint.theta_range
-    p0 = plant.p0
-    room = ej.HOLD_SHARE * min(p0, plant.p_max - p0)
+    r_lo, r_hi = j.theta_range
+    # both muscles pull (above the threshold) and neither clips
+    room = ej.HOLD_SHARE * min(p0 - j.pressure_threshold, plant.p_max - p0)
+    rest = j.equilibrium(p0, p0)
+    floor = ej.HOLD_STIFFNESS_SHARE * _fd_stiffness(j, rest, p0, p0)
+    assert lo < rest < hi and floor > 0.0
+    for theta in np.linspace(lo, hi, 9):  # inside: held within the room, stiff enough
+        dp, stiff = _holding(plant, theta)
+        assert abs(dp) <= room * (1 + 1e-6) and stiff >= floor * (1 - 1e-5)
     for end, limit in ((lo, r_lo + ej.STOP_MARGIN_RAD), (hi, r_hi - ej.STOP_MARGIN_RAD)):
-        _, u = plant.equilibrium_start(end)
-        dp = abs(plant.pressures(u)[0] - p0)
-        # an end is either the range of motion less its margin, or where |dP| has used the room
-        assert end == pytest.approx(limit) and dp <= room * (1 + 1e-6) or dp == pytest.approx(room, rel=1e-5)
+        dp, stiff = _holding(plant, end)
+        # an end is the range of motion less its margin, or where |dP| has used the room, or where S has
+        # fallen to its floor (gravity beyond the horizontal softens the joint)
+        assert (end == pytest.approx(limit) or abs(dp) == pytest.approx(room, rel=1e-5)
+                or stiff == pytest.approx(floor, rel=1e-5)), (end, dp, stiff)
+
+
+@pytest.mark.parametrize("name", ej.STEP_PRESETS)
+def test_the_scenario_lies_in_what_every_load_holds(name):
+    ranges = [ej.holdable_range(ej.joint_twin(None, m, preset=name)) for m in ej.JOINT_LOADS]
+    lo, hi = max(r[0] for r in ranges), min(r[1] for r in ranges)
     sc = ej.scenario(name)
-    assert sc.holdable == (lo, hi) and sc.centre == pytest.approx(0.5 * (lo + hi))
+    assert sc.holdable == pytest.approx((lo, hi)) and sc.centre == pytest.approx(0.5 * (lo + hi))
     for (a, b), size in zip(sc.steps, ej.STEP_SIZES_RAD):
         assert lo <= a < b <= hi and 0.5 * (a + b) == pytest.approx(sc.centre)
         assert b - a == pytest.approx(min(size, ej.STEP_SHARE * (hi - lo)))
     assert 0.0 < sc.sine_amplitude <= ej.SINE_SHARE * 0.5 * (hi - lo) + 1e-12
-    assert ej.p0_levels(name) == pytest.approx([f * _spec(name).p_max_bar for f in ej.P0_FRACTIONS])
+    assert ej.scenario(name, (0.0,)).holdable == pytest.approx(ranges[0])
 
 
-def test_a_plant_vented_or_full_holds_nothing():
-    with pytest.raises(ParameterError, match="holds nothing"):
-        ej.holdable_range(ej.joint_twin(0.0))
+@pytest.mark.parametrize("name", ej.STEP_PRESETS)
+def test_the_stiffness_levels_keep_the_ramp_inside_the_range_with_unclipped_pressures(name):
+    spec = _spec(name)
+    fractions = (0.05, *ej.P0_FRACTIONS, 0.95)
+    levels = ej.p0_levels(name, fractions)
+    assert ej.p0_levels(name) == pytest.approx([f * spec.p_max_bar for f in ej.P0_FRACTIONS
+                                                if f * spec.p_max_bar in levels])
+    for f in fractions:
+        p0 = f * spec.p_max_bar * BAR
+        plant = ej.joint_twin(f * spec.p_max_bar, preset=name)
+        j = plant.joint
+        rest = j.equilibrium(p0, p0)
+        stiff = _fd_stiffness(j, rest, p0, p0)
+        tau_max = ej.friction_torque(plant, p0, p0) + ej.STIFFNESS_DEFLECTION_RAD * stiff
+        h = 1.0  # Pa: B = d tau / d(dP) by a difference
+        b = (float(j.torque(rest, p0 + h, p0 - h)) - float(j.torque(rest, p0 - h, p0 + h))) / (2 * h)
+        r_lo, r_hi = j.theta_range
+        fits = (p0 > j.pressure_threshold and stiff > 0.0 and r_lo + ej.STOP_MARGIN_RAD <= rest
+                and rest + tau_max / stiff <= r_hi - ej.STOP_MARGIN_RAD
+                and tau_max / b <= ej.HOLD_SHARE * min(p0 - j.pressure_threshold, plant.p_max - p0))
+        assert (f * spec.p_max_bar in levels) == fits, f
+    assert len(ej.p0_levels(name)) >= 3  # enough levels to see the stiffness grow
+
+
+def test_a_plant_vented_full_or_below_its_threshold_holds_nothing():
+    threshold = _spec().joint.pressure_threshold
+    for p0_bar in (0.0, 0.5 * threshold / BAR, _spec().p_max_bar):
+        with pytest.raises(ParameterError, match="holds nothing"):
+            ej.holdable_range(ej.joint_twin(p0_bar))
 
 
 def test_open_loop_holds_both_pressures_at_p0_and_the_angle_at_its_rest():
@@ -172,18 +221,25 @@ def test_harmonic_finds_a_known_amplitude_and_phase():
 
 def test_sinusoids_lose_gain_and_gain_lag_with_frequency():
     k = ej.preset_gain().k_bar
-    runs = ej.sine_experiment(k_bar=k, frequencies=(0.1, 1.0), periods=2)
+    runs = ej.sine_experiment(k_bar=k, frequencies=(0.1, 0.5, 1.0), periods=2)
     sc = ej.scenario(loads=(0.0,))
-    assert [r.frequency_hz for r in runs] == [0.1, 1.0]
+    assert [r.frequency_hz for r in runs] == [0.1, 0.5, 1.0]
     for r in runs:
         assert r.offset_rad == pytest.approx(sc.centre) and r.amplitude_rad == pytest.approx(sc.sine_amplitude)
         assert r.t[0] >= r.t_hold_s + 1.0 / r.frequency_hz - 1e-9  # the first period is not analysed
         assert r.error.shape == r.t.shape and r.rms_error_rad <= r.max_abs_error_rad
         assert r.max_abs_error_rad == pytest.approx(np.max(np.abs(r.error)))
-        assert -90.0 <= r.phase_lag_deg < 270.0
-    slow, fast = runs
-    assert 0.8 < slow.gain <= 1.1 and fast.gain < 0.5 * slow.gain
-    assert 0.0 < slow.phase_lag_deg < fast.phase_lag_deg
+        # the lag is the fitted phase, up to whole turns: theta ~ A sin(2 pi f t - lag)
+        sel = r.result.t >= r.t_hold_s + 1.0 / r.frequency_hz
+        _, ph = ej.harmonic(r.result.t[sel] - r.t_hold_s, r.result.x[sel], r.frequency_hz)
+        turns = (r.phase_lag_deg + math.degrees(ph)) / 360.0
+        assert turns == pytest.approx(round(turns), abs=1e-9)
+    slow, mid, fast = runs
+    assert -90.0 <= slow.phase_lag_deg < 270.0  # the lowest frequency keeps the principal branch
+    assert 0.8 < slow.gain <= 1.1 and fast.gain < mid.gain < slow.gain and fast.gain < 0.5 * slow.gain
+    # a low-pass loop: the lag grows with the frequency, each step less than half a turn (unwrapped)
+    assert 0.0 < slow.phase_lag_deg < mid.phase_lag_deg < fast.phase_lag_deg
+    assert fast.phase_lag_deg - mid.phase_lag_deg < 180.0
     with pytest.raises(ParameterError, match="`periods` must be a whole number >= 2"):
         ej.sine_experiment(k_bar=k, frequencies=(1.0,), periods=1)
 

@@ -21,8 +21,10 @@ preset's period):
   measured) (:func:`stiffness_experiment`).
 
 Where the scenarios go is read off each preset (:func:`scenario`): the
-angles the preset can hold at its ``P0`` under the heaviest load with
-unclipped pressures, so that a refitted preset keeps sensible scenarios.
+angles around its rest that the preset holds at its ``P0`` under every load,
+with both muscles pulling above their threshold, unclipped, and stiff
+enough (gravity past the horizontal softens the joint), so that a refitted
+preset keeps sensible scenarios.
 
 Angles in rad, torques in N m, pressures in bar where a name says so (Pa in
 the models), integral gains ``k_I`` in bar/(rad s) (the joint's gain on the
@@ -51,7 +53,7 @@ from ..analysis.joint_stability import JointStabilityMap, ki_max_closed_form, ki
 from ..analysis.metrics import RunSegments, segment_metrics
 from ..control.base import Controller, check_holding
 from ..control.integral import IntegralController
-from ..control.reference import CallableReference, StepSequence
+from ..control.reference import CallableReference, Step, StepSequence
 from ..errors import ParameterError
 from ..layout import Layout
 from ..models.joint_plant import JointPlant
@@ -76,6 +78,7 @@ __all__ = [
     "holdable_range",
     "scenario",
     "p0_levels",
+    "stiffness_level_fits",
     "HoldCommand",
     "run_joint",
     "GainTuning",
@@ -86,6 +89,7 @@ __all__ = [
     "JointSineRun",
     "harmonic",
     "sine_experiment",
+    "unwrap_lags",
     "JointPerturbation",
     "perturbation_experiment",
     "StiffnessRow",
@@ -122,7 +126,10 @@ OVERSHOOT_LIMIT_PCT = 2.0
 GAIN_MARGIN = 1.5
 """The tuned gain, multiplied by this, must still give acceptable steps (the single-muscle twin's rule)."""
 HOLD_SHARE = 0.9
-"""Share of the pressure room (``min(P0, P_max - P0)``) that bounds the holdable angles."""
+"""Share of the pressure room (``min(P0 - P_th, P_max - P0)``: both muscles pulling, unclipped) that bounds the
+holdable angles."""
+HOLD_STIFFNESS_SHARE = 0.5
+"""The holdable angles keep at least this share of the stiffness at the rest (at the pressures that hold them)."""
 STOP_MARGIN_RAD = 0.05
 """Distance kept from either end of the range of motion, rad."""
 STEP_SHARE = 0.8
@@ -209,8 +216,9 @@ class JointScenario:
     Attributes
     ----------
     holdable : (float, float)
-        The angles held at ``P0`` under the heaviest load with both pressures inside
-        ``HOLD_SHARE`` of their room, within the range of motion less ``STOP_MARGIN_RAD``.
+        The angles every load holds at ``P0`` (:func:`holdable_range`): both muscles pulling within
+        ``HOLD_SHARE`` of their room, at least ``HOLD_STIFFNESS_SHARE`` of the rest's stiffness,
+        within the range of motion less ``STOP_MARGIN_RAD``.
     centre : float
         Its middle: the sinusoid's offset, the perturbed angle.
     steps : tuple of (float, float)
@@ -224,50 +232,141 @@ class JointScenario:
     sine_amplitude: float
 
 
-def holdable_range(plant: JointPlant) -> tuple[float, float]:
-    """The angles (rad) ``plant`` holds at its ``P0`` with ``|dP|`` at most ``HOLD_SHARE min(P0, P_max - P0)``.
+def _room(plant: JointPlant, p0: float) -> float:
+    """``HOLD_SHARE min(P0 - P_th, P_max - P0, span)``, Pa: the ``|dP|`` that keeps both muscles pulling, unclipped."""
+    room = HOLD_SHARE * min(p0 - plant.joint.pressure_threshold, plant.p_max - p0, plant.dp_span)
+    if room <= 0.0:
+        raise ParameterError(f"`plant` holds nothing at P0 = {p0 / BAR:g} bar: P0 must lie strictly inside "
+                             f"({plant.joint.pressure_threshold / BAR:g}, {plant.p_max / BAR:g}) bar (above the "
+                             f"muscles' threshold, below full scale)")
+    return room
 
-    The static equilibria at the two extreme differences, inside the range
-    of motion less :data:`STOP_MARGIN_RAD` at each end.
+
+def _holding_dp(joint, theta: np.ndarray, p0: float, room: float) -> np.ndarray:
+    """The ``dP`` (Pa) with ``tau(theta, P0 + dP, P0 - dP) = 0`` at each angle (rad); nan where ``|dP| > room``.
+
+    Bisection on the whole grid at once (the torque grows with ``dP``).
+    """
+    lo, hi = np.full(theta.shape, -room), np.full(theta.shape, room)
+    inside = (joint.torque(theta, p0 - room, p0 + room) <= 0.0) & (joint.torque(theta, p0 + room, p0 - room) >= 0.0)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        up = joint.torque(theta, p0 + mid, p0 - mid) < 0.0
+        lo, hi = np.where(up, mid, lo), np.where(up, hi, mid)
+    return np.where(inside, 0.5 * (lo + hi), np.nan)
+
+
+def _holding_stiffness_at(joint, theta, p0: float, room: float):
+    """``S`` (N m/rad) at ``theta`` (rad) under the pressures that hold it (nan where ``|dP| > room``)."""
+    th = np.atleast_1d(np.asarray(theta, float))
+    dp = _holding_dp(joint, th, p0, room)
+    return joint.stiffness(th, p0 + dp, p0 - dp)
+
+
+def holdable_range(plant: JointPlant) -> tuple[float, float]:
+    """The angles (rad) ``plant`` holds at its ``P0``: the interval around its rest ``theta_eq(P0, P0)`` where
+
+    * the holding difference stays within the room: ``|dP| <= HOLD_SHARE min(P0 - P_th, P_max - P0)`` (both
+      muscles above their threshold ``P_th``, neither clipped);
+    * the stiffness at the holding pressures stays at least :data:`HOLD_STIFFNESS_SHARE` of the rest's (past
+      it gravity, which turns destabilising beyond the horizontal, takes over: the integral loop's bound on
+      ``k_I`` is proportional to ``S`` and vanishes with it);
+    * the range of motion less :data:`STOP_MARGIN_RAD` at each end.
 
     References
     ----------
-    Tondu 2014, Section 4 (co-contraction: ``P1 = P0 + dP``, ``P2 = P0 - dP``).
+    Tondu 2014, Section 4 (co-contraction: ``P1 = P0 + dP``, ``P2 = P0 - dP``); Section 2.3 (the bound, Eq. (17)).
     """
     p0 = float(plant.p0_at(0.0))
-    room = HOLD_SHARE * min(p0, plant.p_max - p0, plant.dp_span)
-    if room <= 0.0:
-        raise ParameterError(f"`plant` holds nothing at P0 = {p0 / BAR:g} bar: P0 must lie strictly inside "
-                             f"(0, {plant.p_max / BAR:g}) bar")
-    j = plant.joint
-    lo, hi = sorted((j.equilibrium(p0 - room, p0 + room), j.equilibrium(p0 + room, p0 - room)))
+    room, j = _room(plant, p0), plant.joint
     r_lo, r_hi = j.theta_range
-    lo, hi = max(lo, r_lo + STOP_MARGIN_RAD), min(hi, r_hi - STOP_MARGIN_RAD)
-    if not lo < hi:
-        raise ParameterError(f"`plant` holds no angle at P0 = {p0 / BAR:g} bar inside its range of motion "
-                             f"({r_lo:g}, {r_hi:g}) rad")
+    grid = np.linspace(r_lo + STOP_MARGIN_RAD, r_hi - STOP_MARGIN_RAD, 401)
+    rest = j.equilibrium(p0, p0)
+    floor = HOLD_STIFFNESS_SHARE * float(j.stiffness(rest, p0, p0))
+    ok = _holding_stiffness_at(j, grid, p0, room) >= floor  # nan (out of room) compares False
+    i = int(np.argmin(np.abs(grid - rest)))
+    if not (ok[i] and grid[0] <= rest <= grid[-1] and floor > 0.0):
+        raise ParameterError(f"`plant` holds no angle at P0 = {p0 / BAR:g} bar: its rest {rest:.4g} rad lies "
+                             f"outside the range of motion ({r_lo:g}, {r_hi:g}) rad less {STOP_MARGIN_RAD:g} rad, "
+                             f"or is not stable there")
+    a, b = i, i
+    while a > 0 and ok[a - 1]:
+        a -= 1
+    while b < grid.size - 1 and ok[b + 1]:
+        b += 1
+    lo = grid[a] if a == 0 else _range_end(j, p0, room, floor, grid[a - 1], grid[a])
+    hi = grid[b] if b == grid.size - 1 else _range_end(j, p0, room, floor, grid[b + 1], grid[b])
     return float(lo), float(hi)
 
 
-def scenario(preset=DEFAULT_PRESET, loads=JOINT_LOADS) -> JointScenario:
-    """The scenario levels of ``preset`` (name or :class:`JointPreset`) at its ``P0``, for loads up to ``max(loads)``.
+def _range_end(joint, p0: float, room: float, floor: float, out: float, inside: float) -> float:
+    """Where the holdable interval ends between ``out`` (not holdable) and ``inside`` (holdable), rad."""
+    from scipy.optimize import brentq
 
-    Each step of :data:`STEP_SIZES_RAD` is centred on the holdable range's
-    middle, narrowed to :data:`STEP_SHARE` of that range where it is wider;
-    the sinusoid's amplitude is :data:`SINE_AMPLITUDE_RAD`, at most
-    :data:`SINE_SHARE` of the half-range.
+    if np.isfinite(_holding_dp(joint, np.array([out]), p0, room)[0]):  # the stiffness runs out
+        return brentq(lambda th: float(_holding_stiffness_at(joint, th, p0, room)[0]) - floor, out, inside,
+                      xtol=1e-12)
+    dp = room if out > inside else -room  # the room runs out: the equilibrium at the extreme difference
+    return brentq(lambda th: float(joint.torque(th, p0 + dp, p0 - dp)), out, inside, xtol=1e-12)
+
+
+def scenario(preset=DEFAULT_PRESET, loads=JOINT_LOADS) -> JointScenario:
+    """The scenario levels of ``preset`` (name or :class:`JointPreset`) at its ``P0``, for every load of ``loads`` (kg).
+
+    The holdable range is the angles every load holds (the intersection of
+    their :func:`holdable_range`); each step of :data:`STEP_SIZES_RAD` is
+    centred on its middle, narrowed to :data:`STEP_SHARE` of that range where
+    it is wider; the sinusoid's amplitude is :data:`SINE_AMPLITUDE_RAD`, at
+    most :data:`SINE_SHARE` of the half-range.
     """
-    heaviest = max((validate_nonnegative("loads[i]", m, "kg") for m in loads), default=0.0)
-    lo, hi = holdable_range(joint_twin(None, heaviest, preset=preset))
+    masses = [validate_nonnegative("loads[i]", m, "kg") for m in loads] or [0.0]
+    ranges = [holdable_range(joint_twin(None, m, preset=preset)) for m in masses]
+    lo, hi = max(r[0] for r in ranges), min(r[1] for r in ranges)
+    if not lo < hi:
+        raise ParameterError(f"`loads` = {tuple(loads)!r} kg share no holdable angle on this preset: their ranges "
+                             f"are {ranges!r} rad")
     c, width = 0.5 * (lo + hi), hi - lo
     steps = tuple((c - 0.5 * d, c + 0.5 * d) for d in (min(s, STEP_SHARE * width) for s in STEP_SIZES_RAD))
     return JointScenario((lo, hi), c, steps, min(SINE_AMPLITUDE_RAD, SINE_SHARE * 0.5 * width))
 
 
-def p0_levels(preset=DEFAULT_PRESET) -> tuple[float, ...]:
-    """The stiffness experiment's ``P0`` levels, bar: :data:`P0_FRACTIONS` of the preset's ``max_bar``."""
-    full = joint_preset(preset).p_max_bar
-    return tuple(f * full for f in P0_FRACTIONS)
+def p0_levels(preset=DEFAULT_PRESET, fractions=P0_FRACTIONS) -> tuple[float, ...]:
+    """The stiffness experiment's ``P0`` levels, bar: the ``fractions`` of the preset's ``max_bar`` that fit it.
+
+    A level fits (:func:`stiffness_level_fits`) where the rest at equal
+    pressures is held, the open-loop ramp keeps the link inside the range of
+    motion and the closed loop holds the ramp's torque with unclipped
+    pressures.
+    """
+    spec = joint_preset(preset)
+    return tuple(f * spec.p_max_bar for f in fractions if stiffness_level_fits(f * spec.p_max_bar, preset=spec))
+
+
+def stiffness_level_fits(p0_bar: float, *, preset=DEFAULT_PRESET) -> bool:
+    """Whether the stiffness ramp at ``P0`` (bar) stays sensible on ``preset`` (no load).
+
+    The rest ``theta_eq(P0, P0)`` lies in its own :func:`holdable_range`
+    (``P0`` above the threshold, stable, inside the range of motion less
+    :data:`STOP_MARGIN_RAD`); the open-loop deflection under the ramp's top
+    torque, at most ``tau_max / S`` (rad), keeps it there; the closed loop
+    holds the rest against ``tau_max`` (N m) with ``|dP| = tau_max / B``
+    within the room (``B = d tau / d(dP)``, N m/Pa).
+
+    References
+    ----------
+    Tondu 2014, Section 4; Eq. (6) (the friction torque scaled by the pressures).
+    """
+    plant = joint_twin(p0_bar, 0.0, preset=preset)
+    p0, j = float(plant.p0_at(0.0)), plant.joint
+    try:
+        holdable_range(plant)
+    except ParameterError:
+        return False
+    theta, s_form, _, tau_max = _ramp_plan(plant, None)
+    x1, x2 = j.contractions(theta)
+    b = j.pulley_radius * float(j.pressure_gain(x1, p0) + j.pressure_gain(x2, p0))
+    top = j.theta_range[1] - STOP_MARGIN_RAD
+    return bool(theta + tau_max / s_form <= top and b > 0.0 and tau_max / b <= _room(plant, p0))
 
 
 _p0_levels = p0_levels
@@ -327,8 +426,12 @@ def run_joint(plant: JointPlant, controller, reference, t_end: float, *, torque=
               dt: float = 1e-3) -> SimulationResult:
     """One run of the joint (``t_end``, ``dt`` in s; ``torque``: t -> N m on the link, or None).
 
-    Warnings are not raised: callers read divergence and event storms from the result.
+    A number as ``reference`` is an angle (rad) held from the start: the run starts at rest there (the
+    engine would read a bare number as a step from 0 rad at t = 0 and start at 0). Warnings are not
+    raised: callers read divergence and event storms from the result.
     """
+    if isinstance(reference, (int, float, np.floating, np.integer)) and not isinstance(reference, bool):
+        reference = Step(float(reference), 0.0, float(reference))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SimulationWarning)
         return simulate(plant, controller, reference, t_end=t_end, dt=dt, external_force=torque)
@@ -491,7 +594,9 @@ class JointSineRun:
     gain : float
         Amplitude of ``theta`` over that of ``theta_d`` at ``f`` (least squares over the analysed periods).
     phase_lag_deg : float
-        How far ``theta`` lags ``theta_d`` at ``f``, degrees, in [-90, 270) (positive: behind).
+        How far ``theta`` lags ``theta_d`` at ``f``, degrees (positive: behind), unwrapped along the
+        frequencies as on a Bode plot (:func:`unwrap_lags`): the lowest in [-90, 270), each next one on
+        the branch nearest the lag below it (the loop's lag grows past 270 deg near the link's resonance).
     preset : str
     """
 
@@ -557,7 +662,26 @@ def sine_experiment(*, k_bar: float, preset=DEFAULT_PRESET, frequencies=SINE_FRE
             plant = joint_twin(p0_bar, load, preset=spec)
             res = run_joint(plant, joint_controller(plant, k_bar), ref, t_hold + periods * T)
             runs.append(_sine_run(res, f, load, k_bar, offset, amplitude, t_hold, spec.name))
-    return tuple(runs)
+    return unwrap_lags(runs)
+
+
+def unwrap_lags(runs) -> tuple[JointSineRun, ...]:
+    """``runs`` with each load's phase lags (deg) unwrapped along its frequencies (Hz), in the runs' order.
+
+    A least-squares phase is known modulo 360 deg: per load, in ascending
+    frequency, each lag is moved by whole turns to the branch nearest the
+    lag at the next lower frequency (the lowest stays in [-90, 270)).
+    """
+    out = list(runs)
+    for load in dict.fromkeys(r.load_kg for r in out):
+        prev = None
+        for i in sorted((i for i, r in enumerate(out) if r.load_kg == load), key=lambda i: out[i].frequency_hz):
+            lag = out[i].phase_lag_deg
+            if prev is not None:
+                lag = prev + (lag - prev + 180.0) % 360.0 - 180.0
+            out[i] = dataclasses.replace(out[i], phase_lag_deg=float(lag))
+            prev = lag
+    return tuple(out)
 
 
 def _sine_run(res, f, load, k_bar, offset, amplitude, t_hold, name) -> JointSineRun:
@@ -687,8 +811,8 @@ class StiffnessRow:
         open-loop joint does not move below it (the ramp goes this far
         beyond it by ``torque_span``).
     closed_form_Nm_per_rad : float
-        ``S`` at ``theta_rad``, ``P1 = P2 = P0`` (:meth:`AntagonisticJoint.stiffness`; ``2 K2 P0 + G``
-        where that angle is 0 and gravity's zero too), N m/rad.
+        ``S`` at ``theta_rad``, ``P1 = P2 = P0`` (:meth:`AntagonisticJoint.stiffness`;
+        ``2 K2 (P0 - P_th) + G cos(theta_s - theta_g)`` where that angle is the symmetric one), N m/rad.
     open_loop_Nm_per_rad : float
         ``1 / (d theta / d tau)`` fitted on the open-loop run (constant
         pressures ``P0``) while the link slides, N m/rad.
@@ -740,6 +864,18 @@ def friction_torque(plant: JointPlant, p1: float, p2: float) -> float:
     return plant.joint.pulley_radius * float(law.static_limit(u1) + law.static_limit(u2))
 
 
+def _ramp_plan(plant: JointPlant, torque_span: float | None) -> tuple[float, float, float, float]:
+    """``(theta, S, tau_f, tau_max)`` of the ramp at the plant's ``P0``: the rest at equal pressures (rad),
+    the closed-form stiffness there (N m/rad), the friction torque and the ramp's top (N m)."""
+    p0 = float(plant.p0_at(0.0))
+    theta = plant.joint.equilibrium(p0, p0)
+    s_form = float(plant.joint.stiffness(theta, p0, p0))
+    tau_f = friction_torque(plant, p0, p0)
+    span = STIFFNESS_DEFLECTION_RAD * s_form if torque_span is None else validate_positive(
+        "torque_span", torque_span, "N m")
+    return float(theta), s_form, tau_f, tau_f + span
+
+
 def _ramp(t0: float, ramp: float, tau_max: float):
     def torque(t):
         return tau_max * np.clip((np.asarray(t, float) - t0) / ramp, 0.0, 1.0)
@@ -759,13 +895,8 @@ def stiffness_row(p0_bar: float, *, k_bar: float, preset=DEFAULT_PRESET, torque_
     """One ``P0`` (bar) of :func:`stiffness_experiment` (``torque_span`` N m, ``ramp_s``, ``hold_s`` s)."""
     spec = joint_preset(preset)
     plant = joint_twin(p0_bar, 0.0, preset=spec, friction=friction)
-    p0 = float(plant.p0_at(0.0))
-    theta = plant.joint.equilibrium(p0, p0)
-    s_form = float(plant.joint.stiffness(theta, p0, p0))
-    tau_f = friction_torque(plant, p0, p0)
-    span = STIFFNESS_DEFLECTION_RAD * s_form if torque_span is None else validate_positive(
-        "torque_span", torque_span, "N m")
-    tau_max = tau_f + span
+    theta, s_form, tau_f, tau_max = _ramp_plan(plant, torque_span)
+    span = tau_max - tau_f
     t0 = 1.0
     t_end = t0 + ramp_s + hold_s
     fn = _ramp(t0, validate_positive("ramp_s", ramp_s, "s"), tau_max)
@@ -825,6 +956,10 @@ class JointStabilityRun:
         sampled at the controller's period.
     closed_form_bar, linear_bar : float
         The two bounds at the nominal point, bar/(rad s).
+    pulling : ndarray of bool or None
+        Per cell of the map (``P0`` by load): True where both holding pressures lie above the
+        muscles' threshold (a double-effect joint there); False where one muscle is slack or the
+        angle cannot be held.
     """
 
     preset: str
@@ -834,6 +969,7 @@ class JointStabilityRun:
     map: JointStabilityMap
     closed_form_bar: float
     linear_bar: float
+    pulling: np.ndarray | None = None
 
     @property
     def margin_linear(self) -> float:
@@ -864,4 +1000,15 @@ def stability_experiment(*, k_bar: float, preset=DEFAULT_PRESET, p0_values_bar=N
     m = stability_map(plant, np.asarray(p0s, float) * BAR, loads, theta, controller=ctl)
     closed = ki_max_closed_form(plant, theta) / BAR
     linear = ki_max_linear(plant, theta, controller=ctl) / BAR
-    return JointStabilityRun(spec.name, float(k_bar), theta, spec.p0 / BAR, m, closed, linear)
+    pulling = np.array([[_both_pull(joint_twin(p, load, preset=spec), theta) for load in loads] for p in p0s])
+    return JointStabilityRun(spec.name, float(k_bar), theta, spec.p0 / BAR, m, closed, linear, pulling)
+
+
+def _both_pull(plant: JointPlant, theta: float) -> bool:
+    """Whether both pressures that hold ``theta`` (rad) lie above the threshold and below full scale."""
+    try:
+        _, u = plant.equilibrium_start(theta)
+    except ParameterError:
+        return False
+    p_th = plant.joint.pressure_threshold
+    return all(p_th < p < plant.p_max for p in plant.pressures(u))

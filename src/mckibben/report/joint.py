@@ -213,6 +213,10 @@ def plot_joint_stability_map(stab, path) -> Path:
                              cmap="viridis", shading="flat")
         cbar = fig.colorbar(mesh, ax=ax)
         cbar.set_label("largest stable k_I (bar/(rad s))")
+        slack = _slack_cells(stab)
+        if slack.any():
+            pi, li = np.nonzero(slack)
+            ax.plot(p0[pi], np.asarray(loads, float)[li], "rx", ms=7, label="one muscle slack")
         ax.plot([stab.p0_bar], [0.0], "w*", ms=11, mec="k", label=f"in use: k_I = {stab.k_bar:.2f}")
         ax.set_xlabel("P0 (bar)")
         ax.set_ylabel("load (kg)")
@@ -220,7 +224,20 @@ def plot_joint_stability_map(stab, path) -> Path:
         _title(ax, f"{stab.preset} at theta = {stab.theta_rad:.3f} rad:\n{label}")
     rows = m.rows()
     cols = {key: [np.nan if r[key] is None else r[key] for r in rows] for key in rows[0]}
+    if stab.pulling is not None:  # the rows run over P0, then the loads: the map's C order
+        cols["both_pulling"] = [str(bool(v)) for v in np.asarray(stab.pulling, bool).ravel()]
     return _save_with_data(fig, cols, path)
+
+
+def _pulling(stab) -> np.ndarray:
+    """Cells of the map where both muscles pull (all of them when the run does not say)."""
+    shape = stab.map.linear.shape
+    return np.ones(shape, bool) if stab.pulling is None else np.asarray(stab.pulling, bool)
+
+
+def _slack_cells(stab) -> np.ndarray:
+    """Cells of the map held (finite linear bound) with one muscle below its threshold."""
+    return np.isfinite(stab.map.linear) & ~_pulling(stab)
 
 
 def _edges(centres) -> np.ndarray:
@@ -375,8 +392,11 @@ def _intro_lines(data: dict) -> list[str]:
         f"{', '.join(ej.STEP_PRESETS)} too. Sampled single integral action on the pressure difference, "
         f"dP = k_I int (theta_d - theta) dt, P1 = P0 + dP, P2 = P0 - dP (clipped to [0, {spec.p_max_bar:g}] bar), "
         "at the preset's period, no lag of its own (the pressure model is the lag), at the preset's P0 unless "
-        "said. Where the scenarios go is read off each preset: the middle of the angles it holds at its P0 under "
-        f"the heaviest load with |dP| within {ej.HOLD_SHARE * 100:g} % of the pressure room.",
+        "said. Where the scenarios go is read off each preset: the middle of the angles around its rest that it "
+        f"holds at its P0 under every load with both muscles pulling above their threshold, |dP| within "
+        f"{ej.HOLD_SHARE * 100:g} % of the pressure room (min(P0 - P_th, P_max - P0)), and at least "
+        f"{ej.HOLD_STIFFNESS_SHARE * 100:g} % of the rest's stiffness left (gravity beyond the horizontal softens "
+        "the joint, and the integral loop's bound on k_I falls with the stiffness).",
         "",
         "The gains, used in every run below:",
         "",
@@ -421,7 +441,8 @@ def _sine_lines(runs) -> list[str]:
         "![joint sinusoids](joint_sines.png)",
         "",
         f"theta_d = {runs[0].offset_rad:.3f} + {runs[0].amplitude_rad:.3f} sin(2 pi f t) rad after a 1 s hold, "
-        "three periods, analysed after the first. Gain and lag of theta at f by least squares. "
+        "three periods, analysed after the first. Gain and lag of theta at f by least squares, the lag unwrapped "
+        "along the frequencies as on a Bode plot. "
         "Data: `joint_sines.csv`, table `joint_sines_table.csv`.",
         "",
         "| f (Hz) | load (kg) | max abs error (rad) | rms error (rad) | gain | phase lag (deg) |",
@@ -443,6 +464,9 @@ def _sine_lines(runs) -> list[str]:
 def _perturbation_lines(p) -> list[str]:
     swing = (" The peak while held exceeds the static deflection: the lightly damped link swings past it before "
              "the integral action takes it back." if p.peak_held_rad > abs(p.open_loop_deflection_rad) else "")
+    if p.peak_after_release_rad > p.peak_held_rad:
+        swing += (" The peak after the release is the larger: the pressure difference the integral built against "
+                  "the hand then acts alone, a torque step of the same size the other way, until it unwinds.")
     return [
         "### A torque caught and released",
         "",
@@ -454,7 +478,7 @@ def _perturbation_lines(p) -> list[str]:
         f"pressures). With control the peak deviation is {p.peak_held_rad:.3f} rad "
         f"while held and {p.peak_after_release_rad:.3f} rad after the release. Back within "
         f"{ej.RECOVERY_BAND_RAD * 1e3:g} mrad: {_f(p.recovery_held_s, 2)} s after the catch (`-`: not before the "
-        f"release), {_f(p.recovery_release_s, 2)} s after the release. Stable: {'yes' if p.stable else 'no'}. "
+        f"release), {_f(p.recovery_release_s, 2)} s after the release. Stable: {'yes' if p.stable else 'no'}."
         f"{swing} Data: `joint_perturbation.csv`, table `joint_perturbation_table.csv`.",
         "",
     ]
@@ -470,7 +494,9 @@ def _stiffness_lines(rows) -> list[str]:
         f"over {rows[0].ramp_s:g} s, to the sleeves' static friction torque plus S times "
         f"{ej.STIFFNESS_DEFLECTION_RAD:g} rad, then held 10 s). Open loop (both muscles held at P0) the stiffness "
         "is the inverse slope of theta against the torque while the link slides; the closed form is "
-        "S = -d tau / d theta at that rest (2 K2 P0 + G cos(theta_g) where the rest is theta = 0). Closed loop "
+        "S = -d tau / d theta at that rest (2 K2 (P0 - P_th) + G cos(theta_s - theta_g) where the rest is the "
+        "symmetric angle theta_s). The P0 levels are those where the rest, the open-loop deflection and the "
+        "closed loop's holding pressures all stay inside the range with unclipped pressures. Closed loop "
         "the integral action's steady stiffness is infinite in theory; we report the apparent stiffness at the "
         "end of the ramp (torque over deviation) and what is left after the hold. Data: `joint_stiffness.csv`, "
         "table `joint_stiffness_table.csv`.",
@@ -496,8 +522,13 @@ def _stability_lines(stab) -> list[str]:
     lo, hi = (float(np.nanmin(m.linear)) / BAR, float(np.nanmax(m.linear)) / BAR) if held.any() else (0.0, 0.0)
     gap = np.nanmax(np.abs(m.linear / m.closed_form - 1.0)) if held.any() else 0.0
     sampling = f"sampled at {m.period * 1e3:g} ms" if m.period else "continuous"
-    trend = (f"The bound {_trend(m.linear, 0)} with P0 (the stiffness 2 K2 P0 grows with it) and "
-             f"{_trend(m.linear, 1)} with the load.")
+    pulled = np.where(_pulling(stab), m.linear, np.nan)
+    trend = (f"Where both muscles pull, the bound {_trend(pulled, 0)} with P0 (the stiffness, "
+             f"2 K2 (P0 - P_th) plus gravity's, grows with it); with the load it {_load_trends(pulled, m.p0 / BAR)}.")
+    slack = _slack_cells(stab)
+    if slack.any():
+        trend += (f" In {int(slack.sum())} cell(s) (marked x) one muscle is held below its threshold: slack, the "
+                  "joint is single-effect there and its bound is not comparable.")
     blank = "" if held.all() else (" Blank cells: the angle cannot be held there with both pressures unclipped "
                                    "(no linearisation of a saturated muscle).")
     return [
@@ -518,6 +549,17 @@ def _stability_lines(stab) -> list[str]:
         f"bar/(rad s), a margin of {stab.margin_linear:.2f}x ({stab.margin_closed_form:.2f}x on the closed form).",
         "",
     ]
+
+
+def _load_trends(values, p0_bar) -> str:
+    """How each row of ``values`` (one per ``P0``, bar) goes along the loads, grouped: "rises at P0 = ... bar"."""
+    groups: dict[str, list[str]] = {}
+    for row, p0 in zip(np.asarray(values, float), p0_bar):
+        if np.isfinite(row).sum() >= 2:
+            groups.setdefault(_trend(row[np.isfinite(row)], 0), []).append(f"{p0:g}")
+    if not groups:
+        return "cannot be followed (fewer than two held loads at every P0)"
+    return ", ".join(f"{how} at P0 = {', '.join(p)} bar" for how, p in groups.items())
 
 
 def _trend(values, axis: int) -> str:
