@@ -219,6 +219,20 @@ def test_harmonic_finds_a_known_amplitude_and_phase():
     assert amp == pytest.approx(0.7, rel=1e-9) and ph == pytest.approx(-0.4, abs=1e-9)
 
 
+def _fake_sine(f, load, lag):
+    return ej.JointSineRun(f, load, 1.0, 0.0, 0.1, 1.0, None, np.zeros(1), np.zeros(1), 0.0, 0.0, 1.0, lag)
+
+
+def test_lags_are_unwrapped_along_the_frequencies_per_load():
+    raw = [_fake_sine(1.0, 0.0, -70.0), _fake_sine(0.1, 0.0, 30.0), _fake_sine(0.5, 0.0, 125.0),
+           _fake_sine(0.1, 1.0, 200.0), _fake_sine(1.0, 1.0, 10.0)]
+    out = ej.unwrap_lags(raw)
+    assert [(r.frequency_hz, r.load_kg) for r in out] == [(r.frequency_hz, r.load_kg) for r in raw]  # same order
+    # 1 Hz after 0.5 Hz at 125 deg: -70 and 290 are the same phase, 290 is within half a turn of 125;
+    # the other load on its own: 10 deg is 190 below 200, so it goes a turn up to 370
+    assert [r.phase_lag_deg for r in out] == pytest.approx([290.0, 30.0, 125.0, 200.0, 370.0])
+
+
 def test_sinusoids_lose_gain_and_gain_lag_with_frequency():
     k = ej.preset_gain().k_bar
     runs = ej.sine_experiment(k_bar=k, frequencies=(0.1, 0.5, 1.0), periods=2)

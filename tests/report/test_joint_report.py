@@ -110,6 +110,26 @@ def test_the_map_holds_the_closed_form_bound_of_each_point_and_rises_with_p0(sec
     assert float(nominal["p0_bar"]) == pytest.approx(plant.p0 / 1e5)
 
 
+def test_the_map_says_where_a_muscle_is_slack(section):
+    out, lines, _, _ = section
+    text = "\n".join(lines)
+    (nominal,) = _table(out / "joint_stability_map_table.csv")
+    theta = float(nominal["theta_rad"])
+    cells = _table(out / "joint_stability_map.csv")
+    slack = 0
+    for cell in cells:
+        p = ej.joint_twin(float(cell["p0_bar"]), float(cell["load_kg"]))
+        try:
+            _, u = p.equilibrium_start(theta)
+            pressures = p.pressures(u)
+        except ParameterError:
+            pressures = (0.0, 0.0)
+        both = all(p.joint.pressure_threshold < x < p.p_max for x in pressures)
+        assert cell["both_pulling"] == str(both)
+        slack += (not both) and not math.isnan(float(cell["ki_max_linear_bar_per_rad_s"]))
+    assert (f"In {slack} cell(s) (marked x) one muscle is held below its threshold" in text) == (slack > 0)
+
+
 def test_the_gain_in_use_lies_below_both_bounds_and_the_text_says_by_how_much(section):
     out, lines, _, _ = section
     text = "\n".join(lines)
