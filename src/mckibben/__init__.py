@@ -20,6 +20,8 @@ _LAZY = {
     "CoulombFriction": ".models", "Load": ".models", "MusclePlant": ".models", "NoDamping": ".models",
     "PhenomenologicalMuscle": ".models", "TextileFriction": ".models", "TonduLopezMuscle": ".models",
     "TwinPlant": ".models", "ViscousDamping": ".models", "load_preset": ".models",
+    "AntagonisticJoint": ".models", "JointPlant": ".models", "load_joint_preset": ".models",
+    "load_joint_file": ".models", "CoContraction": ".control",
     "SimulationResult": ".sim", "SimulationWarning": ".sim", "simulate": ".sim", "simulate_batch": ".sim",
 }
 """Public names imported on first use, each as ``from WHERE import NAME`` (``"."``: a subpackage), so that
@@ -47,6 +49,11 @@ __all__ = [
     "TonduLopezMuscle",
     "TwinPlant",
     "load_preset",
+    "AntagonisticJoint",
+    "JointPlant",
+    "load_joint_preset",
+    "load_joint_file",
+    "CoContraction",
     "Step",
     "StepSequence",
     "Sinusoid",

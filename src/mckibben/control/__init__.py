@@ -16,6 +16,7 @@ _LAZY = {
     "Step": ".reference", "StepSequence": ".reference", "Sinusoid": ".reference",
     "ArrayReference": ".reference", "CallableReference": ".reference", "as_reference": ".reference",
     "parse_reference": ".reference",
+    "cocontraction": ".", "CoContraction": ".cocontraction",
 }
 """Public names imported on first use, as ``from WHERE import NAME``."""
 

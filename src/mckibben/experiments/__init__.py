@@ -8,6 +8,7 @@ from .._lazy import lazy_attributes
 
 _LAZY = {
     "fig1": ".", "identification": ".", "section3": ".", "stability": ".", "sweep": ".", "twin": ".",
+    "joint": ".", "joint_data": ".",
     "SECTION22": ".fig1", "Curve": ".fig1", "Figure1Panel": ".fig1", "fig1a": ".fig1", "fig1b": ".fig1",
     "fig1c": ".fig1", "fig1d": ".fig1", "figure1": ".fig1",
     "BoundRow": ".stability", "Section23Numbers": ".stability", "StabilityMap": ".stability",
@@ -30,6 +31,8 @@ __all__ = [
     "section3",
     "sweep",
     "identification",
+    "joint",
+    "joint_data",
     "BoundRow",
     "Section23Numbers",
     "StabilityMap",

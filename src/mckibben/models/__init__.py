@@ -1,6 +1,11 @@
-"""Physical models: muscle, damping laws, rig mechanics, the assembled plant."""
+"""Physical models: muscle, damping laws, rig mechanics, the assembled plants (the muscle, its rig twin, the
+antagonistic joint)."""
 
+from . import joint, joint_plant, joint_presets
 from .friction import CoulombFriction, LuGreFriction, NoDamping, TextileFriction, ViscousDamping
+from .joint import AntagonisticJoint
+from .joint_plant import JointPlant
+from .joint_presets import JOINT_PRESET_NAMES, JointPreset, load_joint_file, load_joint_preset
 from .mechanics import STANDARD_GRAVITY, Load
 from .muscle import PhenomenologicalMuscle
 from .mckibben import BAR, MAGIC_ANGLE_DEG, ChouHannafordMuscle, TonduLopezMuscle
@@ -35,4 +40,13 @@ __all__ = [
     "PRESET_NAMES",
     "load_preset",
     "load_file",
+    "AntagonisticJoint",
+    "JointPlant",
+    "JointPreset",
+    "JOINT_PRESET_NAMES",
+    "load_joint_preset",
+    "load_joint_file",
+    "joint",
+    "joint_plant",
+    "joint_presets",
 ]
