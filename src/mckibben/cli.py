@@ -375,8 +375,8 @@ def _add_rig_parser(sub) -> None:
 
 
 _MUSCLE_PRESETS = ("rayon", "plastic", "metal")
-_SERVED_JOINTS = ("laas-elbow",)
-"""Joints the simulated rig serves (built in code by rig.simulated.joint_plant)."""
+_SERVED_JOINTS = _JOINT_PRESETS
+"""Joints the simulated rig serves: every shipped preset (rig.simulated.joint_plant loads it)."""
 
 
 def _transport_flags(p: argparse.ArgumentParser, *, port_help: str) -> None:
@@ -393,9 +393,9 @@ def _joint_rig_flags(p: argparse.ArgumentParser, *, device: bool) -> None:
     p.add_argument("--plant", choices=("twin", "joint"), default="twin",
                    help="one muscle's rig twin (default) or the antagonistic joint (two outputs, an angle)")
     p.add_argument("--preset", choices=_MUSCLE_PRESETS + _SERVED_JOINTS, default=None,
-                   help="twin: rayon (default), plastic, metal; joint: laas-elbow (default)")
+                   help="twin: rayon (default), plastic, metal; joint: laas-elbow (default), rayon-joint")
     p.add_argument("--p0", type=float, default=None, metavar="BAR",
-                   help="joint: co-contraction pressure P0, bar (2)" + ("; held by --safe-state hold-p0" if device
+                   help="joint: co-contraction pressure P0, bar (the preset's: laas-elbow 2.1)" + ("; held by --safe-state hold-p0" if device
                                                                          else ""))
     p.add_argument("--safe-state", choices=("vent", "hold-p0"), default=None,
                    help="joint: on a fault or a stop both muscles vent (default: the joint goes limp under "
@@ -1142,24 +1142,44 @@ def _rig_cmd(args) -> int:
     return _rig_client(args)
 
 
+def _rig_preset(args, joint: bool) -> None:
+    """Fill in ``--preset``: a joint's is the one ``--rig sim:NAME`` names (they must agree), else the default."""
+    from .errors import ParameterError
+
+    spec = getattr(args, "rig", None) or ""
+    if joint and spec.startswith("sim:") and spec[4:]:
+        name = spec[4:]
+        if name not in _SERVED_JOINTS:
+            raise ParameterError(f"`--rig sim:{name}` must name a joint preset ({', '.join(_SERVED_JOINTS)}) for "
+                                 f"--plant joint; got {name!r}")
+        if args.preset in _SERVED_JOINTS and args.preset != name:  # a muscle preset: refused by the caller
+            raise ParameterError(f"`--preset {args.preset}` must be the joint `--rig sim:{name}` names, or be left out")
+        args.preset = args.preset or name
+    if args.preset is None:
+        args.preset = _SERVED_JOINTS[0] if joint else "rayon"
+
+
 def _rig_values(args, *, server: bool) -> None:
     """Refuse the rig flags that do not apply to the chosen plant and transport; fill in the defaults."""
     from .errors import ParameterError
 
     joint = args.plant == "joint"
-    if args.preset is None:
-        args.preset = _SERVED_JOINTS[0] if joint else "rayon"
+    _rig_preset(args, joint)
     if (args.preset in _SERVED_JOINTS) != joint:
         kind = "joint" if args.preset in _SERVED_JOINTS else "muscle"
         raise ParameterError(f"`--preset {args.preset}` is a {kind} preset; got --plant {args.plant} "
-                             f"({'laas-elbow' if joint else 'rayon, plastic or metal'} expected)")
+                             f"({' or '.join(_SERVED_JOINTS) if joint else 'rayon, plastic or metal'} expected)")
     joint_flags = (("--p0", args.p0), ("--safe-state", args.safe_state), ("--observe", getattr(args, "observe", None)))
     if not joint:
         for flag, value in joint_flags:
             if value is not None:
                 raise ParameterError(f"`{flag}` needs --plant joint; got --plant {args.plant}")
     else:
-        args.p0 = 2.0 if args.p0 is None else args.p0
+        if args.p0 is None:  # the preset's P0, bar
+            from .models.joint_presets import load_joint_preset
+            from .models.mckibben import BAR
+
+            args.p0 = load_joint_preset(args.preset).p0 / BAR
         args.safe_state = args.safe_state or "vent"
         if hasattr(args, "observe"):
             args.observe = 1.0 if args.observe is None else args.observe
@@ -1310,7 +1330,7 @@ def _open_run_rig(args):
         if not joint:
             return open_rig(spec, load_kg=args.load_kg)
         if spec.startswith("sim:"):
-            plant = joint_plant(spec[4:] or _SERVED_JOINTS[0], p0_bar=args.p0, load_kg=args.load_kg)
+            plant = joint_plant(args.preset, p0_bar=args.p0, load_kg=args.load_kg)  # the one sim: names
             return SimulatedJointRig(plant, safe_state=args.safe_state, p0_bar=args.p0)
         regmap = parse_rig_url(spec, preset="joint")
     else:

@@ -200,7 +200,7 @@ class JointRig(_Device):
 
     p_max_bar: float = 5.0
     #: Reachable joint angles, rad.
-    angle_range_rad: tuple[float, float] = (-0.03, 1.5)
+    angle_range_rad: tuple[float, float] = (-1.5, 3.66)
     safe_state: str = "vent"
     p0_bar: float = 0.0
 
@@ -322,7 +322,8 @@ def check_joint_rig(rig: JointRig) -> None:
         else:
             raise AssertionError("read()/write() before open() must raise RigError")
     lo, hi = rig.angle_range_rad
-    assert -math.pi <= lo < hi <= math.pi, f"angle_range_rad must be an increasing pair in rad; got {(lo, hi)}"
+    assert lo < hi <= lo + 2.0 * math.pi, (
+        f"angle_range_rad must be an increasing pair in rad, at most one revolution wide; got {(lo, hi)}")
     assert 0.0 < rig.p_max_bar <= 20.0, f"p_max_bar must be in bar; got {rig.p_max_bar}"
     pm = rig.p_max_bar
     with rig:

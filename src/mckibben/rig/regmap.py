@@ -184,13 +184,15 @@ class JointRegisterMap(RegisterMap):
         device holds once its watchdog trips or the master goes (its safe
         state: 0 to vent, the raw value of P0 to hold it).
     angle_range_rad : (float, float)
-        Reachable joint angles, rad (the stops).
+        Reachable joint angles, rad (the stops), at most one revolution
+        wide; the encoder's frame, so not necessarily within [-pi, pi]
+        (the laas-elbow's reaches 3.66 rad).
     """
 
     ao2_address: int = 6
     pressure2_address: int | None = 7
     safe_address: int = 9
-    angle_range_rad: tuple[float, float] = (-0.03, 1.5)
+    angle_range_rad: tuple[float, float] = (-1.5, 3.66)
 
     outputs: ClassVar[int] = 2
 
@@ -201,9 +203,10 @@ class JointRegisterMap(RegisterMap):
                 _whole(name, getattr(self, name), 0, 65535)
         ar = self.angle_range_rad
         if (not isinstance(ar, tuple) or len(ar) != 2 or not all(map(_is_real, ar))
-                or not all(map(math.isfinite, ar)) or not -math.pi <= ar[0] < ar[1] <= math.pi):
+                or not all(map(math.isfinite, ar)) or not ar[0] < ar[1] <= ar[0] + 2.0 * math.pi):
             raise ParameterError(
-                f"`angle_range_rad` must be a pair [lo, hi] of rad with -pi <= lo < hi <= pi; got {ar!r}")
+                f"`angle_range_rad` must be a pair [lo, hi] of rad with lo < hi <= lo + 2 pi (at most one "
+                f"revolution); got {ar!r}")
 
     @property
     def counts_per_rad(self) -> float:

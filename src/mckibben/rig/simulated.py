@@ -24,6 +24,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..models.joint_plant import JOINT_PARAMS, JOINT_STATE, JointPlant
+from ..models.joint_presets import JOINT_PRESET_NAMES, load_joint_preset
 from ..models.mckibben import BAR
 from ..models.rig import TwinPlant
 from ..sim.counters import COUNTERS
@@ -34,8 +35,8 @@ from .regmap import RegisterMap
 
 __all__ = ["TwinStepper", "SimulatedRig", "JointStepper", "SimulatedJointRig", "joint_plant", "JOINT_PRESETS"]
 
-JOINT_PRESETS = ("laas-elbow",)
-"""Joint presets the simulated joint rigs know."""
+JOINT_PRESETS = JOINT_PRESET_NAMES
+"""Joint presets the simulated joint rigs serve: every shipped one."""
 _TAU_EXT = JOINT_PARAMS.index("tau_ext")
 _S_T = JOINT_STATE.index("t")
 _S_X = JOINT_STATE.index("x")
@@ -143,47 +144,47 @@ class SimulatedRig(Rig):
         self.stepper.command(pressure_bar * BAR)
 
 
-def joint_plant(preset: str = "laas-elbow", *, p0_bar: float = 2.0, load_kg: float = 0.0) -> JointPlant:
-    """The twin of a joint preset (two pneumatic chains), co-contraction ``p0_bar`` (bar), ``load_kg`` (kg).
+def joint_plant(preset: str = "laas-elbow", *, p0_bar: float | None = None, load_kg: float = 0.0) -> JointPlant:
+    """The twin of a shipped joint preset (two pneumatic chains), co-contraction ``p0_bar`` (bar), ``load_kg`` (kg).
 
-    The one place the rig layer builds its joint: the ``laas-elbow``
-    numbers of the LAAS-CNRS elbow (l0 = 0.185 m, r0 = 0.0085 m, alpha0 =
-    20 deg, k = 1.25, R = 0.015 m, eps0 = 0.15, I = 0.0036 kg m^2, a 0.5 kg
-    link with its centre at 0.12 m; viscous 0.05 N m s/rad and the stops
-    (-0.03, 1.5) rad, those of ``rig/maps/joint.toml``, are assumptions),
-    with the default pneumatic chain. To be switched to
-    ``mckibben.models.joint_presets.load_joint_preset(preset).plant(p0_bar,
-    load_kg, pressure="twin")`` together with the map's ``angle_range_rad``
-    (:class:`~mckibben.rig.server.SimJointServer` refuses a plant whose range
-    the map does not cover).
+    The one place the rig layer builds its joint: the shipped preset
+    itself, ``mckibben.models.joint_presets.load_joint_preset(preset)
+    .plant(p0_bar, load_kg, pressure="twin")``, so that what the simulated
+    rigs serve under a preset's name is that preset (its geometry, gravity,
+    stops, threshold, friction and pneumatic chain; for ``laas-elbow`` the
+    logs' own angles and recorded pressures).
+
+    Parameters
+    ----------
+    preset : str
+        One of :data:`JOINT_PRESETS`.
+    p0_bar : float or None
+        Co-contraction pressure ``P0``, bar gauge (None: the preset's).
+    load_kg : float
+        A load at the preset's load arm, kg (>= 0).
 
     References
     ----------
-    Tondu 2014, Section 4; gkharish/pneumaticarm7R (the elbow's numbers).
+    Tondu 2014, Section 4; the preset files (models/presets/joints/*.toml) cite their sources.
     """
     if preset not in JOINT_PRESETS:
         raise ParameterError(f"`preset` must be one of {', '.join(JOINT_PRESETS)} for a joint; got {preset!r}")
-    from ..models.joint import AntagonisticJoint
-    from ..models.mckibben import TonduLopezMuscle
-    from ..models.pneumatics import PneumaticChain
-
-    muscle = TonduLopezMuscle(0.185, 0.0085, 20.0, 1.25)
-    joint = AntagonisticJoint(muscle, 0.015, 0.15, 0.0036, link_mass=0.5, link_com=0.12, viscous=0.05,
-                              stops=(-0.03, 1.5), load_mass=load_kg)
-    return JointPlant(joint, p0=p0_bar * BAR, pneumatics=PneumaticChain(), name=preset)
+    return load_joint_preset(preset).plant(p0_bar=p0_bar, load_kg=load_kg, pressure="twin")
 
 
 class JointStepper:
     """Steps a :class:`~mckibben.models.joint_plant.JointPlant` under two held pressure commands (Pa).
 
-    It starts at rest at ``theta0`` (rad) with both muscles vented (a joint
-    rig before its first command: hanging under gravity at ``theta0 = 0``).
+    It starts at rest at ``theta0`` (rad) with both muscles vented: by
+    default where a joint rig is before its first command, at its vented
+    rest (:meth:`~mckibben.models.joint.AntagonisticJoint.equilibrium` at
+    0 bar: hanging at ``theta_g``, or on the stop gravity pushes it onto).
 
     Parameters
     ----------
     plant : JointPlant
-    theta0 : float
-        Start angle, rad.
+    theta0 : float or None
+        Start angle, rad (None: the vented rest).
     max_step : float
         Longest single call of the compiled piece, s.
 
@@ -192,10 +193,12 @@ class JointStepper:
     Tondu 2014, Section 4.
     """
 
-    def __init__(self, plant: JointPlant, *, theta0: float = 0.0, max_step: float = 0.01) -> None:
+    def __init__(self, plant: JointPlant, *, theta0: float | None = None, max_step: float = 0.01) -> None:
         if not isinstance(plant, JointPlant):
             raise ParameterError(f"`plant` must be a JointPlant; got {type(plant).__name__}")
         self.plant = plant
+        if theta0 is None:
+            theta0 = plant.joint.equilibrium(0.0, 0.0)
         self._kern = plant_kernels(plant)
         self.layout = plant.layouts()[1]
         self.pp = plant.pack()
