@@ -88,15 +88,35 @@ def plain_server():
     s.stop()
 
 
+def stiction_band(plant, p1, p2):
+    """How far from ``theta_eq(p1, p2)`` (rad) the sleeves' stiction can hold the joint at rest (pressures in Pa).
+
+    The static limit of the textile law per muscle is ``F_s P / p_max``
+    (Tondu 2014, Eq. (6), scaled by pressure), so the link stays put while
+    the static torque is below ``R F_s (P1 + P2) / p_max``: within that
+    torque over the stiffness at the equilibrium.
+    """
+    j = plant.joint
+    f_s = 0.0 if plant.friction is None else plant.friction.f_s
+    theta_eq = j.equilibrium(p1, p2)
+    return j.pulley_radius * f_s * (p1 + p2) / plant.p_max / float(j.stiffness(theta_eq, p1, p2))
+
+
 class JointServer(SimServer):
-    """``serve-sim --plant joint --preset laas-elbow`` in a subprocess (``safe_state``, ``p0`` in bar)."""
+    """``serve-sim --plant joint --preset PRESET`` in a subprocess (``safe_state``, ``p0`` in bar; None: the
+    preset's P0, not passed)."""
 
     MAP = "joint"
 
-    def __init__(self, *, safe_state="vent", p0=2.0, fault_injection=True, rtu_port=None):
-        self.safe_state, self.p0 = safe_state, p0
-        super().__init__(0.0, "laas-elbow", fault_injection=fault_injection, rtu_port=rtu_port,
-                         extra=("--plant", "joint", "--safe-state", safe_state, "--p0", str(p0)))
+    def __init__(self, *, safe_state="vent", p0=None, preset="laas-elbow", fault_injection=True, rtu_port=None):
+        from mckibben.models.mckibben import BAR
+        from mckibben.rig import joint_plant
+
+        self.plant = joint_plant(preset, p0_bar=p0)
+        self.safe_state = safe_state
+        self.p0 = float(self.plant.p0_at(0.0)) / BAR if p0 is None else p0
+        extra = ("--plant", "joint", "--safe-state", safe_state) + (() if p0 is None else ("--p0", str(p0)))
+        super().__init__(0.0, preset, fault_injection=fault_injection, rtu_port=rtu_port, extra=extra)
 
     def side(self):
         return ModbusJointRig(self.map, configure_watchdog=False)
