@@ -26,8 +26,9 @@ def test_muscle_rig_over_rtu_passes_check_rig(pty_pair):
 
 
 def test_joint_over_rtu_checks_runs_and_vents(pty_pair, tmp_path, capsys):
-    """check_joint_rig, then `mckibben run --plant joint --transport rtu`: the angle follows its step and
-    both outputs end vented. A cycle costs four RTU transactions (~10 ms here): the loop runs at 20 Hz."""
+    """check_joint_rig, then `mckibben run --plant joint --transport rtu`: the served laas-elbow follows its
+    step from the vented rest near 0 to 1.2 rad (above its 0.86 rad rest at P0: muscle 1 lifts) and both
+    outputs end vented. A cycle costs four RTU transactions (~10 ms here): the loop runs at 20 Hz."""
     from mckibben.cli import main
 
     srv = JointServer(rtu_port=pty_pair.a, fault_injection=False)
@@ -35,11 +36,11 @@ def test_joint_over_rtu_checks_runs_and_vents(pty_pair, tmp_path, capsys):
         srv.with_port(pty_pair.b)
         check_joint_rig(ModbusJointRig(srv.map))
         code = main(["run", "--plant", "joint", "--transport", "rtu", "--port", pty_pair.b, "--baud", "115200",
-                     "--period", "0.05", "--reference", "step:0:0.4:0.2", "--ki", "2", "--duration", "4",
+                     "--period", "0.05", "--reference", "step:0:1.2:0.2", "--ki", "2", "--duration", "4",
                      "--observe", "0", "--log", str(tmp_path), "--json", "--quiet"])
         out = json.loads(capsys.readouterr().out)
         assert code == 0 and out["stop_reason"] == "duration" and out["vented"], out
-        assert out["final_x_m"] == pytest.approx(0.4, abs=0.05)
+        assert out["final_x_rad"] == pytest.approx(1.2, abs=0.05) and out["final_p1_bar"] > out["final_p2_bar"]
         assert out["timing"]["rate_hz"] == pytest.approx(20.0, rel=0.05)
         assert srv.outputs() == (0.0, 0.0)
     finally:
