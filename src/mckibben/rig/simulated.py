@@ -165,7 +165,7 @@ def joint_plant(preset: str = "laas-elbow", *, p0_bar: float | None = None, load
 
     References
     ----------
-    Tondu 2014, Section 4; the preset files (models/presets/joints/*.toml) cite their sources.
+    Tondu 2014, Section 4; the preset files (``models/presets/joints/NAME.toml``) cite their sources.
     """
     if preset not in JOINT_PRESETS:
         raise ParameterError(f"`preset` must be one of {', '.join(JOINT_PRESETS)} for a joint; got {preset!r}")
