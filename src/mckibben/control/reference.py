@@ -282,7 +282,7 @@ def check_horizon(ref, *, t_end: float, name: str = "t_end") -> None:
         )
 
 
-def check_range(ref, values, *, x_max: float, x_min: float = 0.0) -> None:
+def check_range(ref, values, *, x_max: float, x_min: float = 0.0, unit: str = "m") -> None:
     """Refuse a reference that leaves the stroke ``[x_min, x_max]`` (m; rad on a joint) or is not finite.
 
     One check for every consumer (``simulate``, the batch engine, the rig
@@ -299,6 +299,8 @@ def check_range(ref, values, *, x_max: float, x_min: float = 0.0) -> None:
         Upper end of the reachable stroke, m (rad on a joint).
     x_min : float
         Lower end, m (0 for a muscle; the lower end of the range of motion, rad, on a joint).
+    unit : str
+        The position's unit, for the messages ("m"; "rad" on a joint).
 
     Raises
     ------
@@ -311,10 +313,10 @@ def check_range(ref, values, *, x_max: float, x_min: float = 0.0) -> None:
     """
     values = np.asarray(values, dtype=float)
     if isinstance(ref, Step):
-        validate_interval("x_d", ref.x_d, x_min, x_max, unit="m", open_lo=True, open_hi=True)
+        validate_interval("x_d", ref.x_d, x_min, x_max, unit=unit, open_lo=True, open_hi=True)
     if isinstance(ref, StepSequence):
         for i, lv in enumerate(ref.levels):
-            validate_interval(f"levels[{i}]", lv, x_min, x_max, unit="m")
+            validate_interval(f"levels[{i}]", lv, x_min, x_max, unit=unit)
     lo, hi = float(values.min()), float(values.max())
     if lo >= x_min and hi <= x_max:  # NaN fails both comparisons; an infinity the second or the first
         return
@@ -323,6 +325,6 @@ def check_range(ref, values, *, x_max: float, x_min: float = 0.0) -> None:
     if lo < x_min or hi > x_max:
         label = "[0, x_max]" if x_min == 0.0 else "[x_min, x_max]"
         raise ParameterError(
-            f"`reference` must lie within {label} = [{x_min:g}, {x_max:g}] m (rad on a joint); "
+            f"`reference` must lie within {label} = [{x_min:g}, {x_max:g}] {unit}; "
             f"got values in [{lo:g}, {hi:g}]"
         )

@@ -296,7 +296,7 @@ def _check_joint_run(rig: JointRig, controller, ref, opts: RunOptions, cc) -> No
     _check_controller(controller)
     lo, hi = rig.angle_range_rad
     t = np.linspace(0.0, opts.duration, int(min(math.ceil(opts.duration / opts.period), 1_000_000)) + 1)
-    check_range(ref, np.asarray(ref.value(t), dtype=float), x_max=hi, x_min=lo)
+    check_range(ref, np.asarray(ref.value(t), dtype=float), x_max=hi, x_min=lo, unit="rad")
 
 
 def run_joint(rig: JointRig, controller, ref, opts: RunOptions, cocontraction) -> JointRunResult:

@@ -142,7 +142,8 @@ def _grid(t_end: float, dt: float) -> tuple[np.ndarray, int]:
     return np.arange(n + 1) * dt, n
 
 
-def _sample_reference(ref, t: np.ndarray, x_max: float, x_min: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def _sample_reference(ref, t: np.ndarray, x_max: float, x_min: float = 0.0,
+                      unit: str = "m") -> tuple[np.ndarray, np.ndarray]:
     """The reference at the left and right ends of the output intervals ``t`` (s), m, checked against the stroke."""
     n = t.size - 1
     if type(ref) in _LOOKUP_REFERENCES:  # exactly elementwise (a lookup): one call on both ends
@@ -155,7 +156,7 @@ def _sample_reference(ref, t: np.ndarray, x_max: float, x_min: float = 0.0) -> t
         ra = np.asarray(ref.value(t[:-1]), dtype=float)
         rb = np.asarray(ref.value(np.nextafter(t[1:], -np.inf)), dtype=float)
         both = np.concatenate([ra, rb])
-    check_range(ref, both, x_max=x_max, x_min=x_min)
+    check_range(ref, both, x_max=x_max, x_min=x_min, unit=unit)
     return ra, rb
 
 
@@ -287,7 +288,7 @@ def simulate(
     method = validate_choice("method", method, METHODS)
     ref = as_reference(reference)
     t, n = _grid(t_end, dt)
-    ra, rb = _sample_reference(ref, t, plant.x_max, plant.x_min)
+    ra, rb = _sample_reference(ref, t, plant.x_max, plant.x_min, plant.POSITION_UNIT)
     if x0 is None:
         x0 = initial_level(ref, ra) if plant.EQUILIBRIUM_START else 0.0
     x0 = validate_interval("x0", x0, plant.x_min, plant.x_max, unit=plant.POSITION_UNIT)
