@@ -219,7 +219,9 @@ def test_in_process_run_refuses_what_does_not_apply(plant):
         run(rig, _integral(cc), mk.Step(0.5), period=0.01, duration=1.0)
     with pytest.raises(ParameterError, match="must command u .* PressureController"):
         run(rig, mk.PressureController(k_i=1.0), mk.Step(0.5), period=0.01, duration=1.0, cocontraction=cc)
-    within = r"must lie .*-0\.012, 3\.658"  # both refusals name the elbow's range of motion, rad
+    import re
+
+    within = rf"must lie .*{re.escape(f'{lo:g}, {hi:g}')}.* rad"  # both refusals name the range of motion, rad
     with pytest.raises(ParameterError, match=within):
         run(rig, _integral(cc), mk.Step(hi + 0.2), period=0.01, duration=1.0, cocontraction=cc)
     with pytest.raises(ParameterError, match=within):
