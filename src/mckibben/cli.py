@@ -397,6 +397,10 @@ def _joint_rig_flags(p: argparse.ArgumentParser, *, device: bool) -> None:
     p.add_argument("--p0", type=float, default=None, metavar="BAR",
                    help="joint: co-contraction pressure P0, bar (the preset's: laas-elbow 2.1)" + ("; held by --safe-state hold-p0" if device
                                                                          else ""))
+    if not device:
+        p.add_argument("--p0-schedule", default=None, metavar="T=BAR,...",
+                       help="joint: P0 over the run's time instead of --p0 (s=bar pairs, piecewise linear, e.g. "
+                            "0=2,5=2,8=3.5): a stiffness command while the controller holds the angle")
     p.add_argument("--safe-state", choices=("vent", "hold-p0"), default=None,
                    help="joint: on a fault or a stop both muscles vent (default: the joint goes limp under "
                         "gravity) or hold P0 on both" + (" (the device's fallback when its watchdog trips; "
@@ -1169,7 +1173,8 @@ def _rig_values(args, *, server: bool) -> None:
         kind = "joint" if args.preset in _SERVED_JOINTS else "muscle"
         raise ParameterError(f"`--preset {args.preset}` is a {kind} preset; got --plant {args.plant} "
                              f"({' or '.join(_SERVED_JOINTS) if joint else 'rayon, plastic or metal'} expected)")
-    joint_flags = (("--p0", args.p0), ("--safe-state", args.safe_state), ("--observe", getattr(args, "observe", None)))
+    joint_flags = (("--p0", args.p0), ("--safe-state", args.safe_state), ("--observe", getattr(args, "observe", None)),
+                   ("--p0-schedule", getattr(args, "p0_schedule", None)))
     if not joint:
         for flag, value in joint_flags:
             if value is not None:
@@ -1418,7 +1423,8 @@ def _run_joint(args) -> int:
     from .rig.loop import SafetyLimits, run
 
     rig = _open_run_rig(args)
-    cc = CoContraction(p0=args.p0 * BAR, p_max=rig.p_max_bar * BAR)
+    schedule = None if args.p0_schedule is None else _p0_schedule(args.p0_schedule)
+    cc = CoContraction(p0=args.p0 * BAR, p_max=rig.p_max_bar * BAR, schedule=schedule)
     ctl = _joint_controller(args, cc)
     args.reference = args.reference or "step:0:0.5:1"
     ref = parse_reference(args.reference)
@@ -1430,6 +1436,7 @@ def _run_joint(args) -> int:
                         ki_bar_per_rad_s=args.ki, p0_bar=args.p0, safe_state=args.safe_state),
               progress=None if args.quiet else _show_joint_progress, cocontraction=cc, observe_s=args.observe)
     extra = {"plant": "joint", "p0_bar": args.p0, "safe_state": res.safe_state,
+             **({"p0_schedule_bar": [[t, p / BAR] for t, p in cc.schedule]} if cc.schedule else {}),
              "final_p1_bar": float(res.p1_cmd[-1]) if res.t.size else None,
              "final_p2_bar": float(res.p2_cmd[-1]) if res.t.size else None,
              "safe_state_final_angle_rad": float(res.after["x"][-1]) if res.after["x"].size else None}

@@ -216,3 +216,26 @@ def test_rayon_joint_is_served_too():
         check_joint_rig(srv.rig())
     finally:
         srv.stop()
+
+
+def test_cli_run_joint_follows_a_p0_schedule_in_process(tmp_path, capsys):
+    """A stiffness command on the rig: P0 from 2.1 to 3 bar while the integral law holds the angle; both
+    commands then sum to twice the last P0 (neither clips at this angle)."""
+    from mckibben.cli import main
+
+    code = main(["run", "--plant", "joint", "--rig", "sim:laas-elbow", "--reference", "step:0.86:0.9:0.2",
+                 "--ki", "2", "--p0-schedule", "0=2.1,1=2.1,2=3", "--duration", "5", "--observe", "0.1",
+                 "--log", str(tmp_path), "--json", "--quiet"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["stop_reason"] == "duration"
+    assert out["p0_schedule_bar"][-1] == [2.0, 3.0]
+    assert out["final_p1_bar"] + out["final_p2_bar"] == pytest.approx(6.0, abs=1e-6)
+    assert max(out["final_p1_bar"], out["final_p2_bar"]) < 5.0
+    assert out["final_x_rad"] == pytest.approx(0.9, abs=0.04)  # the run starts from the vented rest
+
+
+def test_cli_p0_schedule_needs_the_joint(capsys):
+    from mckibben.cli import main
+
+    assert main(["run", "--rig", "sim:rayon", "--p0-schedule", "0=2"]) == 2
+    assert "`--p0-schedule` needs --plant joint" in capsys.readouterr().err
