@@ -624,11 +624,18 @@ def _joint_setup(args):
     plant = preset.plant(p0_bar=args.p0, load_kg=args.load_kg, pressure=args.pressure)
     if getattr(args, "p0_schedule", None) is not None:
         plant = dataclasses.replace(plant, schedule=_p0_schedule(args.p0_schedule))
+    if args.controller == "integral" and args.ki is not None:
+        from ._validate import validate_positive
+
+        validate_positive("--ki", args.ki, "bar/(rad s)")  # the joint's unit, refused before it is converted
     ctl = _controller(args)
     if args.controller == "integral":
         k = args.ki if args.ki is not None else getattr(preset, "k_i", None)
         if k is None:
             raise ParameterError(f"{preset.source}: no tuned gain in the joint file; pass --ki (bar/(rad s))")
+        from ._validate import validate_positive
+
+        k = validate_positive("--ki", k, "bar/(rad s)")
         ctl = dataclasses.replace(ctl, k_i=plant.controller_gain(k * BAR), lag=0.0 if args.lag is None else args.lag)
     return preset, plant, ctl
 
@@ -943,7 +950,10 @@ def _joint_stability(args) -> int:
     lin = js.ki_max_linear(plant, theta, controller=ctl)
     out = _joint_stability_report(plant, ch, lin, js.loop_period(plant, controller=ctl))
     if args.ki is not None:
-        ln = js.linearise_joint(plant, theta, k_i=args.ki * 1e5, controller=ctl)
+        from ._validate import validate_positive
+
+        ln = js.linearise_joint(plant, theta, k_i=validate_positive("--ki", args.ki, "bar/(rad s)") * 1e5,
+                                controller=ctl)
         out.update(k_i_bar_per_rad_s=args.ki, stable_linear=ln.stable, poles_domain="z" if ln.sampled else "s",
                    poles=[[float(p.real), float(p.imag)] for p in ln.poles])
     if args.simulate:
@@ -1229,6 +1239,8 @@ def _tcp_port(text) -> int:
         port = int(text) if text is not None else 0
     except ValueError:
         raise ParameterError(f"`--port` must be a whole number in [0, 65535] for --transport tcp; got {text!r}") from None
+    if not 0 <= port <= 65535:
+        raise ParameterError(f"`--port` must be a whole number in [0, 65535] for --transport tcp; got {port}")
     return port
 
 

@@ -17,7 +17,7 @@ integral action on the angle, ``dP = k_I int (theta_d - theta) dt`` with
    ``B = d tau / d(dP) = R [F_P(x1) + F_P(x2)]`` (``F_P = F / P``, m^2 times
    the pulley: N m/Pa), ``c`` the viscous joint friction plus the sleeves'
    slope at ``omega -> 0+``, ``R^2 F_ref [f'(u1) + f'(u2)]`` (``f'`` the
-   law's ``damping_slope``, ``u_i = P_i / P_max``; ``2 R^2 F_ref f'(P0/P_max)``
+   law's ``damping_slope``, ``u_i = max(P_i - P_th, 0) / (P_max - P_th)``; ``2 R^2 F_ref f'(u_0)``
    for a law linear in ``u``). Characteristic polynomial
    ``I T s^4 + (I + c T) s^3 + (c + S T) s^2 + S s + B k_I``; Routh-Hurwitz
    gives ``k_I < S [(I + c T)(c + S T) - I T S] / ((I + c T)^2 B)``
@@ -198,12 +198,12 @@ def _holding_pressures(plant: JointPlant, theta: float) -> tuple[float, float]:
 
 def _sleeve_damping(plant: JointPlant, p1: float, p2: float) -> float:
     """``R^2 F_ref [f'(u1) + f'(u2)]``, N m s/rad: the sleeves' slope at ``omega -> 0+`` (0 without friction),
-    ``u = max(P - P_th, 0) / P_max`` as in the kernel."""
+    ``u = max(P - P_th, 0) / (P_max - P_th)`` as in the kernel."""
     law = plant.friction
     if law is None:
         return 0.0
     f_ref, pm, th = plant.f_ref, plant.p_max, plant.joint.pressure_threshold
-    slope = law.damping_slope(max(p1 - th, 0.0) / pm, f_ref) + law.damping_slope(max(p2 - th, 0.0) / pm, f_ref)
+    slope = law.damping_slope(max(p1 - th, 0.0) / (pm - th), f_ref) + law.damping_slope(max(p2 - th, 0.0) / (pm - th), f_ref)
     return plant.joint.pulley_radius**2 * f_ref * float(slope)
 
 
@@ -848,6 +848,7 @@ def stability_map(plant: JointPlant, p0_values, loads, theta: float, *, controll
     Tondu 2014, Section 2.3, Section 4.
     """
     plant = _check_plant(plant)
+    theta = _check_theta(plant, theta)  # a bad angle is refused here, not swallowed as a map of NaN
     p0s = np.atleast_1d(np.asarray(p0_values, dtype=float))
     ms = np.atleast_1d(np.asarray(loads, dtype=float))
     if p0s.ndim != 1 or ms.ndim != 1 or p0s.size == 0 or ms.size == 0:

@@ -31,11 +31,10 @@ from numba import njit
 
 from .._validate import validate_nonnegative, validate_positive
 from ..errors import ParameterError
+from ..models.joint_plant import MAX_SCHEDULE, schedule_points
 
 __all__ = ["CoContraction", "split", "schedule_value", "MAX_SCHEDULE"]
 
-MAX_SCHEDULE = 8
-"""Most breakpoints of a ``P0`` schedule (the compiled plant holds them in fixed slots)."""
 
 
 @njit(cache=True, error_model="numpy")
@@ -98,7 +97,7 @@ class CoContraction:
         set_(self, "p0", _in_range("p0", self.p0, self.p_max))
         set_(self, "span", self.p_max if self.span is None else validate_positive("span", self.span, "Pa"))
         if self.schedule is not None:
-            pts = tuple((float(t), float(p)) for t, p in self.schedule)
+            pts = schedule_points(self.schedule)
             if not 1 <= len(pts) <= MAX_SCHEDULE:
                 raise ParameterError(f"`schedule` must have 1 to {MAX_SCHEDULE} (t, P0) points; got {len(pts)}")
             ts = [validate_nonnegative(f"schedule[{i}].t", t, "s") for i, (t, _) in enumerate(pts)]
@@ -107,9 +106,9 @@ class CoContraction:
             for i, (_, p) in enumerate(pts):
                 _in_range(f"schedule[{i}].p0", p, self.p_max)
             set_(self, "schedule", pts)
+        set_(self, "_arrays", self._slots())  # read every cycle by the rig loop: built once
 
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, int]:
-        """``(ts, p0s, n)``: the schedule in :data:`MAX_SCHEDULE` slots (s, Pa), ``n`` points used."""
+    def _slots(self) -> tuple[np.ndarray, np.ndarray, int]:
         ts = np.zeros(MAX_SCHEDULE)
         vs = np.zeros(MAX_SCHEDULE)
         pts = self.schedule or ((0.0, self.p0),)
@@ -117,9 +116,14 @@ class CoContraction:
             ts[i], vs[i] = t, p
         return ts, vs, len(pts)
 
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, int]:
+        """``(ts, p0s, n)``: the schedule in :data:`MAX_SCHEDULE` slots (s, Pa), ``n`` points used (copies)."""
+        ts, vs, n = self.__dict__["_arrays"]
+        return ts.copy(), vs.copy(), n
+
     def p0_at(self, t) -> np.ndarray:
         """``P0`` at time(s) ``t`` (s), Pa."""
-        ts, vs, n = self.arrays()
+        ts, vs, n = self.__dict__["_arrays"]
         t = np.asarray(t, dtype=float)
         if n == 1:
             return np.full(t.shape, vs[0])

@@ -289,7 +289,7 @@ FIT_PARAMETERS = ("symmetric_angle_rad", "gravity_zero_rad", "gravity_torque_Nm"
 where both muscles are at ``eps0`` (rad, the logs' frame); ``theta_g``, where the link hangs straight down
 (rad); ``G = m g l_c`` (N m, set as ``link_mass`` at ``link_com``); ``P_th``, the pressure a muscle needs
 before it pulls (bar; Tondu-Lopez has none); the sleeve friction ``F_s`` per muscle at full-scale pressure
-(N, Eq. (6) scaled by the recorded ``P / P_max`` as the joint's kernel scales it)."""
+(N, Eq. (6) scaled by ``u = max(P - P_th, 0) / (P_max - P_th)`` as the joint's kernel scales it)."""
 _BOUNDS = ((0.0, -1.5, 0.0, 0.0, 0.0), (3.0, 1.5, 30.0, 1.5, 200.0))
 _GRID = 801
 
@@ -311,19 +311,19 @@ def _crossing(grid: np.ndarray, f: np.ndarray, theta: float, up: bool, end: floa
 
 
 def friction_cap(joint, p1, p2, sleeve_friction: float):
-    """The sleeves' largest static torque ``R F_s (u1 + u2)``, N m, ``u = max(P - P_th, 0) / P_max`` (pressures
-    Pa, ``F_s`` N at ``P_max``).
+    """The sleeves' largest static torque ``R F_s (u1 + u2)``, N m, ``u = max(P - P_th, 0) / (P_max - P_th)``
+    (pressures Pa, ``F_s`` N at ``P_max``).
 
     The activation that scales the friction in the joint's kernel (``sim._joint``): the braid is pressed by
     what the bladder does not spend on opening itself, so a fitted ``F_s`` is the preset's.
 
     References
     ----------
-    Tondu 2014, Eq. (6) (the stiction force scaled by the activation ``u = P / P_max``), one per muscle.
+    Tondu 2014, Eq. (6) (the stiction force scaled by the activation ``u``), one per muscle.
     """
     th = joint.pressure_threshold
     p = np.maximum(np.asarray(p1, float) - th, 0.0) + np.maximum(np.asarray(p2, float) - th, 0.0)
-    return joint.pulley_radius * sleeve_friction * p / joint.p_max
+    return joint.pulley_radius * sleeve_friction * p / (joint.p_max - th)
 
 
 def quasi_static_path(joint, p1, p2, sleeve_friction: float, start: float | None = None) -> np.ndarray:

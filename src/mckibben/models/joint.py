@@ -182,9 +182,13 @@ class AntagonisticJoint:
         eps_max = self.x_max / self.muscle_length
         set_(self, "pre_contraction", validate_interval(
             "pre_contraction", self.pre_contraction, 0.0, eps_max, unit=f"(the muscle's maximum contraction "
-            f"is {eps_max:.4g})", open_hi=True))
+            f"is {eps_max:.4g}; at 0 the antagonist could not lengthen)", open_lo=True, open_hi=True))
         if self.stops is not None:
-            lo, hi = (validate_finite("stops[0]", self.stops[0]), validate_finite("stops[1]", self.stops[1]))
+            try:
+                lo, hi = self.stops
+            except (TypeError, ValueError):
+                raise ParameterError(f"`stops` must be (theta_min, theta_max) rad; got {self.stops!r}") from None
+            lo, hi = validate_finite("stops[0]", lo), validate_finite("stops[1]", hi)
             if not lo < hi:
                 raise ParameterError(f"`stops` must be (theta_min, theta_max) with theta_min < theta_max rad; got {self.stops!r}")
             set_(self, "stops", (lo, hi))

@@ -13,8 +13,9 @@ Dynamics::
 
 with ``f`` any registered friction law in its normalised form (Eq. (6) with
 true stiction, viscous, LuGre, ...), each muscle's scaled by its own pressure
-as in the paper (``u = max(p - P_th, 0) / P_max``: what the bladder does not
-spend on opening itself presses the braid), ``F_ref = F(0, P_max)``. Stiction:
+as in the paper (``u = max(p - P_th, 0) / (P_max - P_th)``, 1 at full
+pressure: what the bladder does not spend on opening itself presses the
+braid), ``F_ref = F(0, P_max)``. Stiction:
 the link holds while the static torque stays within ``R F_ref (u1 + u2) r_s``.
 Stops at the ends of :attr:`AntagonisticJoint.theta_range` are inelastic.
 
@@ -76,6 +77,22 @@ JOINT_STATE = Layout(
 friction law's states follow for muscle 1 (prefix ``friction1_``) and muscle 2 (``friction2_``)."""
 
 _LAYOUTS: dict[str, tuple[Layout, Layout]] = {}
+
+
+def schedule_points(schedule) -> tuple[tuple[float, float], ...]:
+    """A ``P0`` schedule as ``((t_s, p0_Pa), ...)`` floats; refuses what is not a sequence of number pairs."""
+    try:
+        items = list(schedule)
+    except TypeError:
+        raise ParameterError(f"`schedule` must be a sequence of (t_s, p0_Pa) pairs; got {schedule!r}") from None
+    out = []
+    for i, item in enumerate(items):
+        try:
+            t, p = item
+            out.append((float(t), float(p)))
+        except (TypeError, ValueError):
+            raise ParameterError(f"`schedule[{i}]` must be a (t_s, p0_Pa) pair of numbers; got {item!r}") from None
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -167,7 +184,7 @@ class JointPlant(Plant):
         if p0 > p_max:
             raise ParameterError(f"`p0` must lie in [0, {p_max:g}] Pa (p_max); got {p0:g}")
         span = p_max if self.span is None else validate_positive("span", self.span, "Pa")
-        pts = ((0.0, p0),) if self.schedule is None else tuple((float(t), float(p)) for t, p in self.schedule)
+        pts = ((0.0, p0),) if self.schedule is None else schedule_points(self.schedule)
         if not 1 <= len(pts) <= MAX_SCHEDULE:
             raise ParameterError(f"`schedule` must have 1 to {MAX_SCHEDULE} (t, P0) points; got {len(pts)}")
         ts = [validate_nonnegative(f"schedule[{i}].t", t, "s") for i, (t, _) in enumerate(pts)]
@@ -242,8 +259,8 @@ class JointPlant(Plant):
 
     @property
     def f_ref(self) -> float:
-        """Friction force scale: one muscle's force at rest length and ``P_max``, N."""
-        return self.joint.coefficients[0] * self.p_max
+        """Friction force scale: one muscle's force at rest length and ``P_max``, ``c0 (P_max - P_th)``, N."""
+        return self.joint.coefficients[0] * (self.p_max - self.joint.pressure_threshold)
 
     @property
     def twin(self) -> bool:
@@ -342,7 +359,10 @@ class JointPlant(Plant):
         """
         from scipy.optimize import brentq
 
+        from .._validate import validate_interval
+
         j = self.joint
+        theta = validate_interval("x0", theta, *j.theta_range, unit="rad (the range of motion)")
         p0 = float(self.p0_at(0.0))
         lo_dp, hi_dp = -self.dp_span, self.dp_span
 
@@ -400,5 +420,5 @@ class JointPlant(Plant):
         return cols
 
     def command_scale(self) -> float:
-        """Physical value of the command u = 1: ``P0 + span`` on muscle 1, Pa (the pressure controller's scale)."""
+        """Physical value of the command u = 1: the pressure difference ``span``, Pa (``P0 + span`` on muscle 1)."""
         return self.dp_span

@@ -246,7 +246,7 @@ def real_data_lines(fit, preset=None) -> list[str]:
              "symmetric angle theta_s places the muscles' symmetric point in the encoder's frame) and its "
              "pressures the recorded ones (the pressure threshold P_th is in the muscle force), so no offset and "
              "no pressure correction stand between the logs and the model. Model of a plateau: from the previous "
-             "angle the link moves only if the static torque beats the sleeves' stiction R F_s (P1 + P2) / P_max, "
+             "angle the link moves only if the static torque beats the sleeves' stiction R F_s (u1 + u2), u = max(P - P_th, 0) / (P_max - P_th), "
              "and stops where tau = +cap going up, -cap going down.", "",
              "![LAAS elbow static map](joint_static_map.png)", ""]
     return lines + _fit_table(fit, preset) + _rms_lines(fit) + _hysteresis_lines(fit) + _verdict_lines(fit)

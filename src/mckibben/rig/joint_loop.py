@@ -14,8 +14,9 @@ the joint's differences:
   fastest plausible rotation; both outputs read back are compared with the
   loop's commands;
 * the controller starts in the state that commands ``u = 1/2`` (both
-  muscles at ``P0``) where it gives one (its ``equilibrium_state``), and
-  the outputs start from what the device holds: no jump at start;
+  muscles at ``P0``) where it gives one (its ``equilibrium_state``); the
+  outputs start from what the device holds and move to the first commands
+  at the rate limit (no step, but a ramp towards ``P0`` on both);
 * every stop (the duration, a signal or a fault) ends in the rig's **safe
   state** (:data:`~mckibben.rig.base.SAFE_STATES`): ``"vent"``, both
   muscles at 0 bar, the joint goes limp and falls under gravity; or

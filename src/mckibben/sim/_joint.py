@@ -117,10 +117,10 @@ def _pressure_rate(q, x, vx, p, c):
 
 @njit(cache=True, error_model="numpy")
 def _activation(q, p):
-    """The sleeve's activation ``max(p - P_th, 0) / P_max``: the braid is pressed by what the bladder does not
-    spend on opening itself (Eq. (6)'s ``u``)."""
+    """The sleeve's activation ``max(p - P_th, 0) / (P_max - P_th)`` (1 at full pressure): the braid is pressed
+    by what the bladder does not spend on opening itself (Eq. (6)'s ``u``)."""
     pe = p - q[P_TH]
-    return (pe if pe > 0.0 else 0.0) / q[P_MAX]
+    return (pe if pe > 0.0 else 0.0) / (q[P_MAX] - q[P_TH])
 
 
 @njit(cache=True, error_model="numpy")

@@ -183,9 +183,9 @@ def _run_group(pairs, idx, XD, RA, RB, cuts, X0, t_end, dt, n, continuous) -> np
     loops = specialise("mckibben.sim._batch_loops", _bindings(p0, c0, plant_kernels(p0)))
     PP = np.stack([p.pack() for p, _ in pairs])
     starts = [start_states(p, c, x) for (p, c), x in zip(pairs, x0)]
-    PS0 = np.stack([ps for ps, _ in starts])
+    PS0 = np.stack([ps for ps, _, _ in starts])
     CP = np.stack([c.pack() for _, c in pairs])
-    CS0 = np.stack([cs for _, cs in starts])
+    CS0 = np.stack([cs for _, cs, _ in starts])
     PER = np.array([steps_per_period(c, dt, t_end) for _, c in pairs], dtype=np.int64)
     PERIOD = np.array([float(c.period) for _, c in pairs])
     HSUB = np.array([dt / p.substeps(dt) for p, _ in pairs])

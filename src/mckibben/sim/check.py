@@ -105,7 +105,8 @@ def _check_rest(plant, horizon: float) -> None:
     tol = 1e-9 * (plant.x_max - plant.x_min) if plant.EQUILIBRIUM_START else 0.0
     if st.diverged or abs(x - x0) > tol or abs(v) > tol:
         raise ProtocolError(
-            f"a plant at rest with no drive must stay at rest: after {horizon:g} s, x = {x:g} m, v = {v:g} m/s"
+            f"a plant at rest with no drive must stay at rest: after {horizon:g} s, x = {x:g} {plant.POSITION_UNIT}, "
+            f"v = {v:g} {plant.POSITION_UNIT}/s"
         )
 
 

@@ -355,29 +355,40 @@ def initial_level(ref, ra: np.ndarray) -> float:
     return float(ra[0])
 
 
-def start_states(plant, controller, x0: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(plant state, controller state)`` at the start of a run at ``x0`` (m, or rad on a joint).
+def start_states(plant, controller, x0: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(plant state, controller state, command)`` at the start of a run at ``x0`` (m, or rad on a joint).
 
-    At rest and vented with an empty controller; on a plant with
+    At rest and vented with an empty controller (command 0); on a plant with
     ``EQUILIBRIUM_START`` at rest at the equilibrium of ``x0``, with the
     controller in the state that holds the equilibrium command (its
-    ``equilibrium_state``; its initial state where the command is clipped).
+    ``equilibrium_state``), and that command.
+
+    Warns
+    -----
+    SimulationWarning
+        Where the controller has no state that holds the command (a law
+        without integral action, or a clipped command): it then starts
+        empty, so the run does not start at rest (command 0 recorded).
     """
     if not plant.EQUILIBRIUM_START:
-        return plant.initial_state(x0), controller.initial_state(x0)
+        return plant.initial_state(x0), controller.initial_state(x0), 0.0
     ps, u = plant.equilibrium_start(x0)
     try:
         cs = np.asarray(controller.equilibrium_state(x0, u), dtype=np.float64)
-    except ParameterError:
-        cs = controller.initial_state(x0)
-    return ps, cs
+    except ParameterError as exc:
+        warnings.warn(
+            f"the {controller.name!r} controller cannot hold the start at x0 = {x0:g} {plant.POSITION_UNIT} "
+            f"(command {u:.4g}: {exc}); it starts empty, so the run does not start at rest",
+            SimulationWarning, stacklevel=4,
+        )
+        return ps, controller.initial_state(x0), 0.0
+    return ps, cs, float(u)
 
 
 def _run_driver(plant, controller, ra, rb, fe, t, n, dt, per, x0) -> SimulationResult:
     """A sampled controller on any plant, through the one compiled driver."""
     p_layout, s_layout = plant.layouts()
-    ps, cs = start_states(plant, controller, x0)
-    u0 = plant.equilibrium_start(x0)[1] if plant.EQUILIBRIUM_START else None
+    ps, cs, u0 = start_states(plant, controller, x0)
     rec_p = np.empty((n + 1, ps.size))
     rec_c = np.empty((n + 1, cs.size))
     us = np.empty(n + 1)
@@ -387,8 +398,7 @@ def _run_driver(plant, controller, ra, rb, fe, t, n, dt, per, x0) -> SimulationR
         plant.pack(), ps, controller.pack(), cs, ra, fe, dt, per, float(controller.period), hsub,
         rec_p, rec_c, us, cnt,
     )
-    if u0 is not None:
-        us[0] = u0  # the command that held the equilibrium the run starts from (the driver records 0)
+    us[0] = u0  # the command that holds the state the run starts from (the driver records 0)
     states = {name: rec_p[:, j] for j, name in enumerate(s_layout.names)}
     states.update({name: rec_c[:, j] for j, name in enumerate(controller.STATE.names)})
     return _finish(plant, controller, "hybrid", dt, t, states, us, np.append(ra, rb[-1]), cnt)
