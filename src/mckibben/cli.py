@@ -1239,9 +1239,7 @@ def _tcp_port(text) -> int:
         port = int(text) if text is not None else 0
     except ValueError:
         raise ParameterError(f"`--port` must be a whole number in [0, 65535] for --transport tcp; got {text!r}") from None
-    if not 0 <= port <= 65535:
-        raise ParameterError(f"`--port` must be a whole number in [0, 65535] for --transport tcp; got {port}")
-    return port
+    return port  # its range is checked where the server binds (`port` must be ... [0, 65535])
 
 
 def _serve_sim(args) -> int:

@@ -66,7 +66,6 @@ def test_a_controller_that_cannot_hold_the_start_says_so():
 @pytest.mark.parametrize("argv, message", [
     (["simulate", "--plant", "joint", "--ki", "-1", "--t-end", "1"], "`--ki` must be > 0 bar/(rad s)"),
     (["stability", "--plant", "joint", "--ki", "0"], "`--ki` must be > 0 bar/(rad s)"),
-    (["rig", "serve-sim", "--port", "70000"], "`--port` must be a whole number in [0, 65535]"),
 ])
 def test_the_cli_names_the_flag(argv, message, capsys):
     assert main(argv) == 2

@@ -33,7 +33,7 @@ from .._validate import validate_nonnegative, validate_positive
 from ..errors import ParameterError
 from ..models.joint_plant import MAX_SCHEDULE, schedule_points
 
-__all__ = ["CoContraction", "split", "schedule_value", "MAX_SCHEDULE"]
+__all__ = ["CoContraction", "split", "schedule_value"]
 
 
 
