@@ -46,7 +46,7 @@ from .joint_plant import JointPlant
 from .mckibben import BAR, TonduLopezMuscle
 from .pneumatics import PneumaticChain
 from .presets import _KEYS as _RIG_KEYS
-from .presets import _muscle, _pneumatics, _Reader
+from .presets import _muscle, _pneumatics, _Reader, read_toml_text
 from .presets._friction import parse_friction
 
 __all__ = ["JOINT_PRESET_NAMES", "JointPreset", "load_joint_file", "load_joint_preset", "parse_joint_text"]
@@ -176,16 +176,8 @@ def load_joint_preset(name: str) -> JointPreset:
 
 def load_joint_file(path) -> JointPreset:
     """Read a joint TOML file (see the module docstring for its tables)."""
-    if isinstance(path, str) and not path.strip():
-        raise PresetError(f"`path` of a joint file must be non-empty; got {path!r}")
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise PresetError(f"{p}: cannot be read ({exc.strerror or exc})") from None
-    except UnicodeDecodeError as exc:
-        raise PresetError(f"{p}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); expected TOML") from None
-    return parse_joint_text(text, source=str(p))
+    text, source = read_toml_text(path, "joint file")
+    return parse_joint_text(text, source=source)
 
 
 def _read(text: str, source: str) -> _Reader:

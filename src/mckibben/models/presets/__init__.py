@@ -139,10 +139,10 @@ def load_preset(name: str) -> RigPreset:
     return parse_text(text, source=f"preset:{name}")
 
 
-def load_file(path) -> RigPreset:
-    """Read a muscle or rig TOML file."""
+def read_toml_text(path, what: str) -> tuple[str, str]:
+    """``(text, source)`` of a TOML file a user names (``what``: the kind of file, for the messages)."""
     if isinstance(path, str) and not path.strip():
-        raise PresetError(f"`path` of a muscle or rig file must be non-empty; got {path!r}")
+        raise PresetError(f"`path` of a {what} must be non-empty; got {path!r}")
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -150,7 +150,13 @@ def load_file(path) -> RigPreset:
         raise PresetError(f"{p}: cannot be read ({exc.strerror or exc})") from None
     except UnicodeDecodeError as exc:
         raise PresetError(f"{p}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); expected TOML") from None
-    return parse_text(text, source=str(p))
+    return text, str(p)
+
+
+def load_file(path) -> RigPreset:
+    """Read a muscle or rig TOML file."""
+    text, source = read_toml_text(path, "muscle or rig file")
+    return parse_text(text, source=source)
 
 
 def _num(src: str, table: str, key: str, value) -> float:
