@@ -43,6 +43,7 @@ RULES = {
     "experiments": ("ground", "models", "control", "sim", "analysis", "experiments"),
     "report": ("ground", "models", "control", "sim", "analysis", "experiments", "report"),
     "rig": ("ground", "models", "control", "sim", "analysis", "rig"),
+    "envs": ("ground", "models", "control", "sim", "analysis", "envs"),
     "mckibben": ("ground", "models", "control", "sim", "analysis", "experiments", "report", "rig", "mckibben"),
     "cli": (EVERYTHING,),
 }

@@ -21,7 +21,8 @@ The tree::
     ├── ProtocolError (AssertionError)     a plug-in that breaks its protocol (check_controller)
     ├── SimulationWarning (RuntimeWarning) a result that needs care
     ├── IdentificationWarning (UserWarning) a fit whose parameters are poorly determined
-    └── AliasingWarning (UserWarning)      a reference faster than its sampling
+    ├── AliasingWarning (UserWarning)      a reference faster than its sampling
+    └── DisplayWarning (UserWarning)       a window asked for on a machine without a display
 
     SweepInterrupted (KeyboardInterrupt)   Ctrl-C in a sweep: not an error, so outside the
                                            tree (``except Exception`` must not swallow it)
@@ -45,6 +46,7 @@ __all__ = [
     "IdentificationWarning",
     "OutputError",
     "AliasingWarning",
+    "DisplayWarning",
     "ProtocolError",
     "SweepInterrupted",
 ]
@@ -101,6 +103,10 @@ class OutputError(MckibbenError, OSError):
 
 class AliasingWarning(MckibbenError, UserWarning):
     """A reference changes faster than the output or the controller samples it."""
+
+
+class DisplayWarning(MckibbenError, UserWarning):
+    """A picture was asked for a screen this machine does not have (``render_mode="human"`` headless)."""
 
 
 class ProtocolError(MckibbenError, AssertionError):

@@ -43,6 +43,9 @@ class Plant:
     STATE: ClassVar[Layout] = Layout()
     EXTERNAL_FORCE: ClassVar[bool] = False
     """True if the plant's ``advance`` takes an external force on the load (N; a torque, N m, on a joint)."""
+    PRESSURE_COMMANDS: ClassVar[int] = 0
+    """Number of pressure commands (Pa) the plant's kernel can take directly instead of ``u``
+    (its ``advance_pressures`` piece; 2 on the antagonistic joint); 0: the command ``u`` only."""
     POSITION_UNIT: ClassVar[str] = "m"
     """Unit of the position ``x`` the sensor reads and the reference gives ("m"; "rad" on a joint)."""
     EQUILIBRIUM_START: ClassVar[bool] = False

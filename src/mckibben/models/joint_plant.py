@@ -144,6 +144,7 @@ class JointPlant(Plant):
 
     KERNELS: ClassVar[str] = "mckibben.sim._joint"
     EXTERNAL_FORCE: ClassVar[bool] = True
+    PRESSURE_COMMANDS: ClassVar[int] = 2
     PARAMS: ClassVar[Layout] = JOINT_PARAMS
     STATE: ClassVar[Layout] = JOINT_STATE
     POSITION_UNIT: ClassVar[str] = "rad"

@@ -1,0 +1,123 @@
+"""Many copies of one plant, each with its own parameters and state, advanced in one compiled call.
+
+:class:`VectorPlant` is the vector form of :class:`~mckibben.sim.PlantStepper`:
+row ``i`` of its parameter and state arrays is one copy of the plant (a
+copy may have its own load, friction or geometry, as long as it runs on the
+same compiled pieces), and :meth:`VectorPlant.step` advances every row by
+one interval under its own held command in one call of the plant's own
+compiled ``advance`` (or, on the joint, ``advance_pressures``). Rows never
+interact: a row's trajectory is the same whether it is stepped alone or
+with 4095 others, on one thread or two. The learning environments
+(:mod:`mckibben.envs`) run on it.
+
+References
+----------
+Tondu 2014, Eq. (3)-(6).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._validate import validate_positive
+from ..errors import ParameterError
+from ._specialise import specialise
+from .counters import COUNTERS
+from .kernels import plant_kernels
+
+__all__ = ["VectorPlant", "PARALLEL_MIN_ROWS"]
+
+PARALLEL_MIN_ROWS = 256
+"""From this many rows on, :meth:`VectorPlant.step` shares the rows among numba's threads (below it, waking the threads costs more than it saves)."""
+
+_TEMPLATES = {0: "mckibben.sim._vector", 2: "mckibben.sim._vector_pressures"}
+
+
+class VectorPlant:
+    """``n`` copies of ``plant``, stepped together.
+
+    Parameters
+    ----------
+    plant : Plant
+        The nominal plant; every row starts as a copy of it, at rest at ``x0``.
+    n : int
+        Number of rows (>= 1).
+    x0 : float
+        Start position of every row, m (rad on a joint).
+
+    Notes
+    -----
+    The command of a row is the plant's ``u`` in [0, 1] (one column), or,
+    on a plant with ``PRESSURE_COMMANDS = 2`` (the joint), its two
+    pressure commands in Pa (two columns). Each row takes RK4 substeps of
+    at most ``0.5 / fastest_rate()`` of its own plant (s).
+    """
+
+    def __init__(self, plant, n: int, *, x0: float = 0.0) -> None:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ParameterError(f"`n` must be a whole number >= 1; got {n!r}")
+        self.plant = plant
+        self.n = int(n)
+        self.n_commands = plant.PRESSURE_COMMANDS or 1
+        kern = plant_kernels(plant).__name__
+        piece = "advance_pressures" if plant.PRESSURE_COMMANDS else "advance"
+        if plant.PRESSURE_COMMANDS not in _TEMPLATES:
+            raise ParameterError(f"`plant.PRESSURE_COMMANDS` must be one of 0, 2; got {plant.PRESSURE_COMMANDS!r}")
+        self._kern_name = kern
+        self._k = specialise(_TEMPLATES[plant.PRESSURE_COMMANDS],
+                             {piece: f"{kern}:{piece}", "measure": f"{kern}:measure", "start": f"{kern}:start"})
+        self.state_layout = plant.layouts()[1]
+        self.pp = np.tile(plant.pack(), (self.n, 1))
+        self.ps = np.tile(plant.initial_state(x0), (self.n, 1))
+        self.hsub = np.full(self.n, 0.5 / plant.fastest_rate())
+        self.cnt = np.zeros((self.n, COUNTERS.size), dtype=np.int64)
+        self.ok = np.ones(self.n, dtype=bool)
+        self.reading = np.zeros(self.n)
+        self._fe = np.zeros(self.n)
+        self.start(np.arange(self.n))
+
+    def set_row(self, i: int, plant, state: np.ndarray | None = None, *, x0: float = 0.0) -> None:
+        """Make row ``i`` a copy of ``plant`` (same compiled pieces), in ``state`` or at rest at ``x0``.
+
+        Call :meth:`start` on the row afterwards to settle its mode.
+        """
+        if plant_kernels(plant).__name__ != self._kern_name or plant.pack().size != self.pp.shape[1]:
+            raise ParameterError(
+                f"`plant` must run on the same compiled pieces as the rows ({self._kern_name}); "
+                f"got {type(plant).__name__} on {plant_kernels(plant).__name__}")
+        self.pp[i] = plant.pack()
+        self.ps[i] = plant.initial_state(x0) if state is None else state
+        self.hsub[i] = 0.5 / plant.fastest_rate()
+        self.cnt[i] = 0
+        self.ok[i] = True
+
+    def start(self, rows) -> None:
+        """Settle the mode of ``rows`` (indices) at rest and read their sensors (the driver's ``start``)."""
+        self._k.start_rows(self.pp, self.ps, np.asarray(rows, dtype=np.int64), self.reading)
+
+    def step(self, commands, dt: float, *, active=None, external=None) -> np.ndarray:
+        """Advance the ``active`` rows (default all) by ``dt`` s under their held ``commands``.
+
+        ``commands``: shape ``(n,)`` (``u`` in [0, 1]) or ``(n, 2)`` (pressures, Pa, on the joint).
+        ``external``: an external force per row, N (a torque, N m, on the
+        joint; ignored by plants without ``EXTERNAL_FORCE``). Returns the
+        rows' ``ok`` flags (False once a row's state is not finite; it is
+        not stepped again until :meth:`set_row`); the sensor readings are in
+        :attr:`reading` (m, or rad).
+        """
+        dt = validate_positive("dt", dt, "s")
+        act = self.ok.copy() if active is None else np.asarray(active, dtype=bool)
+        fe = self._fe if external is None else np.asarray(external, dtype=np.float64)
+        fn = self._k.step_parallel if self.n >= PARALLEL_MIN_ROWS else self._k.step_serial
+        cmd = np.ascontiguousarray(commands, dtype=np.float64)
+        if self.n_commands == 1:
+            fn(self.pp, self.ps, cmd.reshape(self.n), fe, dt, self.hsub, act, self.ok, self.reading, self.cnt)
+        else:
+            if external is not None:
+                self.pp[:, self.plant.layouts()[0].index("tau_ext")] = fe
+            fn(self.pp, self.ps, cmd.reshape(self.n, 2), dt, self.hsub, act, self.ok, self.reading, self.cnt)
+        return self.ok
+
+    def state(self, name: str) -> np.ndarray:
+        """One state of every row by its layout name (a view; e.g. ``"x"`` m, ``"p"`` Pa on the twin)."""
+        return self.ps[:, self.state_layout.index(name)]
