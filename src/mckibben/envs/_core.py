@@ -146,10 +146,14 @@ class Batch:
             return
         k = self.k[rows]
         keys = self.keys[rows]
-        x = self.vp.reading[rows] + self.noise[rows, 0] * gaussian(keys, k, 0)
+        x = self.vp.reading[rows]
         p = self.task.pressures(self.vp, rows, None if applied is None else applied[rows], self.cmd[rows])
-        for j in range(p.shape[1]):
-            p[:, j] += self.noise[rows, 1] * gaussian(keys, k, 1 + j)
+        sx, sp = self.noise[rows, 0], self.noise[rows, 1]
+        if sx.any():  # (adding 0 * noise changes nothing: skipped when no row has noise)
+            x = x + sx * gaussian(keys, k, 0)
+        if sp.any():
+            for j in range(p.shape[1]):
+                p[:, j] += sp * gaussian(keys, k, 1 + j)
         self.x_meas[rows] = x
         self.p_meas[rows] = p
 
