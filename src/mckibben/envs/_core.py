@@ -84,6 +84,7 @@ class Batch:
         self.p_meas = np.zeros((self.n, na))
         self.done = np.zeros(self.n, dtype=bool)
         self._rows = np.arange(self.n)
+        self._nominal = None  # the nominal row's arrays, built once (a plant without randomisation)
 
     # -- reset ----------------------------------------------------------------------
     def reset_rows(self, rows, rngs) -> None:
@@ -103,15 +104,25 @@ class Batch:
         task = self.task
         self.targets[i] = task.draw_targets(rng)
         draw = task.draw_row(rng)
-        plant = draw.plant
-        state, cmd0 = task.start(plant)
-        self.vp.set_row(i, plant, state)
+        row = self._nominal if draw.plant is task.nominal else None
+        if row is None:
+            row = self._row_of(draw.plant)
+            if draw.plant is task.nominal:
+                self._nominal = row
+        pp, state, hsub, stops, cmd0 = row
+        self.vp.set_packed(i, pp, state, hsub)
         self.latency[i] = draw.latency
         self.noise[i] = (draw.noise_position, draw.noise_pressure)
         self.keys[i] = np.uint64(int(rng.integers(0, 2**63)))
-        self.lo[i], self.hi[i] = task.stops(plant)
+        self.lo[i], self.hi[i] = stops
         self.cmd[i] = cmd0
         self.queue[i] = cmd0
+
+    def _row_of(self, plant):
+        """A row's arrays for ``plant``: packed parameters, start state, substep (s), stops, start command (Pa)."""
+        state, cmd0 = self.task.start(plant)
+        self.vp.check_plant(plant)
+        return plant.pack(), state, 0.5 / plant.fastest_rate(), self.task.stops(plant), cmd0
 
     # -- one control period -------------------------------------------------------
     def step(self, actions, rows=None):

@@ -73,12 +73,11 @@ def _scaled_law(law, factor: float):
     return dataclasses.replace(law, **fields)
 
 
-def _spread(rng, obj, names, spread: float):
-    """``obj`` with each field in ``names`` scaled by ``1 + spread * U(-1, 1)`` (one draw per field, always)."""
-    draws = {n: 1.0 + spread * rng.uniform(-1.0, 1.0) for n in names}
-    if spread == 0.0:
+def _spread(obj, names, factors):
+    """``obj`` with each field in ``names`` multiplied by its factor (``factors``: one per name)."""
+    if all(f == 1.0 for f in factors):
         return obj
-    return dataclasses.replace(obj, **{n: getattr(obj, n) * d for n, d in draws.items()})
+    return dataclasses.replace(obj, **{n: getattr(obj, n) * f for n, f in zip(names, factors)})
 
 
 class _Task:
@@ -125,12 +124,20 @@ class _Task:
         return draws
 
     def draw_row(self, rng) -> RowDraw:
-        """One episode's plant and sensors, drawn in a fixed order (load, friction, geometry, latency)."""
+        """One episode's plant and sensors, drawn in a fixed order: load, friction scale, two geometry factors,
+        latency (the same numbers are drawn whether or not they vary, so the stream never depends on it)."""
         load = rng.uniform(*self.load_span)
         scale = rng.uniform(*self.friction_span)
-        plant = self.variant(rng, load, scale)
+        geometry = tuple(1.0 + self.geometry_spread * rng.uniform(-1.0, 1.0) for _ in range(2))
         lat = int(rng.integers(self.latency_span[0], self.latency_span[1] + 1))
+        plant = self.nominal if not self.randomised else self.variant(load, scale, geometry)
         return RowDraw(plant, lat, self.noise_position, self.noise_pressure)
+
+    @property
+    def randomised(self) -> bool:
+        """True if a row's plant differs from episode to episode (a load, friction or geometry range)."""
+        return (self.load_span[0] != self.load_span[1] or self.friction_span[0] != self.friction_span[1]
+                or self.geometry_spread > 0.0)
 
     def _targets(self, targets, target_range, default, unit):
         lo, hi = self.position_range
@@ -182,7 +189,7 @@ class MuscleTask(_Task):
             self.phen = MusclePlant.from_ratios(friction=friction)
             load_kg = self.phen.load.mass if load_kg is None else load_kg
         self._common(load_kg=load_kg, unit="m", **common)
-        self.nominal = self.variant(None, self.load_span[0], 1.0)
+        self.nominal = self.variant(self.load_span[0], self.friction_span[0], (1.0, 1.0))
         self.rest_position = 0.0
         self.position_range = (0.0, float(self.nominal.x_max))
         self.position_scale = self.position_range[1]
@@ -194,17 +201,17 @@ class MuscleTask(_Task):
         self.action_low = np.array([-hi if self.action == "increment" else 0.0])
         self.action_high = np.array([hi])
 
-    def variant(self, rng, load_kg: float, friction_scale: float):
-        """The plant with this load (kg), friction scale and (if ``rng``) a geometry spread drawn."""
+    def variant(self, load_kg: float, friction_scale: float, geometry: tuple[float, float]):
+        """The plant with this load (kg), friction scale and geometry factors (radius and braid angle of the
+        twin's muscle; ``F_max`` and ``x_max`` of the phenomenological one)."""
         if self.kind == "twin":
             pre = self.preset
-            muscle = pre.muscle if rng is None else _spread(rng, pre.muscle, ("radius", "braid_angle_deg"),
-                                                              self.geometry_spread)
             fr = pre.friction if friction_scale == 1.0 else dataclasses.replace(
                 pre.friction, f_s=pre.friction.f_s * friction_scale, f_k=pre.friction.f_k * friction_scale)
+            muscle = _spread(pre.muscle, ("radius", "braid_angle_deg"), geometry)
             return dataclasses.replace(pre.plant(load_kg), muscle=muscle, friction=fr)
         ph = self.phen
-        muscle = ph.muscle if rng is None else _spread(rng, ph.muscle, ("f_max", "x_max"), self.geometry_spread)
+        muscle = _spread(ph.muscle, ("f_max", "x_max"), geometry)
         load = Load(mass=load_kg, mobile_mass=ph.load.mobile_mass, g=ph.load.g)
         return MusclePlant(muscle=muscle, load=load, damping=_scaled_law(ph.damping, friction_scale))
 
@@ -251,7 +258,7 @@ class JointTask(_Task):
         base = self.preset.plant(p0_bar=p0_bar, pressure=pressure)
         self.p_max = base.p_max
         self._common(load_kg=base.joint.load_mass if load_kg is None else load_kg, unit="rad", **common)
-        self.nominal = self.variant(None, self.load_span[0], 1.0)
+        self.nominal = self.variant(self.load_span[0], self.friction_span[0], (1.0, 1.0))
         self.rest_position = float(self.nominal.rest_position)
         self.position_range = tuple(float(v) for v in self.nominal.joint.theta_range)
         self.position_scale = 1.0
@@ -264,13 +271,13 @@ class JointTask(_Task):
         self.action_low = np.array([0.0, 0.0] if self.action == "pressures" else [-pm, 0.0])
         self.action_high = np.array([pm, pm])
 
-    def variant(self, rng, load_kg: float, friction_scale: float):
-        """The joint with this load (kg), friction scale and (if ``rng``) a spread of its muscles' geometry."""
+    def variant(self, load_kg: float, friction_scale: float, geometry: tuple[float, float]):
+        """The joint with this load (kg), friction scale and geometry factors of its muscles (radius and braid
+        angle of a Tondu-Lopez muscle; ``F_max`` and ``x_max`` of a phenomenological one)."""
         plant = self.preset.plant(p0_bar=self._p0_bar, load_kg=load_kg, pressure=self._pressure)
         joint = plant.joint
-        if rng is not None:
-            joint = dataclasses.replace(joint, muscle=_spread(rng, joint.muscle, ("radius", "braid_angle_deg"),
-                                                              self.geometry_spread))
+        names = ("radius", "braid_angle_deg") if hasattr(joint.muscle, "radius") else ("f_max", "x_max")
+        joint = dataclasses.replace(joint, muscle=_spread(joint.muscle, names, geometry))
         return dataclasses.replace(plant, joint=joint, friction=_scaled_law(plant.friction, friction_scale))
 
     def start(self, plant):

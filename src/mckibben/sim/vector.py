@@ -81,13 +81,22 @@ class VectorPlant:
 
         Call :meth:`start` on the row afterwards to settle its mode.
         """
+        self.check_plant(plant)
+        self.set_packed(i, plant.pack(), plant.initial_state(x0) if state is None else state,
+                        0.5 / plant.fastest_rate())
+
+    def check_plant(self, plant) -> None:
+        """Refuse a plant that does not run on the rows' compiled pieces."""
         if plant_kernels(plant).__name__ != self._kern_name or plant.pack().size != self.pp.shape[1]:
             raise ParameterError(
                 f"`plant` must run on the same compiled pieces as the rows ({self._kern_name}); "
                 f"got {type(plant).__name__} on {plant_kernels(plant).__name__}")
-        self.pp[i] = plant.pack()
-        self.ps[i] = plant.initial_state(x0) if state is None else state
-        self.hsub[i] = 0.5 / plant.fastest_rate()
+
+    def set_packed(self, i: int, pp: np.ndarray, state: np.ndarray, hsub: float) -> None:
+        """Row ``i`` from packed arrays (a plant's ``pack()`` and a state), with RK4 substeps of at most ``hsub`` s."""
+        self.pp[i] = pp
+        self.ps[i] = state
+        self.hsub[i] = hsub
         self.cnt[i] = 0
         self.ok[i] = True
 
