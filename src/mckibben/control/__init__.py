@@ -17,6 +17,7 @@ _LAZY = {
     "ArrayReference": ".reference", "CallableReference": ".reference", "as_reference": ".reference",
     "parse_reference": ".reference",
     "cocontraction": ".", "CoContraction": ".cocontraction",
+    "PolicyController": ".policy", "Policy": ".policy", "save_policy": ".policy", "load_policy": ".policy",
 }
 """Public names imported on first use, as ``from WHERE import NAME``."""
 

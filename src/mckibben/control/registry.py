@@ -23,6 +23,7 @@ CONTROLLERS: dict[str, str] = {
     "pi": "mckibben.control.pid:PIController",
     "pid": "mckibben.control.pid:PIDController",
     "smc": "mckibben.control.smc:SlidingModeController",
+    "policy": "mckibben.control.policy:PolicyController",
 }
 """Registry name -> ``"module:Class"`` (imported lazily)."""
 
