@@ -441,6 +441,9 @@ def _add_run_parser(sub) -> None:
                            "its command a fraction of the rig's pressure ceiling, sampled at --period")
     runp.add_argument("--gains", default=None, metavar="FIELD=V,...",
                       help="fields of a non-integral --controller, SI units (e.g. k_p=10,k_i=20,k_d=1,t_f=0.02)")
+    runp.add_argument("--policy", default=None, metavar="FILE",
+                      help="weights file (.npz) of --controller policy; its period must be --period, its p_max_bar "
+                           "the rig's full scale")
     _joint_rig_flags(runp, device=False)
     runp.add_argument("--load-kg", type=float, default=None, help="load of an in-process sim: rig, kg (1; joint 0)")
     runp.add_argument("--period", type=float, default=0.01, help="loop period, s (0.01)")
@@ -504,7 +507,20 @@ def _controller(args, *, period: float | None = None):
             params[f.name] = _REQUIRED_DEFAULTS[f.name]
     if period is not None and "period" not in params:
         params["period"] = period
+    _require_flags(args.controller, cls, params)
     return make_controller(args.controller, **params)
+
+
+def _require_flags(name: str, cls, params: dict) -> None:
+    """Refuse a missing required field by its flag (``--policy FILE`` of the policy), not by its field."""
+    import dataclasses
+
+    from .errors import ParameterError
+
+    flags = {fld: flag for flag, (fld, _) in getattr(cls, "OPTIONS", {}).items()}
+    for f in dataclasses.fields(cls):
+        if f.init and f.default is dataclasses.MISSING and f.name not in params and f.name in flags:
+            raise ParameterError(f"`--{flags[f.name]}` is required with --controller {name}; got none")
 
 
 def _controller_flag_values(args) -> dict:
@@ -545,6 +561,10 @@ def _twin_setup(args):
         raise ParameterError("`--friction` does not apply to --plant twin: its sleeve friction comes from the preset")
     rig = _rig(args)
     plant = rig.plant(args.load_kg)
+    if args.controller == "policy":  # its file's period (or --period); its bar commands on this converter's scale
+        ctl = _controller(args)
+        ctl.check_command_scale(rig.pneumatics.converter.p_max_bar, "the twin's converter full scale")
+        return rig, plant, ctl
     if args.controller != "integral":  # any other law commands a fraction of the converter's full scale
         return rig, plant, _controller(args, period=rig.mechanics.period)
     k = args.ki if args.ki is not None else rig.k_i
@@ -1321,6 +1341,8 @@ def _rig_controller(args, preset, pressure_controller):
     from .control.registry import make_controller
     from .errors import ParameterError
 
+    if args.controller == "policy" or args.policy is not None:
+        return _run_policy(args)
     if args.controller == "integral":
         if args.gains is not None:
             raise ParameterError("`--gains` applies to a non-integral --controller; the integral law takes --ki")
@@ -1328,6 +1350,25 @@ def _rig_controller(args, preset, pressure_controller):
     if args.ki is not None:
         raise ParameterError(f"`--ki` is the integral law's (bar/(m s)); give --gains k_i=... for {args.controller}")
     return make_controller(args.controller, **_gains(args.gains), period=args.period)
+
+
+def _run_policy(args):
+    """``mckibben run --controller policy --policy FILE``: the policy at its file's period (which must be --period)."""
+    from .control.registry import make_controller
+    from .errors import ParameterError
+
+    if args.controller != "policy":
+        raise ParameterError(f"`--policy` applies to --controller policy; got --controller {args.controller}")
+    for flag, value in (("--gains", args.gains), ("--ki", args.ki)):
+        if value is not None:
+            raise ParameterError(f"`{flag}` does not apply to --controller policy (its weights are in --policy FILE)")
+    if args.policy is None:
+        raise ParameterError("`--policy` is required with --controller policy; got none")
+    ctl = make_controller("policy", policy=args.policy)
+    if not math.isclose(ctl.period, args.period, rel_tol=1e-9):
+        raise ParameterError(f"`--period` must be the policy's training period {ctl.period:g} s (its file's `period`: "
+                             f"its velocity and increments are per period); got {args.period:g}")
+    return ctl
 
 
 def _open_run_rig(args):
@@ -1367,6 +1408,10 @@ def _joint_controller(args, cc):
     from .control.registry import make_controller
     from .models.mckibben import BAR
 
+    if args.controller == "policy" or args.policy is not None:
+        from .errors import ParameterError
+
+        raise ParameterError("`--controller policy` runs one muscle (MuscleLift-v0's observation); got --plant joint")
     if args.controller == "integral" and args.gains is None:
         ki = 3.0 if args.ki is None else args.ki
         from ._validate import validate_positive
@@ -1413,6 +1458,8 @@ def _run_cmd(args) -> int:
     rig = _open_run_rig(args)
     preset = load_preset(args.preset)
     ctl = _rig_controller(args, preset, PressureController)
+    if args.controller == "policy":
+        ctl.check_command_scale(rig.p_max_bar, "the rig's full scale")
     args.reference = args.reference or "step:0.02:0.09"
     ref = parse_reference(args.reference)
     check_horizon(ref, t_end=args.duration, name="duration")  # as simulate does with --t-end

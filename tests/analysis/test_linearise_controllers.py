@@ -100,8 +100,12 @@ def test_pid_without_p_and_d_linearises_as_the_integral():
     assert st.ki_max_linear(p, pid, XD) == pytest.approx(st.ki_max_linear(p, ref, XD), rel=1e-9)
 
 
+# A learned policy has no closed-form equilibrium: linearise refuses it (tests/control/test_policy.py).
+LINEARISABLE = [n for n in controller_names() if n != "policy"]
+
+
 @pytest.mark.parametrize("friction", FRICTIONS)
-@pytest.mark.parametrize("name", controller_names())
+@pytest.mark.parametrize("name", LINEARISABLE)
 def test_every_registry_controller_linearises_on_every_law(name, friction):
     lin = st.linearise(section22(friction), _default(name), XD)
     ctl = _default(name)

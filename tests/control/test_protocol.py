@@ -13,6 +13,7 @@ from mckibben.control import check_controller, controller_names, make_controller
 from mckibben.control.base import Controller
 from mckibben.errors import ProtocolError
 from mckibben.layout import Layout
+from tests.control.policy_files import registry_params
 
 DEFAULTS = {"integral": {"k_i": 10.0}}  # the integral's gain has no default
 VARIANTS = [
@@ -24,16 +25,18 @@ VARIANTS = [
     mk.control.PIController(k_p=0.0, anti_windup=True),
     mk.control.SlidingModeController(anti_windup=True, k_i=0.0, lag=0.0),
 ]
-CASES = [make_controller(n, **DEFAULTS.get(n, {})) for n in controller_names()] + VARIANTS
 
 
-@pytest.mark.parametrize("ctl", CASES, ids=repr)
-def test_every_shipped_controller_passes(ctl):
+@pytest.mark.parametrize("name", controller_names())
+def test_every_registered_controller_passes(name, tmp_path):
+    ctl = make_controller(name, **DEFAULTS.get(name, {}), **registry_params(name, tmp_path))  # policy: a file
+    assert type(ctl).name == name
     assert check_controller(ctl, seed=3) is None
 
 
-def test_every_registered_name_is_checked():
-    assert {type(c).name for c in CASES} == set(controller_names())
+@pytest.mark.parametrize("ctl", VARIANTS, ids=repr)
+def test_every_shipped_variant_passes(ctl):
+    assert check_controller(ctl, seed=3) is None
 
 
 # -- broken controllers --------------------------------------------------------------------------------------

@@ -11,7 +11,7 @@ from mckibben.control.registry import CONTROLLERS, controller_class, controller_
 
 
 def test_every_name_resolves_to_a_controller_of_that_name():
-    assert controller_names() == ("integral", "pi", "pid", "smc")
+    assert controller_names() == ("integral", "pi", "pid", "smc", "policy")
     for name in controller_names():
         cls = controller_class(name)
         module, _, attr = CONTROLLERS[name].partition(":")
@@ -20,7 +20,7 @@ def test_every_name_resolves_to_a_controller_of_that_name():
 
 
 def test_unknown_name_lists_the_names():
-    with pytest.raises(mk.ParameterError, match=r"`name` must be one of 'integral', 'pi', 'pid', 'smc'; got 'pdi'"):
+    with pytest.raises(mk.ParameterError, match=r"`name` must be one of 'integral', 'pi', 'pid', 'smc', 'policy'; got 'pdi'"):
         controller_class("pdi")
 
 
@@ -35,6 +35,8 @@ def test_make_controller_refuses_unknown_and_missing_fields():
         make_controller("pid", kp=1.0)
     with pytest.raises(mk.ParameterError, match=r"`params` of controller 'integral' must include k_i"):
         make_controller("integral")
+    with pytest.raises(mk.ParameterError, match=r"`params` of controller 'policy' must include policy"):
+        make_controller("policy")  # its weights file
     with pytest.raises(mk.ParameterError, match=r"`k_s` must be >= 0"):
         make_controller("smc", k_s=-1.0)
 

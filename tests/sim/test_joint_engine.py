@@ -11,12 +11,13 @@ from mckibben.control.cocontraction import split
 from mckibben.control.integral import IntegralController
 from mckibben.control.reference import Step, StepSequence
 from mckibben.control.registry import controller_names, make_controller
-from mckibben.errors import ParameterError
+from mckibben.errors import ParameterError, SimulationWarning
 from mckibben.models.mckibben import BAR
 from mckibben.sim.batch import simulate_batch
 from mckibben.sim.counters import REST_HIGH, STICK
 from mckibben.sim.engine import simulate
 from mckibben.sim.stepper import PlantStepper
+from tests.control.policy_files import registry_params
 from tests.joint_plants import joint_plant, laas_joint
 
 
@@ -129,13 +130,18 @@ def test_stiffness_schedule_holds_the_angle_while_p0_rises():
 
 
 @pytest.mark.parametrize("name", controller_names())
-def test_every_registered_controller_runs_on_the_joint(name):
+def test_every_registered_controller_runs_on_the_joint(name, tmp_path):
     plant = joint_plant("textile")
-    params = {"k_i": plant.controller_gain(6.0 * BAR)} if name == "integral" else {}
+    params = {"k_i": plant.controller_gain(6.0 * BAR)} if name == "integral" else registry_params(name, tmp_path)
     ctl = make_controller(name, **params)
     if ctl.period is None:
         ctl = make_controller(name, period=1e-3, **params)
-    res = simulate(plant, ctl, StepSequence((0.0, 1.0), (0.0, 0.3)), t_end=3.0)
+    ref = StepSequence((0.0, 1.0), (0.0, 0.3))
+    if name == "policy":  # no integral state to hold the start's command: it says so, and starts vented
+        with pytest.warns(SimulationWarning, match="'policy' controller cannot hold the start"):
+            res = simulate(plant, ctl, ref, t_end=3.0)
+    else:
+        res = simulate(plant, ctl, ref, t_end=3.0)
     assert not res.diverged
     assert np.all((res.u >= 0.0) & (res.u <= 1.0))
     assert np.all(np.isfinite(res.x)) and plant.x_min <= res.x.min() and res.x.max() <= plant.x_max

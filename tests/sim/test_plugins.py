@@ -15,21 +15,22 @@ from mckibben.models.friction import friction_names
 from mckibben.models.plant import MusclePlant
 from mckibben.models.presets import load_preset
 from mckibben.sim.batch import simulate_batch
+from tests.control.policy_files import registry_params
 
 DEFAULTS = {"integral": {"k_i": 10.0}}
 
 
-def _controller(name, **extra):
-    return make_controller(name, **{**DEFAULTS.get(name, {}), **extra})
+def _controller(name, directory, **extra):
+    return make_controller(name, **{**DEFAULTS.get(name, {}), **registry_params(name, directory), **extra})
 
 
 CASES = [pytest.param(law, ctl, id=f"{law}-{ctl}") for law in friction_names() for ctl in controller_names()]
 
 
 @pytest.mark.parametrize("law, ctl", CASES)
-def test_every_law_and_controller_runs_and_the_batch_agrees(law, ctl):
+def test_every_law_and_controller_runs_and_the_batch_agrees(law, ctl, tmp_path):
     plant = MusclePlant.from_ratios(friction=law)
-    controller = _controller(ctl)
+    controller = _controller(ctl, tmp_path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", mk.SimulationWarning)  # "none" has no damping: it may diverge
         res = mk.simulate(plant, controller, 0.07, t_end=3.0)
@@ -46,11 +47,11 @@ def test_every_law_and_controller_runs_and_the_batch_agrees(law, ctl):
 
 
 @pytest.mark.parametrize("ctl", controller_names())
-def test_every_controller_drives_the_twin_and_the_batch_agrees(ctl):
+def test_every_controller_drives_the_twin_and_the_batch_agrees(ctl, tmp_path):
     pre = load_preset("rayon")
     plant = pre.plant(2.0)
     controller = (mk.PressureController.from_preset(pre) if ctl == "integral"
-                  else _controller(ctl, period=pre.mechanics.period))
+                  else _controller(ctl, tmp_path, period=pre.mechanics.period))
     ref = mk.StepSequence((0.0, 2.0), (0.02, 0.05))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", mk.SimulationWarning)
