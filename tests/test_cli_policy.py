@@ -1,0 +1,147 @@
+"""`--controller policy --policy FILE`: simulate and run (the simulated rig), with the rig loop's stops unchanged."""
+
+import json
+
+import numpy as np
+import pytest
+
+import mckibben as mk
+from mckibben.cli import main
+from mckibben.control.policy import PolicyController
+from mckibben.models.presets import load_preset
+from mckibben.rig import Reading, Rig, SafetyLimits, SimulatedRig, run
+from tests.control.policy_files import linear_policy
+
+
+@pytest.fixture
+def files(tmp_path):
+    """A proportional policy (pressure mode), an integral one (increment mode, the rayon's tuned 41.9 bar/(m s))
+    and one for a 6 bar converter, all at the environment's 10 ms."""
+    return {
+        "p": str(linear_policy(tmp_path / "p.npz", k=50.0, period=0.01)),
+        "i": str(linear_policy(tmp_path / "i.npz", k=41.9, action="increment", period=0.01)),
+        "p6": str(linear_policy(tmp_path / "p6.npz", k=50.0, period=0.01, p_max_bar=6.0)),
+    }
+
+
+def _json(argv, capsys):
+    assert main(argv) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_simulate_prints_the_metrics_of_the_library_run(files, capsys):
+    out = _json(["simulate", "--controller", "policy", "--policy", files["p"], "--t-end", "3", "--json"], capsys)
+    res = mk.simulate(mk.MusclePlant.from_ratios(), PolicyController(files["p"]), mk.Step(0.07), t_end=3.0)
+    assert out["final_x_m"] == res.x[-1] and out["max_x_m"] == res.x.max()
+    assert out["controller"] == {"name": "policy", "parameters": {"policy": files["p"], "period": 0.01}}
+    # A proportional law keeps an offset: the muscle needs a pressure to hold its load.
+    assert 0.0 < 0.07 - out["final_x_m"] < 0.07
+
+
+def test_simulate_on_the_twin_at_the_files_period_or_at_period(files, capsys):
+    argv = ["simulate", "--plant", "twin", "--controller", "policy", "--policy", files["i"], "--t-end", "4", "--json"]
+    out = _json(argv, capsys)
+    assert out["plant"] == "twin" and out["controller"]["parameters"]["period"] == 0.01
+    assert abs(out["final_x_m"] - 0.07) < 1e-3  # the integral policy reaches the default x_d = 7 cm
+    assert 0.0 < out["final_pressure_bar"] < 5.0
+    out = _json(argv + ["--period", "0.005"], capsys)
+    assert out["controller"]["parameters"]["period"] == 0.005
+
+
+def _exit_2(argv, msg, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert msg in err and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["simulate", "--controller", "policy"], "`--policy` is required with --controller policy"),
+    (["simulate", "--controller", "pid", "--policy", "{p}"], "`--policy` does not apply to --controller pid"),
+    (["simulate", "--controller", "policy", "--policy", "{p}", "--ki", "3"],
+     "`--ki` does not apply to --controller policy (its flags: --policy, --period)"),
+    (["simulate", "--plant", "twin", "--controller", "policy", "--policy", "{p6}"],
+     "its p_max_bar = 6 bar must be the twin's converter full scale, 5 bar"),
+    (["simulate", "--controller", "policy", "--policy", "{missing}"], "missing.npz: cannot be read"),
+    (["stability", "--controller", "policy", "--policy", "{p}"], "has no closed-form equilibrium state"),
+])
+def test_simulate_refusals(argv, msg, files, tmp_path, capsys):
+    names = {**files, "missing": str(tmp_path / "missing.npz")}
+    _exit_2([a.format(**names) for a in argv], msg, capsys)
+
+
+# -- run, on the in-process simulated rig (real time: short runs) --------------------------------------------
+def test_run_tracks_a_step_on_the_simulated_rig(files, capsys):
+    argv = ["run", "--rig", "sim:rayon", "--controller", "policy", "--policy", files["i"],
+            "--reference", "step:0.02:0.05:0.5", "--duration", "3", "--quiet", "--json"]
+    out = _json(argv, capsys)
+    assert out["stop_reason"] == "duration" and out["vented"]
+    assert out["final_x_m"] == pytest.approx(0.05, abs=2.5e-3)  # inside the 5 % band of the 3 cm step
+
+
+@pytest.mark.parametrize("extra, msg", [
+    (["--policy", "{p}", "--period", "0.005"], "`--period` must be the policy's training period 0.01 s"),
+    (["--policy", "{p6}"], "its p_max_bar = 6 bar must be the rig's full scale, 5 bar"),
+    (["--policy", "{p}", "--gains", "k_p=1"], "`--gains` does not apply to --controller policy"),
+    (["--policy", "{p}", "--ki", "3"], "`--ki` does not apply to --controller policy"),
+    ([], "`--policy` is required with --controller policy"),
+    (["--policy", "{p}", "--rig", "sim:laas-elbow", "--plant", "joint"], "`--controller policy` runs one muscle"),
+    # Outside the stroke: the loop's own check refuses it before the rig opens, as for any controller.
+    (["--policy", "{p}", "--reference", "step:0.02:0.5:0.5"], "`levels[1]` must lie in [0, 0.1342"),
+])
+def test_run_refusals(extra, msg, files, capsys):
+    argv = ["run", "--rig", "sim:rayon", "--controller", "policy", "--duration", "1", "--quiet"]
+    extra = [a.format(**files) for a in extra]
+    if "--rig" in extra:
+        argv = argv[:1] + argv[3:]
+    _exit_2(argv + extra, msg, capsys)
+
+
+def test_run_refuses_a_policy_file_for_another_controller(files, capsys):
+    _exit_2(["run", "--rig", "sim:rayon", "--policy", files["p"], "--duration", "1", "--quiet"],
+            "`--policy` applies to --controller policy; got --controller integral", capsys)
+
+
+class _Failing(Rig):
+    """A simulated rig whose readings turn bad after ``after`` reads (NaN or a jump of 5 cm)."""
+
+    def __init__(self, inner, kind, after=30):
+        super().__init__()
+        self.inner, self.kind, self.after, self.n, self.writes = inner, kind, after, 0, []
+        self.p_max_bar, self.stroke_m = inner.p_max_bar, inner.stroke_m
+
+    def _open(self):
+        self.inner.open()
+
+    def _close(self):
+        self.inner.close()
+
+    def _read(self):
+        r = self.inner.read()
+        self.n += 1
+        if self.n < self.after:
+            return r
+        x = float("nan") if self.kind == "nan" else r.position_m + 0.05
+        return Reading(r.t, x, r.pressure_bar, r.sequence)
+
+    def _write(self, p):
+        self.writes.append(p)
+        self.inner._write(p)
+
+
+@pytest.mark.parametrize("kind, reason", [("nan", "nonfinite_reading"), ("jump", "position_jump")])
+def test_a_bad_reading_stops_a_policy_and_vents(kind, reason, files):
+    rig = _Failing(SimulatedRig(load_preset("rayon").plant(1.0)), kind)
+    res = run(rig, PolicyController(files["i"]), mk.Step(0.05), period=0.01, duration=5.0)
+    assert res.stop_reason == reason and res.faulted and res.vented
+    assert rig.writes[-1] == 0.0 and max(rig.writes) > 0.0  # it had commanded a pressure, then vented
+    assert res.t.size < 40  # stopped at the fault, not at the duration
+
+
+def test_the_loop_rate_limits_and_clamps_a_policys_jump(tmp_path):
+    rig = _Failing(SimulatedRig(load_preset("rayon").plant(1.0)), "none", after=10**9)
+    strong = PolicyController(linear_policy(tmp_path / "strong.npz", k=500.0, period=0.01))  # 5 bar at once
+    res = run(rig, strong, mk.Step(0.1), period=0.01, duration=1.0,
+              limits=SafetyLimits(max_rate_bar_per_s=5.0))
+    assert res.stop_reason == "duration"
+    assert np.all(np.diff(res.p_cmd) <= 5.0 * res.cycle[1:] + 1e-9)
+    assert np.max(np.diff(res.p_cmd)) > 0.9 * 5.0 * 0.01 and max(rig.writes) <= rig.p_max_bar
