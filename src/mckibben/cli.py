@@ -1466,7 +1466,8 @@ def _run_cmd(args) -> int:
     res = run(rig, ctl, ref, period=args.period, duration=args.duration,
               limits=SafetyLimits(max_rate_bar_per_s=args.max_rate), log_dir=args.log,
               meta=dict(rig=args.rig, reference=args.reference, controller=_controller_json(ctl)["name"],
-                        k_i=getattr(ctl, "k_i", None)),
+                        k_i=getattr(ctl, "k_i", None),
+                        **({"policy": ctl.policy} if args.controller == "policy" else {})),  # which weights ran
               progress=None if args.quiet else _show_progress)
     return _print_run(args, res, ref, segment_metrics)
 

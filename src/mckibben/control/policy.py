@@ -318,9 +318,10 @@ def _numbers(arrays: Mapping, key: str, name: _Named) -> np.ndarray:
     if not isinstance(a, np.ndarray) or a.dtype.kind not in "fiu":
         kind = getattr(getattr(a, "dtype", None), "name", type(a).__name__)
         raise name.error(key, "be an array of real numbers", kind)
-    a = a.astype(np.float64)
+    a = a.astype(np.float64)  # a copy, read-only below: a loaded policy does not change under its users
     if not np.all(np.isfinite(a)):
         raise name.error(key, "be finite", f"{int(np.count_nonzero(~np.isfinite(a)))} non-finite value(s)")
+    a.setflags(write=False)
     return a
 
 
@@ -365,8 +366,8 @@ def _layers(arrays: Mapping, name: _Named) -> tuple[tuple, tuple]:
         w, b = _numbers(arrays, f"w{i}", name), _numbers(arrays, f"b{i}", name)
         n_out = 1 if i == n - 1 else (w.shape[0] if w.ndim == 2 else 0)
         if w.ndim != 2 or w.shape[1] != n_in or w.shape[0] != n_out or not 1 <= n_out <= MAX_UNITS:
-            want = "(1, %d) (the last layer gives one action)" % n_in if i == n - 1 else (
-                f"(n_out, {n_in}) with 1 <= n_out <= {MAX_UNITS}")
+            want = (f"(1, {n_in}) (the last layer gives one action)" if i == n - 1
+                    else f"(n_out, {n_in}) with 1 <= n_out <= {MAX_UNITS}")
             raise name.error(f"w{i}", f"have shape {want}", f"shape {w.shape}")
         if b.shape != (n_out,):
             raise name.error(f"b{i}", f"have shape ({n_out},)", f"shape {b.shape}")
@@ -549,7 +550,8 @@ def _read_npz(p: Path) -> dict:
             try:
                 out[key] = f[key]
             except ValueError as exc:  # object arrays need pickle: refused
-                raise DataError(f"{p}: `{key}` must be a plain array (pickled objects are refused); got {exc}") from None
+                raise DataError(f"{p}: `{key}` must be a plain array (pickled objects are refused); "
+                                f"got {exc}") from None
     return out
 
 
@@ -575,7 +577,9 @@ class PolicyController(Controller):
 
     Notes
     -----
-    ``PARAMS`` is built per instance (the weight count varies). There is no
+    ``PARAMS`` is built per instance (the weight count varies). ``period`` is
+    resolved at construction: ``dataclasses.replace(ctl, policy=other)``
+    keeps the first file's period unless ``period`` is given. There is no
     gain to scan and no closed-form equilibrium: the linearisation and the
     stability bounds refuse a policy (:meth:`equilibrium_state` raises).
     """
