@@ -27,16 +27,17 @@ def linear_policy(path, *, k=50.0, action="pressure", period=1e-3, p_max_bar=P_M
 
 
 def mlp_policy(path, *, seed=0, widths=(16,), activation="tanh", action="pressure", period=1e-3,
-               p_max_bar=P_MAX_BAR, max_increment_bar=0.2):
+               p_max_bar=P_MAX_BAR, max_increment_bar=0.2, max_rate_bar_per_s=None, bias=0.1):
     """Write a random MLP policy 4 -> widths -> 1 with a sensible normalisation and return its path."""
     rng = np.random.default_rng(seed)
     sizes = (4, *widths, 1)
     weights = [rng.normal(scale=1.0 / np.sqrt(n_in), size=(n_out, n_in)) for n_in, n_out in zip(sizes, sizes[1:])]
-    biases = [rng.normal(scale=0.1, size=n_out) for n_out in sizes[1:]]
+    biases = [rng.normal(scale=bias, size=n_out) for n_out in sizes[1:]]
     return save_policy(Path(path), weights, biases, activation=activation,
                        obs_mean=[0.05, 0.0, 0.05, 1.0e5], obs_scale=[0.03, 0.2, 0.03, 1.0e5], action=action,
                        p_max_bar=p_max_bar, period=period,
-                       max_increment_bar=max_increment_bar if action == "increment" else None)
+                       max_increment_bar=max_increment_bar if action == "increment" else None,
+                       max_rate_bar_per_s=max_rate_bar_per_s)
 
 
 def registry_params(name, directory):

@@ -348,3 +348,16 @@ def test_save_policy_names_its_arguments_and_writes_nothing_it_refuses(tmp_path)
             save_policy(path, ws, bs, **kw)
         assert not path.exists()
     assert isinstance(load_policy(save_policy(path, w, b, **ok)), Policy)
+
+
+def test_policies_of_different_sizes_share_one_batch(tmp_path):
+    from mckibben.sim import simulate_batch
+    from tests.control.policy_files import linear_policy, mlp_policy
+
+    plant = mk.MusclePlant.from_ratios(friction="viscous")
+    small = PolicyController(str(linear_policy(tmp_path / "a.npz", k=60.0)))
+    big = PolicyController(str(mlp_policy(tmp_path / "b.npz", widths=(8,))))
+    batch = simulate_batch([plant, plant], [small, big], reference=mk.Step(0.05), t_end=0.5, dt=1e-3)
+    for i, ctl in enumerate((small, big)):
+        one = mk.simulate(plant, ctl, mk.Step(0.05), t_end=0.5, dt=1e-3)
+        assert batch.table["final_x_m"][i] == pytest.approx(float(np.asarray(one.x)[-1]), abs=1e-12)

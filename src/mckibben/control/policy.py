@@ -16,7 +16,12 @@ It normalises ``o = (obs - obs_mean) / obs_scale`` and maps ``o`` through its la
 ``a``, the action, in bar. The action mode makes it a pressure ``P_k`` in bar:
 
 * ``"pressure"``: ``P_k = clip(a, 0, p_max_bar)``;
-* ``"increment"``: ``P_k = clip(P_(k-1) + clip(a, -max_increment_bar, max_increment_bar), 0, p_max_bar)``.
+* ``"increment"``: ``P_k = clip(P_(k-1) + clip(a, -max_increment_bar, max_increment_bar), 0, p_max_bar)``;
+
+and, if the file has ``max_rate_bar_per_s`` (the environment's rate limit, 20 bar/s by
+default there), ``P_k`` is first held within ``P_(k-1) +- max_rate_bar_per_s h``, as the
+environment and the rig loop do, so that ``p_cmd`` is the command the environment showed
+in training, in simulation and on the rig alike.
 
 The controller's command is ``u_k = P_k / p_max_bar`` in [0, 1]: on the rig twin
 ``p_max_bar`` must be the converter's full scale (the twin's command scale; see
@@ -24,7 +29,7 @@ The controller's command is ``u_k = P_k / p_max_bar`` in [0, 1]: on the rig twin
 the activation (the environment's ``P_max`` maps it). A NaN action (an overflow of the
 network on absurd inputs) vents: ``P_k = 0``. The state keeps ``x_prev`` (m) and
 ``p_prev`` (Pa), the policy's own last command: where the rig loop rate-limits or
-clamps the pressure, ``p_cmd`` is what the policy asked for, not what was applied.
+clamps the pressure further (a lower ceiling), ``p_cmd`` is what the policy commanded.
 
 The file (:func:`save_policy`, :func:`load_policy`) holds ``w0, b0, w1, b1, ...``
 (``W_i`` of shape ``(n_out, n_in)``, at most :data:`MAX_LAYERS` layers of at most
@@ -32,8 +37,9 @@ The file (:func:`save_policy`, :func:`load_policy`) holds ``w0, b0, w1, b1, ...`
 (``"tanh"``, ``"relu"`` or ``"identity"``), ``obs_names`` (exactly
 ``["x", "v", "x_ref", "p_cmd"]``), ``obs_mean`` and ``obs_scale`` (length 4, in the
 observation's units; scale > 0), ``action`` (``"pressure"`` or ``"increment"``),
-``p_max_bar`` (> 0), ``max_increment_bar`` (> 0; increment mode) and ``period`` (s, the
-training control period, the controller's default). Files are read with
+``p_max_bar`` (> 0), ``max_increment_bar`` (> 0; increment mode), ``period`` (s, the
+training control period, the controller's default) and, optionally, ``max_rate_bar_per_s``
+(> 0, bar/s). Files are read with
 ``allow_pickle=False``.
 
 One compiled law, :func:`policy_law`, does the features, the forward pass, the action
@@ -99,19 +105,20 @@ _ACT_TANH, _ACT_RELU, _ACT_IDENTITY = range(len(ACTIVATIONS))
 _MODE_PRESSURE, _MODE_INCREMENT = range(len(ACTIONS))
 
 HEADER = Layout(
-    "n_layers", "activation", "action", "p_max_bar", "max_increment_bar",
+    "n_layers", "activation", "action", "p_max_bar", "max_increment_bar", "max_rate_bar_per_s",
     *(f"mean_{n}" for n in OBS_NAMES), *(f"scale_{n}" for n in OBS_NAMES),
     *(f"width_{i}" for i in range(MAX_LAYERS + 1)),
-    units=("", "", "", "bar", "bar", *OBS.units, *OBS.units, *("",) * (MAX_LAYERS + 1)),
+    units=("", "", "", "bar", "bar", "bar/s", *OBS.units, *OBS.units, *("",) * (MAX_LAYERS + 1)),
 )
 """The fixed head of the parameter array; the flat weights ``w_0 ... w_(n-1)`` follow it
-(per layer: ``W_i`` row by row, then ``b_i``). ``width_0`` is 4 (the observation),
+(per layer: ``W_i`` row by row, then ``b_i``); ``max_rate_bar_per_s`` 0: no rate limit. ``width_0`` is 4 (the observation),
 ``width_(n_layers)`` is 1 (the action), the unused widths are 0."""
 N_LAYERS = HEADER.index("n_layers")
 ACTIVATION = HEADER.index("activation")
 ACTION = HEADER.index("action")
 P_MAX_BAR = HEADER.index("p_max_bar")
 MAX_INCREMENT_BAR = HEADER.index("max_increment_bar")
+MAX_RATE = HEADER.index("max_rate_bar_per_s")
 MEAN_0 = HEADER.index("mean_x")
 SCALE_0 = HEADER.index("scale_x")
 WIDTH_0 = HEADER.index("width_0")
@@ -121,7 +128,9 @@ STATE = Layout("x_prev", "p_prev", units=("m", "Pa"))
 """State slots: the previous measurement ``x_prev`` (m) and the policy's previous command ``p_prev`` (Pa)."""
 X_PREV, P_PREV = STATE.indices
 
-_KEYS = ("activation", "obs_names", "obs_mean", "obs_scale", "action", "p_max_bar", "max_increment_bar", "period")
+_KEYS = ("activation", "obs_names", "obs_mean", "obs_scale", "action", "p_max_bar", "max_increment_bar", "period",
+         "max_rate_bar_per_s")
+_OPTIONAL = ("max_increment_bar", "max_rate_bar_per_s")
 """The file's keys besides the layers' ``w<i>``, ``b<i>``."""
 
 
@@ -166,14 +175,18 @@ def _network(cp, x, v, x_ref, p_cmd):
 
 
 @njit(cache=True, error_model="numpy")
-def _pressure(cp, a, p_prev_bar):
-    """The command ``P_k`` (bar) of action ``a`` (bar) after ``P_(k-1) = p_prev_bar``; a NaN action vents (0)."""
+def _pressure(cp, a, p_prev_bar, dt):
+    """The command ``P_k`` (bar) of action ``a`` (bar) after ``P_(k-1) = p_prev_bar``, rate-limited over ``dt``
+    (s) if the policy has a rate limit; a NaN action vents (0)."""
     if math.isnan(a):
         return 0.0
     p_max = cp[P_MAX_BAR]
     if cp[ACTION] == _MODE_INCREMENT:
         d = cp[MAX_INCREMENT_BAR]
         a = p_prev_bar + min(max(a, -d), d)
+    rate = cp[MAX_RATE]
+    if rate > 0.0:
+        a = min(max(a, p_prev_bar - rate * dt), p_prev_bar + rate * dt)
     return min(max(a, 0.0), p_max)
 
 
@@ -191,7 +204,7 @@ def policy_law(cp, cs, x_ref, x, dt):
         return 0.0
     p_prev = cs[P_PREV]
     a = _network(cp, x, (x - cs[X_PREV]) / dt, x_ref, p_prev)
-    p = _pressure(cp, a, p_prev / BAR)
+    p = _pressure(cp, a, p_prev / BAR, dt)
     cs[X_PREV] = x
     cs[P_PREV] = p * BAR
     return p / cp[P_MAX_BAR]
@@ -219,6 +232,8 @@ class Policy:
         Command ceiling and the command scale ``u = P / p_max_bar``, bar.
     max_increment_bar : float or None
         Largest increment per period, bar (increment mode).
+    max_rate_bar_per_s : float or None
+        Rate limit of the command, bar/s (None: none).
     period : float
         Training control period ``h``, s.
     source : str
@@ -235,6 +250,7 @@ class Policy:
     max_increment_bar: float | None
     period: float
     source: str = "policy"
+    max_rate_bar_per_s: float | None = None
 
     @property
     def widths(self) -> tuple[int, ...]:
@@ -271,7 +287,7 @@ class Policy:
         return HEADER.pack(
             n_layers=float(len(self.weights)), activation=float(ACTIVATIONS.index(self.activation)),
             action=float(ACTIONS.index(self.action)), p_max_bar=self.p_max_bar,
-            max_increment_bar=self.max_increment_bar or 0.0,
+            max_increment_bar=self.max_increment_bar or 0.0, max_rate_bar_per_s=self.max_rate_bar_per_s or 0.0,
             **{f"mean_{n}": float(v) for n, v in zip(OBS_NAMES, self.obs_mean)},
             **{f"scale_{n}": float(v) for n, v in zip(OBS_NAMES, self.obs_scale)}, **widths,
         )
@@ -290,6 +306,8 @@ class Policy:
                    period=np.array(self.period))
         if self.max_increment_bar is not None:
             out["max_increment_bar"] = np.array(self.max_increment_bar)
+        if self.max_rate_bar_per_s is not None:
+            out["max_rate_bar_per_s"] = np.array(self.max_rate_bar_per_s)
         return out
 
 
@@ -403,7 +421,7 @@ def _parse(arrays: Mapping, name: _Named) -> Policy:
     if unknown:
         raise name.error(unknown[0], f"not be there: a policy file holds w<i>, b<i>, {', '.join(_KEYS)}",
                          f"the key {unknown[0]!r}")
-    for key in (k for k in _KEYS if k != "max_increment_bar"):
+    for key in (k for k in _KEYS if k not in _OPTIONAL):
         if key not in arrays:
             raise name.error(key, "be present", "no such key")
     weights, biases = _layers(arrays, name)
@@ -415,13 +433,15 @@ def _parse(arrays: Mapping, name: _Named) -> Policy:
         raise name.error("max_increment_bar", "be present for action 'increment' (> 0 bar)", "no such key")
     if "max_increment_bar" in arrays:
         increment = _scalar(arrays, "max_increment_bar", name, "bar")
+    rate = _scalar(arrays, "max_rate_bar_per_s", name, "bar/s") if "max_rate_bar_per_s" in arrays else None
     return Policy(weights, biases, activation, mean, scale, action, _scalar(arrays, "p_max_bar", name, "bar"),
-                  increment, _scalar(arrays, "period", name, "s"), name.source)
+                  increment, _scalar(arrays, "period", name, "s"), name.source, rate)
 
 
 # -- the file ----------------------------------------------------------------------------------------------------
 def save_policy(path, weights: Sequence, biases: Sequence, *, activation: str, obs_mean, obs_scale, action: str,
-                p_max_bar: float, period: float, max_increment_bar: float | None = None) -> Path:
+                p_max_bar: float, period: float, max_increment_bar: float | None = None,
+                max_rate_bar_per_s: float | None = None) -> Path:
     """Write a policy file (``.npz``, read back by :func:`load_policy`); every argument is validated first.
 
     Parameters
@@ -445,6 +465,9 @@ def save_policy(path, weights: Sequence, biases: Sequence, *, activation: str, o
         Training control period ``h``, s (> 0).
     max_increment_bar : float, optional
         Largest increment per period, bar (> 0; required in increment mode).
+    max_rate_bar_per_s : float, optional
+        Rate limit of the command, bar/s (> 0): give the environment's (``max_rate_bar_per_s``,
+        20 bar/s by default) so that a simulation shows the policy what its training did.
 
     Returns
     -------
@@ -459,7 +482,7 @@ def save_policy(path, weights: Sequence, biases: Sequence, *, activation: str, o
         The file cannot be written.
     """
     arrays = _argument_arrays(weights, biases, activation, obs_mean, obs_scale, action, p_max_bar, period,
-                              max_increment_bar)
+                              max_increment_bar, max_rate_bar_per_s)
     policy = _parse(arrays, _Named("save_policy", arguments=True))
     p = output_file(path)
     try:
@@ -471,7 +494,7 @@ def save_policy(path, weights: Sequence, biases: Sequence, *, activation: str, o
 
 
 def _argument_arrays(weights, biases, activation, obs_mean, obs_scale, action, p_max_bar, period,
-                     max_increment_bar) -> dict:
+                     max_increment_bar, max_rate_bar_per_s=None) -> dict:
     """``save_policy``'s arguments under the file's keys (numbers as arrays, refused later by rule)."""
     for key, seq in (("weights", weights), ("biases", biases)):
         if isinstance(seq, (str, bytes, np.ndarray)) or not isinstance(seq, Sequence):
@@ -487,6 +510,8 @@ def _argument_arrays(weights, biases, activation, obs_mean, obs_scale, action, p
                   period=_as_array(period))
     if max_increment_bar is not None:
         arrays["max_increment_bar"] = _as_array(max_increment_bar)
+    if max_rate_bar_per_s is not None:
+        arrays["max_rate_bar_per_s"] = _as_array(max_rate_bar_per_s)
     return arrays
 
 

@@ -122,7 +122,7 @@ def simulate_batch(plants, controllers, x_d=None, *, reference=None, t_end: floa
     for i, (p, c) in enumerate(pairs):
         _check_run(i, p, c, XD, X0, reference, dt, t_end)
         continuous = c.period is None
-        key = (plant_kernels(p).__name__, continuous, c.LAW, p.pack().size, c.STATE.size)
+        key = (plant_kernels(p).__name__, continuous, c.LAW, p.pack().size, c.pack().size, c.STATE.size)
         groups.setdefault(key, []).append(i)
     out = np.full((N, _NM), np.nan)
     cuts = _cuts(RA, RB, n)
