@@ -145,3 +145,17 @@ def test_the_loop_rate_limits_and_clamps_a_policys_jump(tmp_path):
     assert res.stop_reason == "duration"
     assert np.all(np.diff(res.p_cmd) <= 5.0 * res.cycle[1:] + 1e-9)
     assert np.max(np.diff(res.p_cmd)) > 0.9 * 5.0 * 0.01 and max(rig.writes) <= rig.p_max_bar
+
+
+def test_a_lower_ceiling_clips_a_policy_rather_than_rescaling_it(tmp_path):
+    """A policy's command means bar: under a 2 bar ceiling it is clipped at 2 bar, and below the ceiling it is
+    the pressure the policy asked for (a rescale onto the ceiling would give 2/5 of it)."""
+    ctl = PolicyController(str(linear_policy(tmp_path / "p.npz", k=200.0, period=0.01)))
+    res = run(SimulatedRig(load_preset("rayon").plant(1.0)), ctl, mk.Step(0.06), period=0.01, duration=1.5,
+              limits=SafetyLimits(p_max_bar=2.0, max_rate_bar_per_s=1000.0), install_signal_handlers=False)
+    asked = np.clip(200.0 * (np.asarray(res.x_ref) - np.asarray(res.x)), 0.0, 5.0)
+    p = np.asarray(res.p_cmd)
+    below = asked < 1.9
+    assert below.any() and (~below).any()
+    np.testing.assert_allclose(p[below], asked[below], atol=1e-6)
+    np.testing.assert_allclose(p[~below], np.minimum(asked[~below], 2.0), atol=1e-6)

@@ -651,6 +651,12 @@ class PolicyController(Controller):
         """The action (bar) for observations of shape ``(..., 4)`` (m, m/s, m, Pa): :meth:`Policy.forward`."""
         return self._net.forward(obs)
 
+    @property
+    def command_scale_bar(self) -> float:
+        """The pressure of the command ``u = 1``, bar (the file's ``p_max_bar``): the rig loop writes
+        ``u * command_scale_bar`` and clips it to its ceiling, never rescales it."""
+        return self.net.p_max_bar
+
     def check_command_scale(self, p_max_bar: float, what: str) -> None:
         """Refuse a command scale (``u = 1`` at ``p_max_bar`` bar, e.g. a converter's full scale) other than the file's.
 

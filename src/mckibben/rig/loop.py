@@ -348,12 +348,17 @@ def _check_controller(controller) -> None:
 def _command_map(controller, p_max: float) -> tuple[float, float]:
     """``(offset, gain)``: the pressure asked for (bar) is ``(u - offset) * gain``.
 
-    A PressureController's ``u`` is already in bar (gain 1); any other
-    controller's ``output_range`` is mapped linearly onto ``[0, p_max]`` bar
-    (an activation in [0, 1]: ``u * p_max``).
+    A PressureController's ``u`` is already in bar (gain 1); a controller
+    whose commands mean fixed pressures (``command_scale_bar``: the bar of
+    ``u = 1``, e.g. a policy) is mapped onto that scale (the loop's ceiling
+    then clips it); any other controller's ``output_range`` is mapped
+    linearly onto ``[0, p_max]`` bar (an activation in [0, 1]: ``u * p_max``).
     """
     if isinstance(controller, PressureController):
         return 0.0, 1.0
+    scale = getattr(controller, "command_scale_bar", None)
+    if scale is not None:
+        p_max = validate_finite("controller.command_scale_bar", scale)
     rng = getattr(controller, "output_range", (0.0, 1.0))
     try:
         lo, hi = rng
