@@ -123,7 +123,7 @@ class Batch:
         active[self._rows if rows is None else rows] = True
         actions = np.asarray(actions, dtype=np.float64).reshape(self.n, task.action_dim)
         bad = ~np.all(np.isfinite(actions), axis=1) & active
-        issued = task.decode(np.nan_to_num(actions), self.cmd)
+        issued = task.decode(np.clip(np.nan_to_num(actions), task.action_low, task.action_high), self.cmd)
         step_max = task.max_rate * task.period
         issued = np.clip(issued, self.cmd - step_max, self.cmd + step_max)
         issued = np.clip(issued, 0.0, task.p_max)
