@@ -23,7 +23,6 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .._validate import validate_interval
 from ..errors import ParameterError
 from . import render as _render
 from ._core import Batch
@@ -42,9 +41,8 @@ class _Vector(VectorEnv):
     metadata = {"render_modes": RENDER_MODES, "render_fps": 25, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, task, num_envs: int, render_mode=None) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or not 1 <= num_envs <= MAX_ENVS:
             raise ParameterError(f"`num_envs` must be a whole number in [1, {MAX_ENVS}]; got {num_envs!r}")
-        validate_interval("num_envs", num_envs, 1, MAX_ENVS)
         if render_mode is not None and render_mode != "rgb_array":
             raise ParameterError(f"`render_mode` of a vector environment must be None or 'rgb_array'; got {render_mode!r}")
         self.task = task

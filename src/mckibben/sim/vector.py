@@ -49,8 +49,10 @@ class VectorPlant:
     -----
     The command of a row is the plant's ``u`` in [0, 1] (one column), or,
     on a plant with ``PRESSURE_COMMANDS = 2`` (the joint), its two
-    pressure commands in Pa (two columns). Each row takes RK4 substeps of
-    at most ``0.5 / fastest_rate()`` of its own plant (s).
+    pressure commands in Pa (two columns; the joint's ``P0`` schedule
+    and its clock ``t`` play no part then, and ``t`` stays where it was, as
+    under the simulated joint rig's stepper). Each row takes RK4
+    substeps of at most ``0.5 / fastest_rate()`` of its own plant (s).
     """
 
     def __init__(self, plant, n: int, *, x0: float = 0.0) -> None:
