@@ -9,8 +9,9 @@ import mckibben as mk
 from mckibben.cli import main
 from mckibben.control.policy import PolicyController
 from mckibben.models.presets import load_preset
-from mckibben.rig import Reading, Rig, SafetyLimits, SimulatedRig, run
+from mckibben.rig import SafetyLimits, SimulatedRig, run
 from tests.control.policy_files import linear_policy
+from tests.rig.test_loop import _Faulty as Faulty  # the rig loop's own faulty rig
 
 
 @pytest.fixture
@@ -101,36 +102,9 @@ def test_run_refuses_a_policy_file_for_another_controller(files, capsys):
             "`--policy` applies to --controller policy; got --controller integral", capsys)
 
 
-class _Failing(Rig):
-    """A simulated rig whose readings turn bad after ``after`` reads (NaN or a jump of 5 cm)."""
-
-    def __init__(self, inner, kind, after=30):
-        super().__init__()
-        self.inner, self.kind, self.after, self.n, self.writes = inner, kind, after, 0, []
-        self.p_max_bar, self.stroke_m = inner.p_max_bar, inner.stroke_m
-
-    def _open(self):
-        self.inner.open()
-
-    def _close(self):
-        self.inner.close()
-
-    def _read(self):
-        r = self.inner.read()
-        self.n += 1
-        if self.n < self.after:
-            return r
-        x = float("nan") if self.kind == "nan" else r.position_m + 0.05
-        return Reading(r.t, x, r.pressure_bar, r.sequence)
-
-    def _write(self, p):
-        self.writes.append(p)
-        self.inner._write(p)
-
-
 @pytest.mark.parametrize("kind, reason", [("nan", "nonfinite_reading"), ("jump", "position_jump")])
 def test_a_bad_reading_stops_a_policy_and_vents(kind, reason, files):
-    rig = _Failing(SimulatedRig(load_preset("rayon").plant(1.0)), kind)
+    rig = Faulty(SimulatedRig(load_preset("rayon").plant(1.0)), kind, after=30)
     res = run(rig, PolicyController(files["i"]), mk.Step(0.05), period=0.01, duration=5.0)
     assert res.stop_reason == reason and res.faulted and res.vented
     assert rig.writes[-1] == 0.0 and max(rig.writes) > 0.0  # it had commanded a pressure, then vented
@@ -138,7 +112,7 @@ def test_a_bad_reading_stops_a_policy_and_vents(kind, reason, files):
 
 
 def test_the_loop_rate_limits_and_clamps_a_policys_jump(tmp_path):
-    rig = _Failing(SimulatedRig(load_preset("rayon").plant(1.0)), "none", after=10**9)
+    rig = Faulty(SimulatedRig(load_preset("rayon").plant(1.0)), "none", after=10**9)
     strong = PolicyController(linear_policy(tmp_path / "strong.npz", k=500.0, period=0.01))  # 5 bar at once
     res = run(rig, strong, mk.Step(0.1), period=0.01, duration=1.0,
               limits=SafetyLimits(max_rate_bar_per_s=5.0))
