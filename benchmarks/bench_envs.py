@@ -53,7 +53,7 @@ SEED = 2024
 """Seed of the environments (row i: SEED + i) and of the action generator."""
 GOAL = 1e6
 """Issue 16's goal for the vector muscle environment, environment steps per second."""
-FULL = {"sizes": (1, 64, 1024, 4096), "steps": {1: 2000, 64: 500, 1024: 50, 4096: 20}}
+FULL = {"sizes": (1, 64, 1024, 4096), "steps": {1: 2000, 64: 200, 1024: 20, 4096: 10}}
 QUICK = {"sizes": (1, 4), "steps": {1: 50, 4: 20}}
 SETTINGS = (
     ("muscle, plant twin (default)", "mckibben/MuscleLift-v0", "MuscleLiftEnv", {}),
@@ -77,6 +77,9 @@ class Contender:
 
     ``call()`` takes ``steps`` steps under the stored actions; the first call
     records the observations and rewards (for the comparison with the reference).
+    The single environment is reset, without a seed, in place of the step after
+    its episode ended: Gymnasium's ``NEXT_STEP`` autoreset, which the vector
+    environments apply to each row.
     """
 
     def __init__(self, name: str, make, actions: np.ndarray, single: bool) -> None:
@@ -84,6 +87,7 @@ class Contender:
         t0 = time.perf_counter()
         self.env = make()
         self.env.reset(seed=SEED)
+        self.done = False
         self.build = time.perf_counter() - t0
         self.obs, self.rew = [], []
         t0 = time.perf_counter()
@@ -94,7 +98,13 @@ class Contender:
     def _run(self, record: bool = False) -> None:
         step = self.env.step
         for a in self.actions:
-            obs, rew, *_ = step(a[0] if self.single else a)
+            if self.single and self.done:  # Gymnasium's NEXT_STEP autoreset, as SyncVectorEnv does it
+                (obs, _), rew, self.done = self.env.reset(), 0.0, False
+            elif self.single:
+                obs, rew, term, trunc, _ = step(a[0])
+                self.done = term or trunc
+            else:
+                obs, rew, *_ = step(a)
             if record:
                 self.obs.append(np.array(obs, dtype=np.float64).reshape(-1, self.env.observation_space.shape[-1]))
                 self.rew.append(np.array(rew, dtype=np.float64).reshape(-1))
@@ -158,6 +168,23 @@ def kernel_ceiling(task, n: int, steps: int, repeats: int) -> tuple[float, float
     return n * steps / statistics.median(times), float(sub)
 
 
+def ceiling_line(task, n: int, steps: int, repeats: int) -> float:
+    """Print the compiled step's rate alone at 1 thread and at numba's threads; returns the latter (steps/s)."""
+    import numba
+
+    top = numba.get_num_threads()
+    rates = {}
+    for th in sorted({1, top}):
+        numba.set_num_threads(th)
+        rates[th] = kernel_ceiling(task, n, steps, repeats)
+    numba.set_num_threads(top)
+    shown = ", ".join(f"{r:,.0f} at {th} thread(s)" for th, (r, _) in rates.items())
+    print(f"\nthe compiled plant step alone (VectorPlant.step, N = {n}, half pressure held from rest, "
+          f"{rates[top][1]:.1f} RK4 substeps per row and {task.period * 1e3:g} ms period): {shown} "
+          "plant steps/s (medians)")
+    return rates[top][0]
+
+
 def in_turns(contenders: list[Contender], repeats: int) -> None:
     """Time every contender ``repeats`` times, in turns (a change of the machine's load hits all alike)."""
     for _ in range(repeats):
@@ -205,10 +232,9 @@ def setting(title: str, env_id: str, single_cls: str, kwargs: dict, cfg: dict, r
               "env steps/s (median)", "(min)", "max abs obs err", "max abs reward err"], rows)
     best = max(rates, key=lambda k: rates[k][0])
     n_top = max(cfg["sizes"])
-    ceiling, sub = kernel_ceiling(probe.task, n_top, cfg["steps"][n_top], repeats)
-    print(f"\nthe compiled plant step alone (VectorPlant.step, N = {n_top}, half pressure held): "
-          f"{ceiling:,.0f} plant steps/s (median), {sub:.1f} RK4 substeps per row and {probe.task.period * 1e3:g} ms "
-          f"period: the ceiling of the vector env, which reached {rates[n_top][0] / ceiling * 100:.0f} % of it")
+    ceiling = ceiling_line(probe.task, n_top, cfg["steps"][n_top], repeats)
+    print(f"the vector env at N = {n_top} ran at {rates[n_top][0] / ceiling * 100:.0f} % of that rate (medians; "
+          "its actions and episodes differ, so this is a guide to where the time goes, not a bound)")
     print("ours / SyncVectorEnv (medians): " + ", ".join(
         f"N = {n}: {rates[n][0] / sync_rates[n]:.1f}x" for n in cfg["sizes"]) + f"; best N for ours: {best}")
     return rates
