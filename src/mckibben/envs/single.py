@@ -131,7 +131,7 @@ def joint_frame(batch, canvas, i: int) -> np.ndarray:
 
 
 class MuscleLiftEnv(_Single):
-    """``mckibben/MuscleLift-v0``: one McKibben muscle lifting a load to moving targets.
+    __doc__ = """``mckibben/MuscleLift-v0``: one McKibben muscle lifting a load to moving targets.
 
     Action: the pressure command in bar (``action="pressure"``, a Box
     ``[0, P_max]``), or its increment on the last command (``"increment"``,
@@ -178,7 +178,7 @@ class MuscleLiftEnv(_Single):
 
 
 class AntagonisticJointEnv(_Single):
-    """``mckibben/AntagonisticJoint-v0``: the antagonistic joint driven to moving target angles.
+    __doc__ = """``mckibben/AntagonisticJoint-v0``: the antagonistic joint driven to moving target angles.
 
     Action: ``action="pressures"``: (P1, P2) in bar, each in ``[0, P_max]``;
     ``"cocontraction"``: (dP, P0) in bar, ``P1 = P0 + dP``, ``P2 = P0 - dP``;
