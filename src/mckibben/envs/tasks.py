@@ -190,6 +190,9 @@ class MuscleTask(_Task):
             load_kg = self.phen.load.mass if load_kg is None else load_kg
         self._common(load_kg=load_kg, unit="m", **common)
         self.nominal = self.variant(self.load_span[0], self.friction_span[0], (1.0, 1.0))
+        self.p_scale = self.p_max  # the plant's u = 1: the converter's full scale, or P_max of the activation
+        names = self.nominal.layouts()[1].names
+        self.pressure_slots = (names.index("p"),) if "p" in names else (-1,)  # -1: the applied command
         self.rest_position = 0.0
         self.position_range = (0.0, float(self.nominal.x_max))
         self.position_scale = self.position_range[1]
@@ -230,16 +233,6 @@ class MuscleTask(_Task):
             return cmd + BAR * np.clip(actions, -self.max_increment / BAR, self.max_increment / BAR)
         return BAR * actions
 
-    def plant_commands(self, applied):
-        """The plant's command ``u`` in [0, 1] from the applied pressures (Pa)."""
-        return applied[:, 0] / self.p_max
-
-    def pressures(self, vp, rows, applied, cmd):
-        """Measured muscle pressure (Pa): the twin's chamber; the phenomenological plant's applied command."""
-        if self.kind == "twin":
-            return vp.state("p")[rows][:, None].copy()
-        return (cmd if applied is None else applied).copy()
-
 
 class JointTask(_Task):
     """The antagonistic joint (see :class:`~mckibben.envs.AntagonisticJointEnv` for the arguments)."""
@@ -259,6 +252,9 @@ class JointTask(_Task):
         self.p_max = base.p_max
         self._common(load_kg=base.joint.load_mass if load_kg is None else load_kg, unit="rad", **common)
         self.nominal = self.variant(self.load_span[0], self.friction_span[0], (1.0, 1.0))
+        self.p_scale = 1.0  # (the joint takes its pressures as they are)
+        names = self.nominal.layouts()[1].names
+        self.pressure_slots = (names.index("p1"), names.index("p2"))
         self.rest_position = float(self.nominal.rest_position)
         self.position_range = tuple(float(v) for v in self.nominal.joint.theta_range)
         self.position_scale = 1.0
@@ -295,11 +291,3 @@ class JointTask(_Task):
             dp, p0 = actions[:, 0], actions[:, 1]
             return BAR * np.stack([p0 + dp, p0 - dp], axis=1)
         return BAR * actions
-
-    def plant_commands(self, applied):
-        """The joint takes its two pressure commands (Pa) as they are."""
-        return applied
-
-    def pressures(self, vp, rows, applied, cmd):
-        """Measured muscle pressures (Pa)."""
-        return np.stack([vp.state("p1")[rows], vp.state("p2")[rows]], axis=1)

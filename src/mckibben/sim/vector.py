@@ -21,16 +21,88 @@ import numpy as np
 
 from .._validate import validate_positive
 from ..errors import ParameterError
+from ._chain import CHAIN, MEASURED, ROW_INTS, gaussian_many
 from ._specialise import specialise
 from .counters import COUNTERS
 from .kernels import plant_kernels
 
-__all__ = ["VectorPlant", "PARALLEL_MIN_ROWS"]
+__all__ = ["VectorPlant", "Chain", "PARALLEL_MIN_ROWS", "CHAIN", "MEASURED", "ROW_INTS", "normal_draws"]
 
 PARALLEL_MIN_ROWS = 256
 """From this many rows on, :meth:`VectorPlant.step` shares the rows among numba's threads (below it, waking the threads costs more than it saves)."""
 
 _TEMPLATES = {0: "mckibben.sim._vector", 2: "mckibben.sim._vector_pressures"}
+
+
+def normal_draws(keys, counters, channel: int) -> np.ndarray:
+    """Standard normal numbers, a pure function of each (uint64 key, step counter) pair and ``channel``.
+
+    The chain's sensor noise (splitmix64 then Box-Muller): the same key,
+    counter and channel give the same number whatever else is drawn with it.
+    """
+    keys = np.ascontiguousarray(keys, dtype=np.uint64)
+    counters = np.ascontiguousarray(np.broadcast_to(counters, keys.shape), dtype=np.int64)
+    out = np.empty(keys.shape[0])
+    gaussian_many(keys, counters, int(channel), out)
+    return out
+
+
+class Chain:
+    """The actuator and sensor chain of ``n`` rows: rate limit, clamp, delay, noisy sensors.
+
+    Parameters
+    ----------
+    n : int
+        Rows.
+    n_commands : int
+        Pressure commands per row (1, or 2 on the joint).
+    max_latency : int
+        Longest command delay a row may have, periods.
+    dt : float
+        The period, s.
+    max_rate : float
+        Rate limit of a command, Pa/s.
+    p_max : float
+        Clamp of a command, Pa.
+    p_scale : float
+        Pressure of the plant's command ``u = 1``, Pa (one-command plants).
+    slots : tuple of int
+        State slots of the measured pressures (-1: the applied command).
+
+    Attributes
+    ----------
+    cmd : ndarray, shape (n, n_commands)
+        Each row's last issued command, Pa.
+    ints : ndarray of int64, shape (n, 2)
+        Layout :data:`ROW_INTS`: the step counter and the delay (periods).
+    keys : ndarray of uint64, shape (n,)
+        Each row's noise key.
+    noise : ndarray, shape (n, 2)
+        Standard deviations of the position (m, or rad) and pressure (Pa) noise.
+    meas : ndarray, shape (n, 4)
+        Layout :data:`MEASURED`: the readings.
+    """
+
+    def __init__(self, n: int, n_commands: int, max_latency: int, *, dt: float, max_rate: float, p_max: float,
+                 p_scale: float, slots: tuple[int, ...]) -> None:
+        self.cmd = np.zeros((n, n_commands))
+        self.queue = np.zeros((n, int(max_latency) + 1, n_commands))
+        self.ints = np.zeros((n, ROW_INTS.size), dtype=np.int64)
+        self.keys = np.zeros(n, dtype=np.uint64)
+        self.noise = np.zeros((n, 2))
+        self.meas = np.zeros((n, MEASURED.size))
+        slots = tuple(slots) + (-1,) * (2 - len(slots))
+        self.settings = CHAIN.pack(dt=dt, rate_step=max_rate * dt, p_max=p_max, p_scale=p_scale,
+                                   slot1=float(slots[0]), slot2=float(slots[1]))
+
+    def reset_row(self, i: int, cmd0, *, latency: int, key: int, noise_position: float,
+                  noise_pressure: float) -> None:
+        """Row ``i`` at the start of an episode: every slot of its delay ring holds ``cmd0`` (Pa)."""
+        self.cmd[i] = cmd0
+        self.queue[i] = cmd0
+        self.ints[i] = (0, latency)
+        self.keys[i] = np.uint64(key)
+        self.noise[i] = (noise_position, noise_pressure)
 
 
 class VectorPlant:
@@ -128,6 +200,21 @@ class VectorPlant:
                 self.pp[:, self.plant.layouts()[0].index("tau_ext")] = fe
             fn(self.pp, self.ps, cmd.reshape(self.n, 2), dt, self.hsub, act, self.ok, self.reading, self.cnt)
         return self.ok
+
+    def step_chain(self, chain: Chain, cmd_in, bad, active) -> None:
+        """One period of the ``active`` rows through ``chain``: the commands ``cmd_in`` (Pa, shape
+        ``(n, n_commands)``) rate-limited, clamped and delayed (all 0 where ``bad``: vented), the plant
+        advanced by the chain's period (rows whose state went non-finite are not advanced), the sensors
+        read into ``chain.meas``."""
+        fn = self._k.chain_parallel if self.n >= PARALLEL_MIN_ROWS else self._k.chain_serial
+        fn(self.pp, self.ps, self.hsub, self.cnt, self.ok, np.asarray(active, dtype=bool),
+           np.asarray(bad, dtype=bool), np.ascontiguousarray(cmd_in, dtype=np.float64), chain.cmd, chain.queue,
+           chain.ints, chain.keys, chain.noise, chain.meas, chain.settings)
+
+    def sense(self, chain: Chain, rows) -> None:
+        """Read the sensors of ``rows`` into ``chain.meas`` at their step counter (both positions alike)."""
+        self._k.sense_rows(self.pp, self.ps, np.asarray(rows, dtype=np.int64), chain.cmd, chain.ints, chain.keys,
+                           chain.noise, chain.meas, chain.settings)
 
     def state(self, name: str) -> np.ndarray:
         """One state of every row by its layout name (a view; e.g. ``"x"`` m, ``"p"`` Pa on the twin)."""
