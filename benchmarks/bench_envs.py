@@ -156,7 +156,8 @@ def kernel_ceiling(task, n: int, steps: int, repeats: int) -> tuple[float, float
     from mckibben.sim.vector import VectorPlant
 
     vp = VectorPlant(task.nominal, n, x0=task.rest_position)
-    cmd = task.plant_commands(np.full((n, task.n_pressures), 0.5 * task.p_max))
+    # the plant's own command: u = 0.5 (one muscle), or both pressures at half scale (Pa, the joint)
+    cmd = np.full(n, 0.5) if task.n_pressures == 1 else np.full((n, 2), 0.5 * task.p_max)
     vp.step(cmd, task.period)
     times = []
     for _ in range(repeats):

@@ -306,9 +306,9 @@ def test_every_subpackage_has_a_rule():
     assert layers <= set(RULES), sorted(layers - set(RULES))
 
 
-def test_importing_the_cli_loads_no_numerical_library():
+def test_importing_the_cli_loads_no_numerical_library_nor_gymnasium():
     code = ("import sys, mckibben.cli; "
-            "print(sorted(m for m in ('numba', 'scipy', 'matplotlib') if m in sys.modules))")
+            "print(sorted(m for m in ('numba', 'scipy', 'matplotlib', 'gymnasium') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
