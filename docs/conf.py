@@ -47,11 +47,14 @@ numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 
-# Gallery: one page per script in examples/, with the figure it draws.
+# Gallery: one page per script in examples/, with the figure it draws. The scripts of
+# examples/optional/ need extra packages (torch, stable-baselines3): shown, never executed.
+GALLERY_RUNS = r"^(?!.*[\\/]examples[\\/]optional[\\/])"
+"""sphinx-gallery executes the scripts whose path this matches (re.search): all but examples/optional/."""
 sphinx_gallery_conf = {
     "examples_dirs": "../examples",
     "gallery_dirs": "gallery",
-    "filename_pattern": "/",
+    "filename_pattern": GALLERY_RUNS,
     "plot_gallery": "False" if FAST else "True",
     "download_all_examples": False,
     "within_subsection_order": "FileNameSortKey",
