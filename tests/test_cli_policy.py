@@ -133,3 +133,31 @@ def test_a_lower_ceiling_clips_a_policy_rather_than_rescaling_it(tmp_path):
     assert below.any() and (~below).any()
     np.testing.assert_allclose(p[below], asked[below], atol=1e-6)
     np.testing.assert_allclose(p[~below], np.minimum(asked[~below], 2.0), atol=1e-6)
+
+
+def test_a_policy_whose_network_overflows_stops_the_rig_and_vents(tmp_path):
+    """A non-finite action is a fault: the loop stops on it (controller_nonfinite) and vents, as the env does."""
+    from mckibben.control.policy import save_policy
+
+    path = save_policy(tmp_path / "nan.npz", [np.full((2, 4), 1e300), np.array([[1e300, 1e300], [-1e300, -1e300]]),
+                                              np.ones((1, 2))],
+                       [np.full(2, 1e300), np.zeros(2), np.zeros(1)], activation="identity", obs_mean=np.zeros(4),
+                       obs_scale=np.ones(4), action="pressure", p_max_bar=5.0, period=0.01)
+    rig = Faulty(SimulatedRig(load_preset("rayon").plant(1.0)), "none", after=10**9)
+    with np.errstate(over="ignore", invalid="ignore"):
+        res = run(rig, PolicyController(str(path)), mk.Step(0.05), period=0.01, duration=2.0,
+                  install_signal_handlers=False)
+    assert res.stop_reason == "controller_nonfinite" and res.faulted and res.vented
+    assert rig.writes[-1] == 0.0
+
+
+def test_run_refuses_a_rate_limit_below_the_policys(tmp_path, capsys):
+    from mckibben.control.policy import save_policy
+
+    path = save_policy(tmp_path / "r.npz", [np.array([[-50.0, 0.0, 50.0, 0.0]])], [np.zeros(1)],
+                       activation="identity", obs_mean=np.zeros(4), obs_scale=np.ones(4), action="pressure",
+                       p_max_bar=5.0, period=0.01, max_rate_bar_per_s=20.0)
+    assert main(["run", "--rig", "sim:rayon", "--controller", "policy", "--policy", str(path), "--max-rate", "5",
+                 "--duration", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "`--max-rate` must be at least the policy's rate limit 20 bar/s" in err and "got 5" in err

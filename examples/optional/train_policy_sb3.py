@@ -47,7 +47,7 @@ What it reached (seed 0, 2,002,944 steps in 214 s, 9,400 steps/s; the file is
 1 and 5 kg, where the integral law takes 1.08 and 2.09 s, but overshoots by 5 to
 7 % (the integral law: 0 %), and at 10 kg it stops 4 mm short of 9 cm, held by
 the sleeve's friction (not settled; the integral law: 3.14 s, 0.06 mm). It holds
-2 cm within 1 to 1.6 mm, without chattering. Not a better controller than the
+2 cm within 0.9 to 1.6 mm, without chattering. Not a better controller than the
 paper's single integral action on the paper's criteria; a faster one at light
 and medium loads.
 """

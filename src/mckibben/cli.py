@@ -1368,6 +1368,10 @@ def _run_policy(args):
     if not math.isclose(ctl.period, args.period, rel_tol=1e-9):
         raise ParameterError(f"`--period` must be the policy's training period {ctl.period:g} s (its file's `period`: "
                              f"its velocity and increments are per period); got {args.period:g}")
+    rate = ctl.net.max_rate_bar_per_s
+    if rate is not None and args.max_rate < rate:
+        raise ParameterError(f"`--max-rate` must be at least the policy's rate limit {rate:g} bar/s (a lower one "
+                             f"would write commands other than those the policy sees as p_cmd); got {args.max_rate:g}")
     return ctl
 
 

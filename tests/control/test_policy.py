@@ -109,7 +109,7 @@ def test_the_compiled_law_is_forward_and_the_action_mode(kind, tmp_path):
     assert np.any(u == 0.0) and np.any((u > 0.0) & (u < 1.0))  # the sequence reaches the clip and its inside
 
 
-def test_increment_mode_clips_the_step_and_a_nan_action_vents(tmp_path):
+def test_increment_mode_clips_the_step_and_a_nan_action_is_a_fault(tmp_path):
     ctl = PolicyController(mlp_policy(tmp_path / "ti.npz", widths=(8,), action="increment", max_increment_bar=0.05))
     cp, cs = ctl.pack(), ctl.initial_state(0.0)
     p = []
@@ -128,7 +128,9 @@ def test_increment_mode_clips_the_step_and_a_nan_action_vents(tmp_path):
     cs[1] = 3.0 * BAR
     with np.errstate(over="ignore", invalid="ignore"):
         assert math.isnan(float(nan.forward([0.05, 0.0, 0.05, 3e5])))
-    assert policy_law(nan.pack(), cs, 0.05, 0.05, 0.01) == 0.0 and cs[1] == 0.0 and cs[0] == 0.05
+    before = cs.copy()
+    assert math.isnan(policy_law(nan.pack(), cs, 0.05, 0.05, 0.01))
+    assert np.array_equal(cs, before)  # the state is kept: the caller stops
 
 
 def _two_runs(plant, a, b, ref, t_end=4.0):

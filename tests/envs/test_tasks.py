@@ -161,3 +161,35 @@ def test_gaussian_does_not_depend_on_the_other_rows():
     assert_array_equal(gaussian(keys[::-1], counter[::-1], 2), batch[::-1])
     changed = [gaussian(keys, counter + 1, 2), gaussian(keys, counter, 3), gaussian(keys + np.uint64(1), counter, 2)]
     assert all(np.all(c != batch) for c in changed)
+
+
+@pytest.mark.parametrize("kw, name", [
+    (dict(p_max_bar=4.0), "p_max_bar"), (dict(friction="viscous"), "friction"),
+    (dict(plant="phenomenological", preset="metal"), "preset"),
+    (dict(plant="phenomenological", friction="lugre", friction_scale=0.0), "friction_scale"),
+])
+def test_an_argument_the_plant_does_not_take_is_refused_by_name(kw, name):
+    from mckibben.envs import MuscleLiftEnv
+
+    with pytest.raises(ParameterError, match=f"`{name}`"):
+        MuscleLiftEnv(**kw)
+
+
+def test_a_row_whose_plant_state_goes_non_finite_observes_finite_numbers_and_ends():
+    from mckibben.envs import MuscleLiftEnv
+
+    env = MuscleLiftEnv(plant="phenomenological")
+    env.reset(seed=0)
+    env.unwrapped._batch.vp.ps[0, :] = np.nan
+    obs, reward, term, trunc, info = env.step(np.array([2.0], dtype=np.float32))
+    assert term and info["fault"] and np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
+    assert np.isfinite(reward)
+
+
+def test_targets_stay_within_each_rows_own_range_under_a_geometry_spread():
+    from mckibben.envs import MuscleLiftVectorEnv
+
+    env = MuscleLiftVectorEnv(64, plant="phenomenological", geometry_spread=0.5, target_range=(0.05, 0.1))
+    env.reset(seed=1)
+    b = env._batch
+    assert np.all(b.targets <= b.hi[:, None]) and (b.hi < 0.1).any()  # some rows' stroke is shorter than 0.1 m

@@ -35,6 +35,8 @@ def _same_step(native, ref, rows=slice(None)):
         if key in ref[4]:
             mask = ref[4]["_" + key]
             assert_array_equal(native[4][key][rows][mask], ref[4][key][mask])
+            if isinstance(rows, slice) and rows == slice(None):  # and the same rows report it
+                assert_array_equal(native[4]["_" + key], mask)
             compared += int(mask.sum())
     return compared
 

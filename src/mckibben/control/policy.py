@@ -26,8 +26,10 @@ in training, in simulation and on the rig alike.
 The controller's command is ``u_k = P_k / p_max_bar`` in [0, 1]: on the rig twin
 ``p_max_bar`` must be the converter's full scale (the twin's command scale; see
 :meth:`PolicyController.check_command_scale`), on the phenomenological plant ``u`` is
-the activation (the environment's ``P_max`` maps it). A NaN action (an overflow of the
-network on absurd inputs) vents: ``P_k = 0``. The state keeps ``x_prev`` (m) and
+the activation (the environment's ``P_max`` maps it). A non-finite action (an overflow
+of the network on absurd inputs) is a fault: the law returns NaN and keeps its state, so
+the rig loop stops and vents at once (``controller_nonfinite``), as the environment
+vents and ends the episode; ``simulate`` reports the run as diverged. The state keeps ``x_prev`` (m) and
 ``p_prev`` (Pa), the policy's own last command: where the rig loop rate-limits or
 clamps the pressure further (a lower ceiling), ``p_cmd`` is what the policy commanded.
 
@@ -177,9 +179,7 @@ def _network(cp, x, v, x_ref, p_cmd):
 @njit(cache=True, error_model="numpy")
 def _pressure(cp, a, p_prev_bar, dt):
     """The command ``P_k`` (bar) of action ``a`` (bar) after ``P_(k-1) = p_prev_bar``, rate-limited over ``dt``
-    (s) if the policy has a rate limit; a NaN action vents (0)."""
-    if math.isnan(a):
-        return 0.0
+    (s) if the policy has a rate limit (``a`` finite)."""
     p_max = cp[P_MAX_BAR]
     if cp[ACTION] == _MODE_INCREMENT:
         d = cp[MAX_INCREMENT_BAR]
@@ -198,12 +198,16 @@ def policy_law(cp, cs, x_ref, x, dt):
     state (layout ``STATE``), updated in place; ``x_ref``, ``x`` in m;
     ``dt`` = h in s. Returns ``u = P_k / p_max_bar`` in [0, 1]; 0 with the
     state unchanged if ``x_ref`` or ``x`` is not finite. See the module
-    docstring for the observation and the action modes.
+    docstring for the observation and the action modes. A non-finite
+    action returns NaN with the state unchanged: a fault, which the rig
+    loop stops on (``controller_nonfinite``, vented at once).
     """
     if not (math.isfinite(x_ref) and math.isfinite(x)):
         return 0.0
     p_prev = cs[P_PREV]
     a = _network(cp, x, (x - cs[X_PREV]) / dt, x_ref, p_prev)
+    if not math.isfinite(a):
+        return math.nan
     p = _pressure(cp, a, p_prev / BAR, dt)
     cs[X_PREV] = x
     cs[P_PREV] = p * BAR

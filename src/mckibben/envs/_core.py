@@ -20,11 +20,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..sim.vector import MEASURED, Chain, VectorPlant, normal_draws
+from ..sim.vector import MEASURED, ROW_INTS, Chain, VectorPlant, normal_draws
 
 __all__ = ["Batch", "gaussian"]
 
 _X, _X_PREV, _P1 = MEASURED.index("x"), MEASURED.index("x_prev"), MEASURED.index("p1")
+_K = ROW_INTS.index("k")
 
 def gaussian(keys: np.ndarray, counter: np.ndarray, channel: int) -> np.ndarray:
     """Standard normal numbers, one per row, a pure function of (row key, step counter, channel).
@@ -81,6 +82,7 @@ class Batch:
             if draw.plant is task.nominal:
                 self._nominal = row
         pp, state, hsub, stops, cmd0 = row
+        self.targets[i] = np.clip(self.targets[i], *stops)  # within this row's own range of motion
         self.vp.set_packed(i, pp, state, hsub)
         self.chain.reset_row(i, cmd0, latency=draw.latency, key=int(rng.integers(0, 2**63)),
                              noise_position=draw.noise_position, noise_pressure=draw.noise_pressure)
@@ -101,7 +103,7 @@ class Batch:
     @property
     def k(self) -> np.ndarray:
         """Each row's step counter."""
-        return self.chain.ints[:, 0]
+        return self.chain.ints[:, _K]
 
     @property
     def x_meas(self) -> np.ndarray:
@@ -138,6 +140,8 @@ class Batch:
             cols[name] = self.p_meas[:, j]
             cols[name + "_cmd"] = self.cmd[:, j]
         obs = np.stack([cols[name] for name in task.obs_names], axis=1)
+        # a row whose plant state went non-finite (a fault: it terminates) still observes finite numbers
+        obs = np.nan_to_num(obs, nan=0.0, posinf=np.inf, neginf=-np.inf)
         return np.clip(obs, task.obs_low, task.obs_high).astype(np.float32)
 
     def reference(self) -> np.ndarray:

@@ -124,3 +124,11 @@ class HumanWindow:
         else:
             self._img.set_data(frame)
         plt.pause(1.0 / fps)
+
+    def close(self) -> None:
+        """Close the window."""
+        import matplotlib.pyplot as plt
+
+        if self._img is not None:
+            plt.close(self._img.figure)
+            self._img = None

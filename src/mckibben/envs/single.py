@@ -32,7 +32,7 @@ COMMON_DOC = """
     target_hold_s : float
         Each target is held this long, s; a new one follows.
     targets : sequence of float or None
-        Fixed targets, one per hold (m, or rad; repeated to the end), instead of random ones.
+        Fixed targets, one per hold (m, or rad; cycled to the episode's end), instead of random ones.
     target_range : (float, float) or None
         Random targets are uniform in this range (m, or rad); None: a default part of the range of motion.
     tracking_weight, effort_weight : float
@@ -77,6 +77,7 @@ class _Single(gym.Env):
         self._display = render_mode == "human" and _render.has_display()
         self.task = task
         self.render_mode = render_mode
+        self.metadata = dict(self.metadata, render_fps=max(1, round(1.0 / task.period)))  # real time in "human"
         self._batch = Batch(task, 1)
         self.observation_space, self.action_space = spaces_of(task)
         self._canvas = _render.Canvas()
@@ -112,6 +113,12 @@ class _Single(gym.Env):
                 self._window.show(frame, self.metadata["render_fps"])
             return None
         return frame
+
+    def close(self):
+        """Close the ``"human"`` window, if one was opened."""
+        if self._window is not None:
+            self._window.close()
+            self._window = None
 
     def _frame(self, i: int) -> np.ndarray:
         raise NotImplementedError
@@ -155,11 +162,13 @@ class MuscleLiftEnv(_Single):
         The rig twin of a preset (Tondu-Lopez muscle, pneumatic chain,
         sleeve friction, encoder) or the phenomenological plant of Section 2.2.
     preset : str
-        The twin's preset (``rayon``, ``plastic``, ``metal``), or ``file``: a muscle file (TOML).
+        The twin's preset (``rayon``, the default, ``plastic``, ``metal``), or ``file``: a muscle
+        file (TOML); twin only.
     friction : str
-        The phenomenological plant's friction law (``FRICTION_NAMES``).
+        The phenomenological plant's friction law (``FRICTION_NAMES``; default ``textile``).
     p_max_bar : float
-        The phenomenological plant's full-scale pressure, bar (activation ``u = P / P_max``).
+        The phenomenological plant's full-scale pressure, bar (activation ``u = P / P_max``; default 5).
+        An argument of the other plant is refused.
     action : {"pressure", "increment"}
     max_increment_bar : float
         Bound of an increment action, bar.

@@ -70,7 +70,10 @@ def _scaled_law(law, factor: float):
     if law is None or factor == 1.0:
         return law
     fields = {f.name: getattr(law, f.name) * factor for f in dataclasses.fields(law) if f.name.startswith("f_")}
-    return dataclasses.replace(law, **fields)
+    try:
+        return dataclasses.replace(law, **fields)
+    except ParameterError as exc:
+        raise ParameterError(f"`friction_scale` = {factor:g} gives a {type(law).__name__} it refuses: {exc}") from None
 
 
 def _spread(obj, names, factors):
@@ -154,6 +157,7 @@ class _Task:
 
     def _bounds(self, unit: str, pressure_cols: list[str]):
         lo, hi = self.position_range
+        hi += self.geometry_spread * (hi - lo)  # a row's geometry may widen its range of motion by as much
         margin = 0.005 if unit == "m" else 0.05
         bounds = {"x": (lo - margin, hi + margin), "v": (-MAX_SPEED[unit], MAX_SPEED[unit]), "x_ref": (lo, hi)}
         for name in pressure_cols:
@@ -173,10 +177,19 @@ class MuscleTask(_Task):
     _OWN = ("plant", "preset", "file", "load_kg", "friction", "p_max_bar", "action", "max_increment_bar",
             "observation", "targets", "target_range")
 
-    def __init__(self, *, plant="twin", preset="rayon", file=None, load_kg=None, friction="textile",
-                 p_max_bar=5.0, action="pressure", max_increment_bar=0.2, observation="full",
+    def __init__(self, *, plant="twin", preset=None, file=None, load_kg=None, friction=None,
+                 p_max_bar=None, action="pressure", max_increment_bar=0.2, observation="full",
                  targets=None, target_range=None, **common) -> None:
         self.kind = validate_choice("plant", plant, ("twin", "phenomenological"))
+        own = {"twin": ("preset", "file"), "phenomenological": ("friction", "p_max_bar")}[self.kind]
+        given = {"preset": preset, "file": file, "friction": friction, "p_max_bar": p_max_bar}
+        for name, value in given.items():
+            if value is not None and name not in own:
+                raise ParameterError(f"`{name}` does not apply to plant={self.kind!r} (its arguments: "
+                                     f"{', '.join(own)}); got {value!r}")
+        preset = "rayon" if preset is None else preset
+        friction = "textile" if friction is None else friction
+        p_max_bar = 5.0 if p_max_bar is None else p_max_bar
         self.action = validate_choice("action", action, ("pressure", "increment"))
         self.observation = validate_choice("observation", observation, ("full", "position"))
         self.max_increment = BAR * validate_positive("max_increment_bar", max_increment_bar, "bar")

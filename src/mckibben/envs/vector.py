@@ -80,6 +80,8 @@ class _Vector(VectorEnv):
             return [None] * self.num_envs
         if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
             return [int(seed) + i for i in range(self.num_envs)]
+        if isinstance(seed, (bool, float, str, bytes)) or not hasattr(seed, "__len__"):
+            raise ParameterError(f"`seed` must be None, an int, or one seed per row; got {seed!r}")
         seeds = list(seed)
         if len(seeds) != self.num_envs:
             raise ParameterError(f"`seed` must be None, an int, or {self.num_envs} seeds; got {len(seeds)}")
@@ -97,10 +99,13 @@ class _Vector(VectorEnv):
         if again.size:
             reward[again], term[again], trunc[again] = 0.0, False, False
         self._autoreset = term | trunc
+        fresh = np.zeros(self.num_envs, dtype=bool)
+        fresh[again] = True
         infos = {}
-        for key, value in info.items():  # every row reports every key (Gymnasium's vector info layout)
+        for key, value in info.items():  # Gymnasium's vector info layout: a row just reset reports no step
+            value[fresh] = 0
             infos[key] = value
-            infos["_" + key] = np.ones(self.num_envs, dtype=bool)
+            infos["_" + key] = ~fresh
         return obs, reward.astype(np.float64), term, trunc, infos
 
     def render(self):

@@ -358,7 +358,7 @@ def _command_map(controller, p_max: float) -> tuple[float, float]:
         return 0.0, 1.0
     scale = getattr(controller, "command_scale_bar", None)
     if scale is not None:
-        p_max = validate_finite("controller.command_scale_bar", scale)
+        p_max = validate_positive("controller.command_scale_bar", scale, "bar")
     rng = getattr(controller, "output_range", (0.0, 1.0))
     try:
         lo, hi = rng

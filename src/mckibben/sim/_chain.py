@@ -20,7 +20,7 @@ from numba import njit
 
 from mckibben.layout import Layout
 
-__all__ = ["CHAIN", "ROW_INTS", "MEASURED", "gaussian_one", "gaussian_many", "issue", "noisy"]
+__all__ = ["CHAIN", "ROW_INTS", "MEASURED", "NOISE", "gaussian_one", "gaussian_many", "issue", "noisy"]
 
 CHAIN = Layout(
     "dt", "rate_step", "p_max", "p_scale", "slot1", "slot2",
@@ -36,6 +36,9 @@ K, LATENCY = ROW_INTS.indices
 MEASURED = Layout("x", "x_prev", "p1", "p2", units=("m", "m", "Pa", "Pa"))
 """A row's sensor readings: position now and one period before (m, or rad), pressures (Pa; ``p2``: the joint)."""
 M_X, M_XPREV, M_P1, M_P2 = MEASURED.indices
+NOISE = Layout("position", "pressure", units=("m", "Pa"))
+"""A row's sensor noise: standard deviations of the position (m, or rad) and of the pressures (Pa)."""
+N_POSITION, N_PRESSURE = NOISE.indices
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)

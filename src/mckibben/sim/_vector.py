@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from numba import njit, prange
 
-from mckibben.sim._chain import DT, K, LATENCY, M_P1, M_X, M_XPREV, P_SCALE, SLOT1, issue, noisy
+from mckibben.sim._chain import DT, K, LATENCY, N_POSITION, N_PRESSURE, M_P1, M_X, M_XPREV, P_SCALE, SLOT1, issue, noisy
 
 # <bindings>
 from mckibben.sim._twin import advance, measure, start
@@ -74,9 +74,9 @@ def _chain_one(pp, ps, hsub, cnt, ok, active, bad, cmd_in, cmd, queue, ints, key
     k += 1
     ints[i, K] = k
     meas[i, M_XPREV] = meas[i, M_X]
-    meas[i, M_X] = noisy(measure(pp[i], ps[i]), noise[i, 0], keys[i], k, 0)
+    meas[i, M_X] = noisy(measure(pp[i], ps[i]), noise[i, N_POSITION], keys[i], k, 0)
     slot = int(s[SLOT1])
-    meas[i, M_P1] = noisy(ps[i, slot] if slot >= 0 else applied, noise[i, 1], keys[i], k, 1)
+    meas[i, M_P1] = noisy(ps[i, slot] if slot >= 0 else applied, noise[i, N_PRESSURE], keys[i], k, 1)
 
 
 @njit(cache=True, error_model="numpy")
@@ -99,7 +99,7 @@ def sense_rows(pp, ps, rows, cmd, ints, keys, noise, meas, s):
     for j in range(rows.shape[0]):
         i = rows[j]
         k = ints[i, K]
-        meas[i, M_X] = noisy(measure(pp[i], ps[i]), noise[i, 0], keys[i], k, 0)
+        meas[i, M_X] = noisy(measure(pp[i], ps[i]), noise[i, N_POSITION], keys[i], k, 0)
         meas[i, M_XPREV] = meas[i, M_X]
         slot = int(s[SLOT1])
-        meas[i, M_P1] = noisy(ps[i, slot] if slot >= 0 else cmd[i, 0], noise[i, 1], keys[i], k, 1)
+        meas[i, M_P1] = noisy(ps[i, slot] if slot >= 0 else cmd[i, 0], noise[i, N_PRESSURE], keys[i], k, 1)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from numba import njit, prange
 
-from mckibben.sim._chain import DT, K, LATENCY, M_P1, M_P2, M_X, M_XPREV, SLOT1, SLOT2, issue, noisy
+from mckibben.sim._chain import DT, K, LATENCY, N_POSITION, N_PRESSURE, M_P1, M_P2, M_X, M_XPREV, SLOT1, SLOT2, issue, noisy
 
 # <bindings>
 from mckibben.sim._joint import advance_pressures, measure, start
@@ -74,9 +74,9 @@ def _chain_one(pp, ps, hsub, cnt, ok, active, bad, cmd_in, cmd, queue, ints, key
 
 @njit(cache=True, error_model="numpy")
 def _read(pp, ps, keys, noise, meas, s, i, k):
-    meas[i, M_X] = noisy(measure(pp[i], ps[i]), noise[i, 0], keys[i], k, 0)
-    meas[i, M_P1] = noisy(ps[i, int(s[SLOT1])], noise[i, 1], keys[i], k, 1)
-    meas[i, M_P2] = noisy(ps[i, int(s[SLOT2])], noise[i, 1], keys[i], k, 2)
+    meas[i, M_X] = noisy(measure(pp[i], ps[i]), noise[i, N_POSITION], keys[i], k, 0)
+    meas[i, M_P1] = noisy(ps[i, int(s[SLOT1])], noise[i, N_PRESSURE], keys[i], k, 1)
+    meas[i, M_P2] = noisy(ps[i, int(s[SLOT2])], noise[i, N_PRESSURE], keys[i], k, 2)
 
 
 @njit(cache=True, error_model="numpy")

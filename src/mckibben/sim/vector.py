@@ -21,12 +21,12 @@ import numpy as np
 
 from .._validate import validate_positive
 from ..errors import ParameterError
-from ._chain import CHAIN, MEASURED, ROW_INTS, gaussian_many
+from ._chain import CHAIN, MEASURED, NOISE, ROW_INTS, gaussian_many
 from ._specialise import specialise
 from .counters import COUNTERS
 from .kernels import plant_kernels
 
-__all__ = ["VectorPlant", "Chain", "PARALLEL_MIN_ROWS", "CHAIN", "MEASURED", "ROW_INTS", "normal_draws"]
+__all__ = ["VectorPlant", "Chain", "PARALLEL_MIN_ROWS", "CHAIN", "MEASURED", "NOISE", "ROW_INTS", "normal_draws"]
 
 PARALLEL_MIN_ROWS = 256
 """From this many rows on, :meth:`VectorPlant.step` shares the rows among numba's threads (below it, waking the threads costs more than it saves)."""
@@ -73,14 +73,18 @@ class Chain:
     ----------
     cmd : ndarray, shape (n, n_commands)
         Each row's last issued command, Pa.
+    queue : ndarray, shape (n, max_latency + 1, n_commands)
+        The ring of each row's past commands, Pa (the delay reads it ``latency`` slots back).
     ints : ndarray of int64, shape (n, 2)
         Layout :data:`ROW_INTS`: the step counter and the delay (periods).
     keys : ndarray of uint64, shape (n,)
         Each row's noise key.
     noise : ndarray, shape (n, 2)
-        Standard deviations of the position (m, or rad) and pressure (Pa) noise.
+        Layout :data:`NOISE`: standard deviations of the position (m, or rad) and pressure (Pa) noise.
     meas : ndarray, shape (n, 4)
         Layout :data:`MEASURED`: the readings.
+    settings : ndarray
+        Layout :data:`CHAIN`: the period, rate step, clamp, command scale and pressure slots.
     """
 
     def __init__(self, n: int, n_commands: int, max_latency: int, *, dt: float, max_rate: float, p_max: float,
@@ -89,7 +93,7 @@ class Chain:
         self.queue = np.zeros((n, int(max_latency) + 1, n_commands))
         self.ints = np.zeros((n, ROW_INTS.size), dtype=np.int64)
         self.keys = np.zeros(n, dtype=np.uint64)
-        self.noise = np.zeros((n, 2))
+        self.noise = np.zeros((n, NOISE.size))
         self.meas = np.zeros((n, MEASURED.size))
         slots = tuple(slots) + (-1,) * (2 - len(slots))
         self.settings = CHAIN.pack(dt=dt, rate_step=max_rate * dt, p_max=p_max, p_scale=p_scale,
@@ -100,9 +104,9 @@ class Chain:
         """Row ``i`` at the start of an episode: every slot of its delay ring holds ``cmd0`` (Pa)."""
         self.cmd[i] = cmd0
         self.queue[i] = cmd0
-        self.ints[i] = (0, latency)
+        self.ints[i] = ROW_INTS.pack(k=0, latency=latency)
         self.keys[i] = np.uint64(key)
-        self.noise[i] = (noise_position, noise_pressure)
+        self.noise[i] = NOISE.pack(position=noise_position, pressure=noise_pressure)
 
 
 class VectorPlant:
