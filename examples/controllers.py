@@ -2,8 +2,10 @@
 Four controllers, one engine
 ============================
 
-Every controller of the registry (the integral law of Tondu 2014, Eq. (7),
-and the PI, PID and sliding-mode laws built on the same protocol) on the same
+Every hand-designed controller of the registry (the integral law of Tondu 2014,
+Eq. (7), and the PI, PID and sliding-mode laws built on the same protocol; the
+registry's learned ``policy`` needs a weights file and is left out, see
+``examples/optional/train_policy_sb3.py``) on the same
 7 cm step of the textile case of Fig. 1d, each with its documented defaults
 (the integral law with k_I = 10 1/(m s), continuous; the others sampled at
 1 ms). Each is first run through ``check_controller``, the plant through
@@ -33,6 +35,8 @@ mk.check_plant(plant)
 fig, (ax_x, ax_u) = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
 print(f"{'controller':10s} {'t95 (s)':>8s} {'overshoot %':>12s} {'error (mm)':>11s}  largest stable gain")
 for name in controller_names():
+    if name == "policy":  # a learned policy: it needs its weights file (examples/optional)
+        continue
     ctl = make_controller(name, k_i=10.0) if name == "integral" else make_controller(name)
     mk.check_controller(ctl)
     res = mk.simulate(plant, ctl, mk.Step(0.07), t_end=8.0)
