@@ -24,7 +24,12 @@ def _controller(name, directory, **extra):
     return make_controller(name, **{**DEFAULTS.get(name, {}), **registry_params(name, directory), **extra})
 
 
-CASES = [pytest.param(law, ctl, id=f"{law}-{ctl}") for law in friction_names() for ctl in controller_names()]
+CASES = [pytest.param(law, ctl, id=f"{law}-{ctl}") for law in friction_names() for ctl in controller_names()
+         if ctl != "policy" or law in ("viscous", "lugre")]
+"""Every law with every controller; the learned policy (whose law knows no plant: its network reads the
+position only) with two laws here, the stateless and the stateful one (it runs on the textile law and the
+twin in tests/envs/test_policy_env.py and on every joint plant in tests/sim/test_joint_engine.py): each of
+its pairs compiles a driver of its own, seconds of CI time apiece."""
 
 
 @pytest.mark.parametrize("law, ctl", CASES)
