@@ -23,6 +23,7 @@ from .._validate import validate_choice, validate_interval, validate_nonnegative
 from ..errors import ParameterError
 from ..models import BAR, Load, MusclePlant, load_joint_preset, load_preset
 from ..models.presets import load_file
+from ..models.friction import scale_forces
 from ..models.joint_presets import load_joint_file
 
 __all__ = ["MuscleTask", "JointTask", "RowDraw", "span"]
@@ -67,13 +68,10 @@ def span(name: str, value, lo: float, hi: float, unit: str) -> tuple[float, floa
 
 def _scaled_law(law, factor: float):
     """A friction law with its forces (fields ``f_*``, N) scaled by ``factor``."""
-    if law is None or factor == 1.0:
-        return law
-    fields = {f.name: getattr(law, f.name) * factor for f in dataclasses.fields(law) if f.name.startswith("f_")}
     try:
-        return dataclasses.replace(law, **fields)
+        return scale_forces(law, factor)
     except ParameterError as exc:
-        raise ParameterError(f"`friction_scale` = {factor:g} gives a {type(law).__name__} it refuses: {exc}") from None
+        raise ParameterError(str(exc).replace("`factor`", "`friction_scale`", 1)) from None
 
 
 def _spread(obj, names, factors):

@@ -50,6 +50,7 @@ __all__ = [
     "LuGreFriction",
     "DampingLaw",
     "DAMPING_LAWS",
+    "scale_forces",
 ]
 
 FRICTION_LAWS = {
@@ -113,3 +114,30 @@ DAMPING_LAWS = tuple(friction_class(n) for n in FRICTION_LAWS)
 """Every registered law class (for ``isinstance``), derived from :data:`FRICTION_LAWS`."""
 DampingLaw = Union[DAMPING_LAWS]
 """The type of any registered law."""
+
+
+def scale_forces(law, factor: float):
+    """The law ``law`` with its forces (every field named ``f_*``, N) multiplied by ``factor`` (>= 0).
+
+    Works for every registered law and for the twin's
+    :class:`~mckibben.models.rig.SleeveFriction`; ``None`` (no law) and a
+    factor of 1 return ``law`` itself. A factor the law's own checks refuse
+    (e.g. ``f_k < f_s`` where the law needs ``f_k >= f_s``) raises
+    :class:`~mckibben.errors.ParameterError` naming it.
+
+    References
+    ----------
+    Tondu 2014, Eq. (5), (6).
+    """
+    import dataclasses
+
+    from ..._validate import validate_nonnegative
+
+    factor = validate_nonnegative("factor", factor, "")
+    if law is None or factor == 1.0:
+        return law
+    fields = {f.name: getattr(law, f.name) * factor for f in dataclasses.fields(law) if f.name.startswith("f_")}
+    try:
+        return dataclasses.replace(law, **fields)
+    except ParameterError as exc:
+        raise ParameterError(f"`factor` = {factor:g} gives a {type(law).__name__} it refuses: {exc}") from None
