@@ -1,4 +1,4 @@
-"""Analysis: step metrics, stability bounds (Section 2.3), identification from data (Section 3.1).
+"""Analysis: step metrics, stability bounds (Section 2.3), identification from data (Section 3.1), hunting.
 
 Its public names are imported on first use, so that reading the step metrics does not
 load scipy (identification, stability) and the engine (the simulated bound).
@@ -7,12 +7,13 @@ load scipy (identification, stability) and the engine (the simulated bound).
 from .._lazy import lazy_attributes
 
 _LAZY = {
-    "identification": ".", "joint_stability": ".", "metrics": ".", "simbound": ".", "stability": ".",
+    "hunting": ".", "identification": ".", "joint_stability": ".", "metrics": ".", "simbound": ".", "stability": ".",
     "DataError": ".identification", "FrictionFit": ".identification", "StaticFit": ".identification",
     "fit_friction": ".identification", "fit_static": ".identification", "read_columns": ".identification",
     "SETTLING_BAND": ".metrics", "RunSegments": ".metrics", "SegmentMetrics": ".metrics",
     "SegmentSummary": ".metrics", "StepMetrics": ".metrics", "segment_metrics": ".metrics",
     "step_metrics": ".metrics",
+    "Hunting": ".hunting", "detect_hunting": ".hunting", "hunting_cycles": ".hunting",
     "SettlingCriterion": ".simbound", "SettlingRun": ".simbound", "SimulatedBound": ".simbound",
     "ki_max_simulated": ".simbound", "settles": ".simbound",
     "Linearisation": ".stability", "OptionalDependencyError": ".stability", "cubic_routh_hurwitz": ".stability",
@@ -25,6 +26,7 @@ _LAZY = {
 """Public names, each imported on first use as ``from WHERE import NAME`` (``"."``: a module of this package)."""
 
 __all__ = [
+    "hunting",
     "identification",
     "joint_stability",
     "DataError",
@@ -62,6 +64,9 @@ __all__ = [
     "SimulatedBound",
     "ki_max_simulated",
     "settles",
+    "Hunting",
+    "detect_hunting",
+    "hunting_cycles",
 ]
 
 
