@@ -1,4 +1,4 @@
-"""The hunting detector: synthetic cycles of known count, noise, transients, offsets, and a simulated stick-slip cycle."""
+"""The hunting detector: synthetic cycles of known count, noise, transients, offsets, a simulated stick-slip cycle."""
 
 import math
 

@@ -1,4 +1,5 @@
-"""Analysis: step metrics, stability bounds (Section 2.3), identification from data (Section 3.1), hunting.
+"""Analysis: step metrics, stability bounds (Section 2.3), identification from data (Section 3.1), hunting,
+performance measures (integrated and tracking error, recovery, air consumption).
 
 Its public names are imported on first use, so that reading the step metrics does not
 load scipy (identification, stability) and the engine (the simulated bound).
@@ -7,13 +8,17 @@ load scipy (identification, stability) and the engine (the simulated bound).
 from .._lazy import lazy_attributes
 
 _LAZY = {
-    "hunting": ".", "identification": ".", "joint_stability": ".", "metrics": ".", "simbound": ".", "stability": ".",
+    "hunting": ".", "identification": ".", "joint_stability": ".", "metrics": ".", "performance": ".",
+    "simbound": ".", "stability": ".",
     "DataError": ".identification", "FrictionFit": ".identification", "StaticFit": ".identification",
     "fit_friction": ".identification", "fit_static": ".identification", "read_columns": ".identification",
     "SETTLING_BAND": ".metrics", "RunSegments": ".metrics", "SegmentMetrics": ".metrics",
     "SegmentSummary": ".metrics", "StepMetrics": ".metrics", "segment_metrics": ".metrics",
     "step_metrics": ".metrics",
     "Hunting": ".hunting", "detect_hunting": ".hunting", "hunting_cycles": ".hunting",
+    "segment_iae": ".performance", "iae": ".performance", "tracking_error": ".performance",
+    "recovery": ".performance", "half_wave_extrema": ".performance", "air_mass": ".performance",
+    "exhausted_air": ".performance",
     "SettlingCriterion": ".simbound", "SettlingRun": ".simbound", "SimulatedBound": ".simbound",
     "ki_max_simulated": ".simbound", "settles": ".simbound",
     "Linearisation": ".stability", "OptionalDependencyError": ".stability", "cubic_routh_hurwitz": ".stability",
@@ -27,6 +32,7 @@ _LAZY = {
 
 __all__ = [
     "hunting",
+    "performance",
     "identification",
     "joint_stability",
     "DataError",
@@ -67,6 +73,13 @@ __all__ = [
     "Hunting",
     "detect_hunting",
     "hunting_cycles",
+    "segment_iae",
+    "iae",
+    "tracking_error",
+    "recovery",
+    "half_wave_extrema",
+    "air_mass",
+    "exhausted_air",
 ]
 
 

@@ -338,6 +338,58 @@ class JointPlant(Plant):
         tail = np.zeros(0) if law is None else law.pack(self.f_ref)
         return np.concatenate((head, tail))
 
+    def chamber_volumes(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """Volumes of the two muscles' chambers, m^3, at angle ``x`` (rad): those the twin's kernel integrates.
+
+        ``V_i = V_dead + V(x_i / l0)`` with each muscle's contraction from
+        :meth:`AntagonisticJoint.contractions` (m) and
+        :meth:`TonduLopezMuscle.volume`; the chain's dead volume (the ideal
+        joint, which has no chain, takes a default
+        :class:`PneumaticChain`'s, as its packed parameters do).
+
+        Raises
+        ------
+        ParameterError
+            The joint's muscles are phenomenological: they have no volume.
+
+        References
+        ----------
+        Tondu 2014, Sections 3 and 4 (the muscle's volume, the joint).
+        """
+        m = self.joint.muscle
+        if not isinstance(m, TonduLopezMuscle):
+            raise ParameterError(
+                f"the joint's muscles ({type(m).__name__}) have no volume: it needs TonduLopezMuscle muscles"
+            )
+        dead = (self.pneumatics or PneumaticChain()).dead_volume
+        x1, x2 = self.joint.contractions(np.asarray(x, dtype=float))
+        return dead + m.volume(x1 / m.length), dead + m.volume(x2 / m.length)
+
+    def air_mass(self, x, p1, p2) -> tuple[np.ndarray, np.ndarray]:
+        """Mass of the air in each muscle's chamber, kg, at angle ``x`` (rad) and gauges ``p1``, ``p2`` (Pa).
+
+        ``m_i = (p_i + p_atm) V_i / (R T)`` with :meth:`chamber_volumes`,
+        ``R`` = :data:`~mckibben.models.pneumatics.R_AIR` and the chain's
+        ``temperature`` (K) and ``p_atm`` (Pa) (a default chain's on the ideal
+        joint): the mass at the chain's temperature (see
+        :meth:`mckibben.models.rig.TwinPlant.air_mass`). Arrays broadcast;
+        NaN gives NaN.
+
+        Raises
+        ------
+        ParameterError
+            The joint's muscles are phenomenological: they have no volume.
+
+        References
+        ----------
+        Tondu 2014, Sections 3 and 4; the ideal gas law.
+        """
+        pn = self.pneumatics or PneumaticChain()
+        v1, v2 = self.chamber_volumes(x)
+        scale = 1.0 / (R_AIR * pn.temperature)
+        return ((np.asarray(p1, dtype=float) + pn.p_atm) * v1 * scale,
+                (np.asarray(p2, dtype=float) + pn.p_atm) * v2 * scale)
+
     @property
     def resolution(self) -> float:
         """Angle quantum of the encoder, rad (0: exact)."""

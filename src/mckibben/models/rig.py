@@ -232,6 +232,36 @@ class TwinPlant(Plant):
             return math.inf
         return (self.weight + self.bladder_stiffness * x) / unit
 
+    def chamber_volume(self, x) -> np.ndarray:
+        """Volume of the muscle's chamber, m^3, at contraction ``x`` (m): the one the twin's kernel integrates.
+
+        ``V = V_dead + V(x / l0)``: the ideal cylinder of
+        :meth:`TonduLopezMuscle.volume` plus ``pneumatics.dead_volume``.
+
+        References
+        ----------
+        Tondu 2014, Section 3 (the muscle's volume).
+        """
+        return self.pneumatics.dead_volume + self.muscle.volume(np.asarray(x, dtype=float) / self.muscle.length)
+
+    def air_mass(self, x, p) -> np.ndarray:
+        """Mass of the air in the chamber, kg, at contraction ``x`` (m) and gauge pressure ``p`` (Pa).
+
+        ``m = (p + p_atm) V / (R T)`` with :meth:`chamber_volume`, ``R`` =
+        :data:`~mckibben.models.pneumatics.R_AIR` and the chain's
+        ``temperature`` (K) and ``p_atm`` (Pa): the mass at the chain's
+        temperature. With a polytropic index ``n`` above 1 the kernel's air
+        warms as it is compressed and cools as it expands, so this differs
+        from the mass that flowed in (a blocked fill from ``p_a`` to ``p_b``
+        lets in ``V (p_b - p_a) / (n R T)``). Arrays broadcast; NaN gives NaN.
+
+        References
+        ----------
+        Tondu 2014, Section 3 (the muscle's volume); the ideal gas law.
+        """
+        pn = self.pneumatics
+        return (np.asarray(p, dtype=float) + pn.p_atm) * self.chamber_volume(x) / (R_AIR * pn.temperature)
+
     def pack(self) -> np.ndarray:
         """The parameter array of the compiled twin (layout :data:`TWIN_PARAMS`, SI units).
 
