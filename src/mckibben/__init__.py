@@ -23,6 +23,7 @@ _LAZY = {
     "AntagonisticJoint": ".models", "JointPlant": ".models", "load_joint_preset": ".models",
     "load_joint_file": ".models", "CoContraction": ".control",
     "SimulationResult": ".sim", "SimulationWarning": ".sim", "simulate": ".sim", "simulate_batch": ".sim",
+    "Sensor": ".sim",
 }
 """Public names imported on first use, each as ``from WHERE import NAME`` (``"."``: a subpackage), so that
 ``import mckibben`` (and the command line's ``--help``) does not load numba, scipy and the engine."""
@@ -61,6 +62,7 @@ __all__ = [
     "CallableReference",
     "simulate",
     "simulate_batch",
+    "Sensor",
     "linearise",
     "Linearisation",
     "ki_max_linear",

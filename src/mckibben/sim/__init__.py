@@ -2,6 +2,7 @@
 
 from .batch import METRICS, BatchResult, simulate_batch
 from .check import check_plant
+from .sensing import Sensor
 from .stepper import PlantStepper
 from .vector import VectorPlant
 from .engine import (
@@ -13,4 +14,4 @@ from .engine import (
     simulate,
 )
 
-__all__ = ["check_plant", "PlantStepper", "VectorPlant", "simulate_batch", "BatchResult", "METRICS", "simulate", "SimulationResult", "SimulationWarning", "METHODS", "MODE_NAMES", "DEFAULT_DT"]
+__all__ = ["check_plant", "Sensor", "PlantStepper", "VectorPlant", "simulate_batch", "BatchResult", "METRICS", "simulate", "SimulationResult", "SimulationWarning", "METHODS", "MODE_NAMES", "DEFAULT_DT"]

@@ -19,6 +19,7 @@ from ..models.base import Plant
 from .counters import C_DIVERGED_AT, COUNTERS, MAX_EVENTS_PER_INTERVAL
 from . import _continuous
 from .kernels import driver_for
+from .sensing import Sensor, pack_sensor
 
 __all__ = [
     "simulate",
@@ -220,6 +221,7 @@ def simulate(
     method: str = "hybrid",
     x0: float | None = None,
     external_force=None,
+    sensor: Sensor | None = None,
 ) -> SimulationResult:
     """Simulate the closed loop of ``plant`` under ``controller`` tracking ``reference``.
 
@@ -260,6 +262,12 @@ def simulate(
         an operator catching the load; on a joint a torque (N m, positive
         raising the angle). Read at the start of each output step and held
         over it; plants whose kernels take it (the twins, the joint).
+    sensor : Sensor, optional
+        The sensor chain of a sampled loop (:class:`~mckibben.sim.Sensor`):
+        noise and resolution of the position the controller reads, and a
+        dead time (whole output steps) before its command reaches the plant.
+        ``u`` then holds the command applied to the plant. None (or an idle
+        sensor): the ideal loop. Refused with a continuous controller.
 
     Returns
     -------
@@ -305,10 +313,23 @@ def simulate(
             "`external_force` is supported for the twins and the joint only (plants whose kernels take a force); "
             f"got a {type(plant).__name__}"
         )
+    sense = pack_sensor(sensor, dt)
     if continuous or method == "moreau":
+        check_sensor_sampled(sensor, controller, method)
         return _run_continuous(plant, controller, ra, rb, t, n, dt, per, x0, method)
     fe = _external_force(external_force, t[:-1])
-    return _run_driver(plant, controller, ra, rb, fe, t, n, dt, per, x0)
+    return _run_driver(plant, controller, ra, rb, fe, sense, t, n, dt, per, x0)
+
+
+def check_sensor_sampled(sensor, controller, method: str = "hybrid", name: str = "sensor") -> None:
+    """Refuse a sensor that acts (noise, resolution or dead time) on a run without the driver's sampled loop."""
+    if sensor is None or sensor.idle:
+        return
+    what = (f"a continuous {controller.name!r} controller (period None)" if controller.period is None
+            else f"method {method!r}")
+    raise ParameterError(
+        f"`{name}` needs a sampled controller (period set) run by the hybrid engine; got {what}"
+    )
 
 
 def steps_per_period(controller, dt: float, t_end: float, name: str = "controller") -> int:
@@ -385,7 +406,7 @@ def start_states(plant, controller, x0: float) -> tuple[np.ndarray, np.ndarray, 
     return ps, cs, float(u)
 
 
-def _run_driver(plant, controller, ra, rb, fe, t, n, dt, per, x0) -> SimulationResult:
+def _run_driver(plant, controller, ra, rb, fe, sense, t, n, dt, per, x0) -> SimulationResult:
     """A sampled controller on any plant, through the one compiled driver."""
     p_layout, s_layout = plant.layouts()
     ps, cs, u0 = start_states(plant, controller, x0)
@@ -395,7 +416,7 @@ def _run_driver(plant, controller, ra, rb, fe, t, n, dt, per, x0) -> SimulationR
     cnt = np.zeros(COUNTERS.size, dtype=np.int64)
     hsub = dt / plant.substeps(dt)
     driver_for(plant, controller).drive(
-        plant.pack(), ps, controller.pack(), cs, ra, fe, dt, per, float(controller.period), hsub,
+        plant.pack(), ps, controller.pack(), cs, ra, fe, dt, per, float(controller.period), hsub, sense,
         rec_p, rec_c, us, cnt,
     )
     us[0] = u0  # the command that holds the state the run starts from (the driver records 0)
