@@ -62,7 +62,7 @@ def _row(plant, kind, unit, contender, task, condition, rng) -> dict:
     note = _applicable(plant, task, condition)
     row = {"plant": plant, "plant_kind": kind, "position_unit": unit, "contender": contender, "task": task,
            "condition": condition, "applicable": not note, "note": note, "diverged": False,
-           "hunting_cycles": -1, "hunting": False, **{k: np.nan for k in RESULT_FLOATS}}
+           **{k: np.nan for k in RESULT_FLOATS}, "hunting_cycles": -1, "hunting": False}
     if note:
         return row
     jitter = 1.0 + 0.01 * rng.standard_normal()

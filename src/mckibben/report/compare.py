@@ -79,17 +79,18 @@ _SINE = re.compile(r"sine_([0-9.]+)Hz")
 
 # -- the tables ----------------------------------------------------------------------------------------------
 def _columns(table: dict, names: tuple[str, ...], what: str) -> dict:
-    """The table's columns as arrays (strings as str, flags as bool), checked present and of one length."""
+    """The table's columns as arrays, in its order (strings as str, flags as bool), checked: ``names`` present,
+    every column of one length. Columns beyond ``names`` are kept as they are."""
     missing = [n for n in names if n not in table]
     if missing:
         raise ParameterError(f"`study.{what}` must have the columns {', '.join(names)}; missing {', '.join(missing)}")
-    sizes = {n: np.asarray(table[n]).size for n in names}
+    sizes = {n: np.asarray(v).size for n, v in table.items()}
     if len(set(sizes.values())) > 1:
         raise ParameterError(f"`study.{what}` must have columns of one length; got {sizes}")
     out = {}
-    for n in names:
-        v = np.asarray(table[n])
-        out[n] = (v.astype(str) if n in _STRINGS else v.astype(bool) if n in _BOOLS
+    for n, v in table.items():
+        v = np.asarray(v)
+        out[n] = (v if n not in names else v.astype(str) if n in _STRINGS else v.astype(bool) if n in _BOOLS
                   else v.astype(np.int64) if n in _INTS else v.astype(float))
     return out
 
@@ -106,13 +107,14 @@ def _order(study, key: str, values) -> tuple[str, ...]:
 
 
 def _plain_columns(cols: dict) -> dict:
-    """Columns as Python values for the writers: flags as "True"/"False", integers as int, floats as float."""
+    """Columns as Python values for the CSV writer: flags as "True"/"False", strings, integers, floats."""
     out = {}
     for n, v in cols.items():
-        if n in _BOOLS:
+        v = np.asarray(v)
+        if v.dtype == bool:
             out[n] = [str(bool(b)) for b in v]
-        elif n in _STRINGS:
-            out[n] = [str(s) for s in v]
+        elif v.dtype.kind in "OUS":
+            out[n] = [str(x) for x in v]
         else:
             out[n] = v.tolist()
     return out
@@ -253,31 +255,44 @@ def _cell(v: float, kind: str) -> str:
 def _plot_heatmap(hm: HeatMap, path) -> Path:
     """The heat map as PNG, its cells beside it as CSV (contender, condition, value, runs)."""
     from matplotlib import colormaps
-    from matplotlib.colors import LogNorm, Normalize
+    from matplotlib.colors import Normalize
 
     shown = hm.values.copy()
     finite = shown[np.isfinite(shown)]
     if hm.kind == "relative":
         top = float(np.clip(finite.max(), 2.0, 10.0)) if finite.size else 2.0
         shown[np.isinf(shown)] = 10.0 * top
-        norm, cmap = LogNorm(1.0, top), colormaps["RdYlGn_r"].with_extremes(bad="0.85", over="darkred")
+        norm, cmap = Normalize(1.0, top), colormaps["RdYlGn_r"].with_extremes(bad="0.85", over="darkred")
     else:
         norm = Normalize(0.0, max(1.0, float(finite.max())) if finite.size else 1.0)
         cmap = colormaps["Reds"].with_extremes(bad="0.85")
     nc, nk = shown.shape
     fig, ax = _subplots(figsize=(1.0 * nk + 3.0, 0.5 * nc + 2.0))
     im = ax.imshow(np.ma.masked_invalid(shown), cmap=cmap, norm=norm, aspect="auto")
-    fig.colorbar(im, ax=ax, extend="max" if hm.kind == "relative" else "neither")
+    fig.colorbar(im, ax=ax, extend="max" if hm.kind == "relative" else "neither",
+                 label=_BAR_LABEL[hm.kind])
     for i in range(nc):
         for j in range(nk):
-            ax.text(j, i, _cell(hm.values[i, j], hm.kind), ha="center", va="center", fontsize=8)
+            ax.text(j, i, _cell(hm.values[i, j], hm.kind), ha="center", va="center", fontsize=8,
+                    color=_ink(cmap, norm, shown[i, j]))
     ax.set_xticks(range(nk), hm.conditions, rotation=30, ha="right", fontsize=8)
     ax.set_yticks(range(nc), hm.contenders, fontsize=8)
-    ax.set_title(hm.title + "\n(grey: n/a, no run applies; fail: the median run diverged or never settled)",
-                 fontsize=8.5)
+    fail = "; fail: the median run diverged or never settled" if hm.kind == "relative" else ""
+    ax.set_title(f"{hm.title}\n(grey: n/a, no run applies{fail})", fontsize=8.5)
     cols = {"contender": np.repeat(hm.contenders, nk), "condition": np.tile(hm.conditions, nc),
             "value": hm.values.ravel(), "runs": hm.runs.ravel()}
     return _save_with_data(fig, cols, path)
+
+
+_BAR_LABEL = {"relative": "relative to the best (1 = best)", "raw": "overshoot (%)", "count": "runs hunting"}
+
+
+def _ink(cmap, norm, value: float) -> str:
+    """Black or white text, whichever reads on the cell's colour."""
+    if np.isnan(value):
+        return "black"
+    red, green, blue, _ = cmap(norm(value))
+    return "white" if 0.299 * red + 0.587 * green + 0.114 * blue < 0.5 else "black"
 
 
 # -- step overlays -------------------------------------------------------------------------------------------
@@ -729,7 +744,7 @@ def write_compare(study, out_dir) -> Path:
 
 def _plain_parquet(r: dict) -> dict:
     """The results as Parquet columns: flags as booleans, the rest as in the table."""
-    return {n: (v.tolist() if n in _STRINGS else v) for n, v in r.items()}
+    return {n: ([str(x) for x in v] if np.asarray(v).dtype.kind in "OUS" else v) for n, v in r.items()}
 
 
 def _plain(o):
