@@ -240,6 +240,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     _add_run_parser(sub)
     _add_log_parser(sub)
     _add_reproduce_parser(sub)
+    _add_compare_parser(sub)
     return parser
 
 
@@ -477,6 +478,21 @@ def _add_reproduce_parser(sub) -> None:
     rep = sub.add_parser("reproduce", help="write every reproduced figure and report.md")
     rep.add_argument("--out", default="reproduce-out", help="output folder (reproduce-out)")
     rep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _add_compare_parser(sub) -> None:
+    """``mckibben compare``: the controller comparison (tuning, test matrix) and its report section."""
+    cmp_ = sub.add_parser("compare", help="tune every controller alike, run the test matrix, write the report section")
+    cmp_.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    cmp_.add_argument("--budget", type=int, default=None, help="tuning simulations per contender and plant")
+    cmp_.add_argument("--seed", type=int, default=None, help="random seed of the tuning")
+    for name, what in (("plants", "plants"), ("contenders", "controllers"), ("tasks", "tasks"),
+                       ("conditions", "robustness conditions")):
+        cmp_.add_argument(f"--{name}", default=None, metavar="A,B", help=f"{what} to run, comma-separated (all)")
+    cmp_.add_argument("--policy", default=None, metavar="F.npz", help="weights of the learned policy contender")
+    cmp_.add_argument("--quick", action="store_true", help="a small study (a few plants and tasks)")
+    cmp_.add_argument("--json", action="store_true", help="print one JSON object (out, simulations, elapsed, verdict)")
+    cmp_.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
 def _plant(args, friction: str | None = None):
@@ -1605,6 +1621,57 @@ def _reproduce(args) -> int:
     return 0
 
 
+def _names(text: str | None) -> tuple[str, ...] | None:
+    """A comma-separated list of names (None: not given); the study validates them."""
+    if text is None:
+        return None
+    return tuple(n.strip() for n in text.split(",") if n.strip())
+
+
+def _compare_progress(enabled: bool):
+    """A tqdm bar on stderr and the ``progress(done, total, label)`` callable that moves it (None: no bar)."""
+    if not enabled:
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(total=0, desc="compare", unit="sim")
+
+    def progress(done: int, total: int, label: str) -> None:
+        bar.total, bar.n = total, done
+        bar.set_postfix_str(label, refresh=False)
+        bar.refresh()
+
+    return bar, progress
+
+
+def _compare(args) -> int:
+    """``mckibben compare``: :func:`~mckibben.experiments.compare.run_study`, then the files of
+    :func:`~mckibben.report.compare.write_compare`; the verdict on stdout (or one JSON object)."""
+    from .experiments.compare import run_study
+    from .report.compare import verdict, write_compare
+
+    opts = {k: v for k, v in (("budget", args.budget), ("seed", args.seed), ("policy", args.policy)) if v is not None}
+    names = {k: _names(getattr(args, k)) for k in ("plants", "contenders", "tasks", "conditions")}
+    bar, progress = _compare_progress(not args.no_progress)
+    try:
+        study = run_study(**names, **opts, quick=args.quick, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    md = write_compare(study, args.out)
+    sims, elapsed = study.meta.get("simulations"), study.meta.get("elapsed_s")
+    sims, elapsed = (None if sims is None else int(sims)), (None if elapsed is None else float(elapsed))
+    lines = verdict(study)
+    if args.json:
+        out = {"out": str(md.parent), "simulations": sims, "elapsed_s": elapsed, "verdict": lines}
+        print(json.dumps(_finite(out), allow_nan=False))
+    else:
+        print("\n".join(lines))
+        took = "" if elapsed is None else f", {elapsed:.1f} s"
+        print(f"wrote {md} and its tables and figures ({sims} simulations{took})")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status.
 
@@ -1669,6 +1736,8 @@ def _dispatch(args) -> int:
             return _run_cmd(args)
         if args.command == "log":
             return _log_cmd(args)
+        if args.command == "compare":
+            return _compare(args)
         return _reproduce(args)
     except MckibbenError as exc:
         print(f"mckibben: error: {exc}", file=sys.stderr)

@@ -438,7 +438,8 @@ def _hunting_verdict(r: dict, gains: dict, conditions, contenders) -> list[str]:
                      f"({', '.join(f'{k}: {n}' for k, n in own.items())}).")
     if not lines:
         who = Counter(c for (_, c) in count.elements())
-        lines.append(f"Only contenders without a P or D term hunted: {', '.join(f'{c} in {n} runs' for c, n in who.items())}.")
+        listed = ", ".join(f"{c} in {n} runs" for c, n in who.items())
+        lines.append(f"Only contenders without a P or D term hunted: {listed}.")
     return lines
 
 
@@ -553,7 +554,8 @@ def _budget_line(gains: dict) -> str:
     off = [(p, c, n, b, note) for p, c, n, b, note in zip(gains["plant"], gains["contender"], gains["simulations"],
                                                          gains["budget"], gains["note"]) if n != b]
     if not off:
-        return f"Tuning simulations: every contender used its full budget on every plant ({gains['plant'].size} tunings)."
+        return (f"Tuning simulations: every contender used its full budget on every plant "
+                f"({gains['plant'].size} tunings).")
     listed = "; ".join(f"{c} on {p}: {n} of {b}" + (f" ({note})" if note else "") for p, c, n, b, note in off)
     return f"Tuning simulations that differ from the budget: {listed}."
 
