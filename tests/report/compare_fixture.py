@@ -1,7 +1,6 @@
 """A synthetic controller-comparison study for the report's tests (no simulation).
 
-:class:`CompareStudy` stands in for :class:`mckibben.experiments.compare.CompareStudy` (same fields); once that
-module is merged, the import below can take the real class instead. :func:`fixture_study` builds a study whose
+:func:`fixture_study` builds a :class:`mckibben.experiments.compare.CompareStudy` whose
 numbers are made up but shaped as the real one: the long results table, the gains table, the step overlays and
 the meta. What it is made to show (so that the verdict's tests know what to look for):
 
@@ -15,19 +14,11 @@ the meta. What it is made to show (so that the verdict's tests know what to look
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
-
-@dataclass(frozen=True)
-class CompareStudy:
-    """Stand-in for the study's result (fields as in ``mckibben.experiments.compare``)."""
-
-    results: dict
-    gains: dict
-    overlays: dict
-    meta: dict
+from mckibben.experiments.compare import CompareStudy
 
 
 PLANTS = (("viscous", "muscle", "m"), ("textile", "muscle", "m"), ("rayon_1kg", "twin", "m"), ("joint", "joint", "rad"))

@@ -224,20 +224,25 @@ def _nominal_ratio(study, plant: str) -> tuple[str, float]:
 
 
 def _losing_plants(text: str) -> set[str]:
-    return set(re.findall(r"(?:It is not on|; on) (\S+), where", text))
+    """The plants the nominal sentence names as the ends of the integral's losses."""
+    return set(re.findall(r"\((\S+), behind \w+\)", text))
 
 
 def test_the_verdict_names_where_the_integral_wins_and_loses_and_by_how_much(study):
     text = _verdict_text(study)
-    expect_bad = set()
+    good, bad = [], []
     for p, _, _ in PLANTS:
         other, ratio = _nominal_ratio(study, p)
         if ratio > 1.0 + rc.TOLERANCE:
-            expect_bad.add(p)
-            assert f"{p}, where {other} is better: the integral's score {ratio:.2f}x" in text
+            bad.append((ratio, p, other))
         else:
+            good.append(p)
             assert f"{p} ({ratio:.2f}x {other})" in text
-    assert expect_bad and _losing_plants(text) == expect_bad
+    assert f"on {len(good)} of {len(PLANTS)} plants" in text
+    assert bad
+    for ratio, p, other in (min(bad), max(bad)):
+        assert f"{ratio:.2f}x ({(ratio - 1) * 100:+.0f} %) ({p}, behind {other})" in text
+    assert _losing_plants(text) == {min(bad)[1], max(bad)[1]}
 
 
 def test_changing_the_table_changes_the_verdict(study):
@@ -252,21 +257,23 @@ def test_changing_the_table_changes_the_verdict(study):
     assert after != before
     assert _losing_plants(after) == {"viscous"}
     other, ratio = _nominal_ratio(worse, "viscous")
-    assert f"viscous, where {other} is better: the integral's score {ratio:.2f}x" in after
+    assert f"{ratio:.2f}x ({(ratio - 1) * 100:+.0f} %) (viscous, behind {other})" in after
 
 
 def test_the_hunting_sentence_counts_the_runs_of_the_p_and_d_contenders(study):
     text = _verdict_text(study)
     r = study.results
-    for c in ("pi", "pid"):
-        n = int(np.sum(np.asarray(r["hunting"], bool) & (r["contender"] == c) & (r["condition"] == "friction_x2")))
-        assert n > 0 and f"{c} in {n}" in text
-    assert "under friction_x2" in text
+    ok = np.asarray(r["applicable"], bool)
+    hunt = np.asarray(r["hunting"], bool) & ok
+    for c in CONTENDERS:
+        assert f"{c} {int(np.sum(hunt & (r['contender'] == c)))} of {int(np.sum(ok & (r['contender'] == c)))}" in text
+    n = {c: int(np.sum(hunt & (r["contender"] == c) & (r["condition"] == "friction_x2"))) for c in ("pi", "pid")}
+    assert min(n.values()) > 0 and f"under friction_x2 (pi {n['pi']}, pid {n['pid']}" in text
     calm = with_values(study, "hunting", False)
-    assert "No run hunted" in _verdict_text(calm) and "friction_x2 pi" not in _verdict_text(calm)
+    assert "No run hunted" in _verdict_text(calm) and "friction_x2 (pi" not in _verdict_text(calm)
     own = with_values(calm, "hunting", True, contender="integral", condition="noise", task="steps")
-    n = int(np.sum(np.asarray(own.results["hunting"], bool) & np.asarray(own.results["applicable"], bool)))
-    assert f"The integral action itself hunted in {n} runs (noise: {n})" in _verdict_text(own)
+    k = int(np.sum(np.asarray(own.results["hunting"], bool) & ok))
+    assert f"integral {k} of" in _verdict_text(own) and "hunt most" not in _verdict_text(own)
 
 
 def test_the_divergence_and_tracking_sentences_follow_the_table(study):

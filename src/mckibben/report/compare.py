@@ -369,42 +369,37 @@ def _num(v: float, digits: int) -> str:
 def _nominal_verdict(r: dict, rel: np.ndarray, plants, contenders) -> list[str]:
     nom = (r["condition"] == "nominal") & r["applicable"]
     med = _medians(r["plant"], r["contender"], rel, nom)
-    good, bad = [], []
-    for p in plants:
-        vs = _versus(med, p, contenders)
-        if vs is None:
-            continue
-        best, ratio = vs
-        if ratio <= 1.0 + TOLERANCE:
-            good.append(f"{p} ({ratio:.2f}x {best})")
-        else:
-            bad.append(f"{p}, where {best} is better: the integral's score {_x(ratio)}{_steps_why(r, p, best)}")
-    if not good and not bad:
+    found = [(p, vs) for p in plants if (vs := _versus(med, p, contenders)) is not None]
+    if not found:
         return ["No plant has the integral action and another contender measured at the nominal condition."]
-    share = f"within {TOLERANCE * 100:g} % of the best other contender's median relative score J"
-    lines = [f"At the nominal condition the integral action is as good as or better than the rest ({share}) on "
-             f"{', '.join(good) if good else 'no plant'}."]
+    good = [f"{p} ({q:.2f}x {best})" for p, (best, q) in found if q <= 1.0 + TOLERANCE]
+    bad = sorted(((q, p, best) for p, (best, q) in found if q > 1.0 + TOLERANCE), reverse=True)
+    lines = [f"At the nominal condition the integral action is within {TOLERANCE * 100:g} % of the best other "
+             f"contender's score J on {len(good)} of {len(found)} plants"
+             + (f" ({', '.join(good)})." if good else ".")]
     if bad:
-        lines.append(f"It is not on {'; on '.join(bad)}.")
+        winners = Counter(best for _, _, best in bad)
+        lines.append(
+            f"{'Elsewhere it' if good else 'It'} trails by {_x(bad[-1][0])} ({bad[-1][1]}, behind {bad[-1][2]}) to {_x(bad[0][0])} "
+            f"({bad[0][1]}, behind {bad[0][2]}); the best other contender there is "
+            + ", ".join(f"{c} on {n}" for c, n in winners.most_common())
+            + f" plant(s). Its largest gap, on {bad[0][1]}{_steps_why(r, bad[0][1], bad[0][2])}.")
     return lines
 
 
 def _robust_verdict(r: dict, rel: np.ndarray, conditions, contenders) -> list[str]:
     sel = (r["condition"] != "nominal") & r["applicable"]
     med = _medians(r["condition"], r["contender"], rel, sel)
-    good, bad = [], []
-    for k in conditions:
-        vs = _versus(med, k, contenders) if k != "nominal" else None
-        if vs is not None:
-            (good if vs[1] <= 1.0 + TOLERANCE else bad).append(
-                f"{k} ({vs[1]:.2f}x {vs[0]})" if vs[1] <= 1.0 + TOLERANCE else f"{k} ({vs[0]} better, {_x(vs[1])})")
-    if not good and not bad:
+    found = [(k, vs) for k in conditions if k != "nominal" and (vs := _versus(med, k, contenders)) is not None]
+    if not found:
         return []
-    lines = [f"With the nominal gains kept, over every plant and task, it stays within {TOLERANCE * 100:g} % of "
-             f"the best other contender under {', '.join(good) if good else 'no condition'}."]
-    if bad:
-        lines.append(f"It falls behind under {', '.join(bad)}.")
-    return lines
+    good = [k for k, (_, q) in found if q <= 1.0 + TOLERANCE]
+    worst = max(found, key=lambda kv: kv[1][1])
+    best = min(found, key=lambda kv: kv[1][1])
+    return [f"With the nominal gains kept, its median relative score over the plants and tasks is within "
+            f"{TOLERANCE * 100:g} % of the best other contender's under {len(good)} of {len(found)} perturbed "
+            f"conditions{' (' + ', '.join(good) + ')' if good else ''}; its closest is {best[0]} "
+            f"({best[1][1]:.2f}x {best[1][0]}), its farthest {worst[0]} ({_x(worst[1][1])} behind {worst[1][0]})."]
 
 
 def _gain_names(gains: dict) -> dict:
@@ -418,29 +413,51 @@ def _gain_names(gains: dict) -> dict:
 def _hunting_verdict(r: dict, gains: dict, conditions, contenders) -> list[str]:
     names = _gain_names(gains)
     pd = [c for c in contenders if c != INTEGRAL and names.get(c, set()) & set(PD_GAIN_NAMES)]
-    count = Counter((k, c) for k, c, h, a in zip(r["condition"], r["contender"], r["hunting"], r["applicable"])
-                    if h and a)
+    ok = r["applicable"]
+    count = Counter((k, c) for k, c, h, a in zip(r["condition"], r["contender"], r["hunting"], ok) if h and a)
     if not count:
         return ["No run hunted (no limit cycle detected)."]
-    items = []
-    for k in conditions:
-        worse = [c for c in pd if count[(k, c)] > count[(k, INTEGRAL)]]
-        if worse:
-            who = " and ".join(f"{c} in {count[(k, c)]}" for c in worse)
-            items.append(f"under {k} {who} runs, the integral action in {count[(k, INTEGRAL)]}")
-    lines = []
-    if items:
-        lines.append("Hunting (a limit cycle under stiction, the known failure of P and D terms with friction) "
-                     f"shows where the contenders with a P or D term lose: {'; '.join(items)}.")
-    own = {k: count[(k, INTEGRAL)] for k in conditions if count[(k, INTEGRAL)]}
-    if own:
-        lines.append(f"The integral action itself hunted in {sum(own.values())} runs "
-                     f"({', '.join(f'{k}: {n}' for k, n in own.items())}).")
-    if not lines:
-        who = Counter(c for (_, c) in count.elements())
-        listed = ", ".join(f"{c} in {n} runs" for c, n in who.items())
-        lines.append(f"Only contenders without a P or D term hunted: {listed}.")
+    runs = Counter(c for c, a in zip(r["contender"], ok) if a)
+    total = {c: sum(count[(k, c)] for k in conditions) for c in contenders}
+    each = ", ".join(f"{c} {total[c]} of {runs[c]}" for c in contenders if runs[c])
+    lines = [f"Runs that hunted (a sustained limit cycle about a level): {each}."]
+    gaps = sorted(((max(count[(k, c)] for c in pd) - count[(k, INTEGRAL)], k) for k in conditions if pd),
+                  reverse=True)
+    gaps = [(g, k) for g, k in gaps if g > 0][:2]
+    if gaps:
+        lines.append("The contenders with a P or D term hunt most, against the integral action, under "
+                     + " and ".join(f"{k} (" + ", ".join(f"{c} {count[(k, c)]}" for c in pd)
+                                    + f"; integral {count[(k, INTEGRAL)]})" for _, k in gaps) + ".")
     return lines
+
+
+_OTHER_MEASURES = {"overshoot_pct": "overshoot", "recovery_s": "recovery time",
+                   "air_g": "air exhausted", "tracking_rms": "rms tracking error"}
+"""Measures besides the score that the verdict checks for where the integral action is as good."""
+
+
+def _other_measures_verdict(study, r: dict) -> list[str]:
+    """On how many nominal (plant, task) pairs the integral action is within the tolerance of the best, by measure."""
+    nom = (r["condition"] == "nominal") & r["applicable"] & (r["contender"] == INTEGRAL)
+    parts = []
+    for measure, label in _OTHER_MEASURES.items():
+        rel = relative_to_best(study, measure)[nom]
+        rel = rel[~np.isnan(rel)]
+        if rel.size:
+            parts.append(f"{label} on {int(np.sum(rel <= 1.0 + TOLERANCE))} of {rel.size}")
+    if not parts:
+        return []
+    steps = nom & (r["task"] == "steps") & np.isfinite(r["steady_error"])
+    worst = []
+    for unit, scale, name in (("m", 1e3, "mm"), ("rad", 1e3, "mrad")):
+        sel = steps & (r["position_unit"] == unit)
+        if sel.any():
+            k = np.flatnonzero(sel)[np.argmax(r["steady_error"][sel])]
+            worst.append(f"{r['steady_error'][k] * scale:.3g} {name} ({r['plant'][k]})")
+    tail = (f" Its largest steady error after a nominal step is {' and '.join(worst)}: small in absolute terms, "
+            "though others end closer (see the nominal steps table)." if worst else "")
+    return [f"By the other measures (nominal plant, plant and task pairs where the integral action is within "
+            f"{TOLERANCE * 100:g} % of the best or is the best): {'; '.join(parts)}." + tail]
 
 
 def _sine_tasks(tasks) -> list[tuple[float, str]]:
@@ -512,7 +529,7 @@ def verdict(study) -> list[str]:
     conditions, plants = _order(study, "conditions", r["condition"]), _order(study, "plants", r["plant"])
     rel = relative_to_best(study, "score")
     return (_nominal_verdict(r, rel, plants, contenders) + _robust_verdict(r, rel, conditions, contenders)
-            + _hunting_verdict(r, gains, conditions, contenders)
+            + _other_measures_verdict(study, r) + _hunting_verdict(r, gains, conditions, contenders)
             + _tracking_verdict(r, study, _order(study, "tasks", r["task"]), contenders)
             + _divergence_verdict(r, conditions, contenders))
 
@@ -537,8 +554,8 @@ def _method_lines(study, r: dict, gains: dict) -> list[str]:
                                                        ("conditions", "condition"))]
     text = (f"Each contender ({', '.join(cons)}) is tuned on each plant's nominal model by the same optimiser "
             f"with the same budget of {_fnum(m('budget'), 'd')} simulations (seed {_fnum(m('seed'), 'd')}), "
-            f"for the same objective, {m('objective') or 'n/a'}, its gains kept within a margin of "
-            f"{_fnum(m('margin'), 'g')} of its stability bound; every run keeps the gains tuned on the nominal "
+            f"for the same objective, {m('objective') or 'n/a'} (a simulated gain margin of "
+            f"{_fnum(m('margin'), 'g')}); every run keeps the gains tuned on the nominal "
             f"plant. {sizes[0]} plants, {sizes[1]} tasks, {sizes[2]} conditions ({r['plant'].size} rows); "
             f"{_fnum(m('simulations'), 'd')} simulations in {_fnum(m('elapsed_s'), '.1f')} s "
             f"({_fnum(m('tuning_s'), '.1f')} s tuning, {_fnum(m('evaluation_s'), '.1f')} s evaluation).")
