@@ -316,3 +316,31 @@ def test_the_csv_keeps_the_studys_column_order_and_extra_columns(study, tmp_path
     got = _csv(tmp_path / "compare.csv")
     assert list(got) == [*names, "seed_offset"]
     _same_column("seed_offset", got["seed_offset"], res["seed_offset"])
+
+
+def test_the_paper_vs_ours_row_follows_the_nominal_scores(study):
+    row = rc.claim_row(study)
+    within = [p for p, _, _ in PLANTS if _nominal_ratio(study, p)[1] <= 1.0 + rc.TOLERANCE]
+    assert f"on {len(within)}," in row.ours and row.figure.startswith("Section 2.3")
+    r = study.results
+    n = int(np.sum(np.asarray(r["hunting"], bool) & np.asarray(r["applicable"], bool) & (r["contender"] == "pi")))
+    assert f"pi {n}/" in row.ours
+    worse = with_values(study, "score", 1e3, condition="nominal", contender="integral")
+    assert "on 0," in rc.claim_row(worse).ours and rc.claim_row(worse).verdict == "differs"
+
+
+def test_compare_section_writes_the_files_under_compare(study, tmp_path, monkeypatch):
+    import mckibben.experiments.compare as ec
+
+    seen = {}
+
+    def fake(progress=None, **settings):
+        seen.update(settings)
+        progress(1, 1, "done")
+        return study
+
+    monkeypatch.setattr(ec, "run_study", fake)
+    lines, rows = rc.compare_section(tmp_path, None, budget=8)
+    assert seen == {"budget": 8} and lines[0] == "## Controller comparison" and len(rows) == 1
+    assert (tmp_path / "compare" / "compare.md").exists() and (tmp_path / "compare" / "heatmap_score.png").exists()
+    assert any("](compare/heatmap_score.png)" in line for line in lines)

@@ -156,7 +156,7 @@ def test_the_section_states_that_the_paper_has_no_joint_data(section):
     assert len(verdicts) == 1 and verdicts[0].verdict == NO_DATA
 
 
-def test_reproduce_adds_the_joint_section_last(tmp_path, monkeypatch):
+def test_reproduce_adds_the_joint_section_then_the_comparison(tmp_path, monkeypatch):
     monkeypatch.setattr(rep, "_fig1_panels", lambda out, bar: [])
     monkeypatch.setattr(rep, "fig1_verdicts", lambda panels: [])
     monkeypatch.setattr(rep, "_stability_section", lambda out, bar: (["## Section 2.3", ""], True, None))
@@ -165,8 +165,10 @@ def test_reproduce_adds_the_joint_section_last(tmp_path, monkeypatch):
     monkeypatch.setattr(rep, "static_verdicts", lambda numbers, claims: [])
     monkeypatch.setattr(rep, "joint_section", lambda out, bar: (["## Antagonistic joint", ""], [
         rj.Verdict("joint", "Conclusion", "announced", "ours", NO_DATA, "no data")]))
+    monkeypatch.setattr(rep, "compare_section", lambda out, bar: (["## Controller comparison", ""], [
+        rj.Verdict("integral", "Conclusion", "claimed", "ours", NO_DATA, "measured")]))
     text = rep.reproduce(tmp_path, progress=False).read_text()
-    assert text.index("## Section 3\n") < text.index("## Antagonistic joint")
+    assert text.index("## Section 3\n") < text.index("## Antagonistic joint") < text.index("## Controller comparison")
     rows = _rows(tmp_path / "paper_vs_ours.csv")
-    assert rows[-1][:1] == ["joint"] and rows[-1][4] == NO_DATA
+    assert [r[0] for r in rows[-2:]] == ["joint", "integral"] and rows[-2][4] == NO_DATA
     assert "joint" in rep._Progress.SECTIONS

@@ -48,6 +48,8 @@ __all__ = [
     "verdict",
     "compare_lines",
     "write_compare",
+    "compare_section",
+    "claim_row",
 ]
 
 HEATMAP_MEASURES = ("score", "iae", "overshoot_pct", "t95_s", "steady_error", "tracking_rms", "recovery_s",
@@ -775,3 +777,51 @@ def _plain(o):
     if isinstance(o, np.generic):
         return o.item()
     return o if isinstance(o, (str, int, float, bool)) or o is None else str(o)
+
+
+def claim_row(study):
+    """The paper-vs-ours row of the claim under test: a single integral action is robust and accurate.
+
+    The paper compares it with no other controller; the row gives, from the study's tables, how the
+    integral action's nominal score J compares with the best other contender's and how often each hunts.
+    """
+    from .paper import DIFFERS, PARTLY, Verdict
+
+    r = _results(study)
+    rel = relative_to_best(study, "score")
+    nom = (r["condition"] == "nominal") & r["applicable"]
+    med = _medians(r["plant"], r["contender"], rel, nom)
+    contenders = _order(study, "contenders", r["contender"])
+    ratios = [vs[1] for p in _order(study, "plants", r["plant"]) if (vs := _versus(med, p, contenders))]
+    ok = r["applicable"]
+    hunt = {c: int(np.sum(r["hunting"] & ok & (r["contender"] == c))) for c in contenders}
+    runs = {c: int(np.sum(ok & (r["contender"] == c))) for c in contenders}
+    within = sum(q <= 1.0 + TOLERANCE for q in ratios)
+    ours = (f"equal tuning budget, {len(ratios)} plants: the integral's nominal score J is within "
+            f"{TOLERANCE * 100:g} % of the best other contender's on {within}"
+            + (f", {min(ratios):.2f}x to {max(ratios):.2f}x the best" if ratios else "")
+            + "; runs hunting: " + ", ".join(f"{c} {hunt[c]}/{runs[c]}" for c in contenders if runs[c]))
+    verdict_code = PARTLY if within * 2 >= len(ratios) else DIFFERS
+    return Verdict("A single integral action is robust and accurate without P or D terms", "Section 2.3, Conclusion",
+                   "claimed; compared with no other controller", ours, verdict_code,
+                   "accuracy and hunting hold up; with the same tuning effort PI/PID/sliding mode are faster "
+                   "(see the Controller comparison section)")
+
+
+def compare_section(out, bar=None, **settings) -> tuple[list[str], list]:
+    """Run the study (``settings`` go to :func:`mckibben.experiments.compare.run_study`), write its files into
+    ``out/compare`` and return the report's markdown lines (figures under ``compare/``) and its paper-vs-ours row.
+    ``bar``: the reproduce progress bar (or None)."""
+    from ..experiments.compare import run_study
+
+    def tick(done, total, label):
+        if bar is not None:
+            bar.set_postfix_str(f"compare: {label} ({done}/{total})")
+
+    study = run_study(progress=tick, **settings)
+    if bar is not None:
+        bar.update()
+    write_compare(study, Path(out) / "compare")
+    if bar is not None:
+        bar.update()
+    return compare_lines(study, "compare/"), [claim_row(study)]

@@ -16,6 +16,7 @@ from ..experiments import stability as stab
 from ..experiments import twin as etwin
 from ..models.presets import load_preset
 from .figures import plot_near_bound, plot_panel, plot_stability_map, plot_twin_steps
+from .compare import compare_section
 from .joint import joint_section
 from .joint_data import real_data_section
 from .paper import experiments_section, fig1_verdicts, static_verdicts, verdict_table, write_html
@@ -31,7 +32,7 @@ class _Progress:
     into the next section's share.
     """
 
-    SECTIONS = {"fig1": 4, "stability": 3, "twin": 2, "experiments": 4, "joint": 2}
+    SECTIONS = {"fig1": 4, "stability": 3, "twin": 2, "experiments": 4, "joint": 2, "compare": 2}
 
     def __init__(self, *, enabled: bool) -> None:
         self.total = sum(self.SECTIONS.values())
@@ -378,7 +379,8 @@ def _write_verdicts_csv(verdicts, path: Path) -> None:
 def reproduce(out_dir, *, progress: bool = True) -> Path:
     """Compute every reproduced figure into ``out_dir``; returns the path of ``report.md``.
 
-    The antagonistic joint's section (:mod:`mckibben.report.joint`) comes last. Beside the report: each
+    The antagonistic joint's section (:mod:`mckibben.report.joint`) comes after the paper's, then the
+    controller comparison (:mod:`mckibben.report.compare`, files in ``compare/``). Beside the report: each
     figure as PNG with its data as CSV, ``report.html``, and
     ``paper_vs_ours.csv`` (columns claim, figure, paper, ours, verdict, why),
     the table the documentation's "paper vs ours" page is rendered from.
@@ -399,7 +401,10 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
     bar.set_postfix_str("LAAS elbow logs")
     data_lines, data_rows = real_data_section(out)
     joint_lines, joint_rows = joint_lines + data_lines, data_rows + joint_rows
-    verdicts = fig1_verdicts(panels) + static_verdicts(numbers, claims_hold) + verdicts + joint_rows
+    bar.section("compare")
+    compare_lines, compare_rows = compare_section(out, bar)
+    verdicts = (fig1_verdicts(panels) + static_verdicts(numbers, claims_hold) + verdicts + joint_rows
+                + compare_rows)
     _write_verdicts_csv(verdicts, out / "paper_vs_ours.csv")
     bar.close()
     elapsed = time.perf_counter() - start
@@ -409,6 +414,7 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
     lines += twin_lines
     lines += exp_lines
     lines += joint_lines
+    lines += compare_lines
     lines += [f"Run time of the whole `reproduce`: {elapsed:.1f} s.", ""]
     report = out / "report.md"
     text = "\n".join(lines)
