@@ -91,3 +91,16 @@ def test_an_output_folder_that_is_a_file_is_refused(fake, tmp_path, capsys):
 def test_out_is_required(capsys):
     assert main(["compare"]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+def test_a_small_real_study_runs_end_to_end(tmp_path, capsys):
+    """The real study (no fake): one plant, two contenders, the smallest budget; its files and JSON."""
+    out = tmp_path / "cmp"
+    rc = main(["compare", "--out", str(out), "--plants", "textile", "--contenders", "integral,pi", "--tasks",
+               "steps", "--conditions", "nominal,noise", "--budget", "8", "--json", "--no-progress"])
+    assert rc == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["simulations"] == 2 * 8 + 2 * 2 and got["verdict"]
+    text = (out / "compare.md").read_text()
+    assert "## Controller comparison" in text and "noise" in text
+    assert (out / "compare.csv").read_text().count("\n") == 1 + 2 * 2

@@ -381,11 +381,13 @@ def _nominal_verdict(r: dict, rel: np.ndarray, plants, contenders) -> list[str]:
              + (f" ({', '.join(good)})." if good else ".")]
     if bad:
         winners = Counter(best for _, _, best in bad)
-        lines.append(
-            f"{'Elsewhere it' if good else 'It'} trails by {_x(bad[-1][0])} ({bad[-1][1]}, behind {bad[-1][2]}) to {_x(bad[0][0])} "
-            f"({bad[0][1]}, behind {bad[0][2]}); the best other contender there is "
-            + ", ".join(f"{c} on {n}" for c, n in winners.most_common())
-            + f" plant(s). Its largest gap, on {bad[0][1]}{_steps_why(r, bad[0][1], bad[0][2])}.")
+        (q_hi, p_hi, b_hi), (q_lo, p_lo, b_lo) = bad[0], bad[-1]
+        lead = "Elsewhere it" if good else "It"
+        span = (f"{lead} trails by {_x(q_hi)} ({p_hi}, behind {b_hi})" if len(bad) == 1 else
+                f"{lead} trails by {_x(q_lo)} ({p_lo}, behind {b_lo}) to {_x(q_hi)} ({p_hi}, behind {b_hi}); "
+                "the best other contender there is " + ", ".join(f"{c} on {n}" for c, n in winners.most_common())
+                + " plant(s)")
+        lines.append(f"{span}. Its largest gap, on {p_hi}{_steps_why(r, p_hi, b_hi)}.")
     return lines
 
 
@@ -456,8 +458,8 @@ def _other_measures_verdict(study, r: dict) -> list[str]:
         if sel.any():
             k = np.flatnonzero(sel)[np.argmax(r["steady_error"][sel])]
             worst.append(f"{r['steady_error'][k] * scale:.3g} {name} ({r['plant'][k]})")
-    tail = (f" Its largest steady error after a nominal step is {' and '.join(worst)}: small in absolute terms, "
-            "though others end closer (see the nominal steps table)." if worst else "")
+    tail = (f" Its largest steady error after a nominal step is {' and '.join(worst)} (the others' are in the "
+            "nominal steps table)." if worst else "")
     return [f"By the other measures (nominal plant, plant and task pairs where the integral action is within "
             f"{TOLERANCE * 100:g} % of the best or is the best): {'; '.join(parts)}." + tail]
 
