@@ -98,7 +98,17 @@ def test_decaying_oscillation_that_dies_early_in_the_tail():
     assert 5e-3 * math.exp(-5.0 / 1.5) > HUNTING_FLOOR / 2  # still above the band when the tail opens
     h = detect_hunting(t, x, r)
     assert h.cycles < 3 and not h.hunting
-    assert detect_hunting(t, x, r, tail_fraction=1.0).hunting  # the whole segment holds the ringing
+    # over the whole segment the ringing has its cycles, but it decays: no limit cycle
+    assert hunting_cycles(x, LEVEL, 2 * HUNTING_FLOOR) >= 3
+    assert not detect_hunting(t, x, r, tail_fraction=1.0).hunting
+
+
+def test_a_cycle_must_be_sustained_over_the_tail():
+    """The same cycles, once at constant amplitude, once shrinking to 40 % across the tail (70 % at its middle)."""
+    steady = _run(lambda t: LEVEL + 2e-3 * np.sin(2.0 * np.pi * t / 0.5))
+    assert detect_hunting(*steady).hunting
+    shrink = _run(lambda t: LEVEL + 2e-3 * (1.0 - 0.6 * np.clip((t - 5.0) / 5.0, 0, 1)) * np.sin(2.0 * np.pi * t / 0.5))
+    assert not detect_hunting(*shrink).hunting and detect_hunting(*shrink).cycles == 0
 
 
 def test_constant_offset_is_not_hunting_but_a_cycle_about_it_is():

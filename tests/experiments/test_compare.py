@@ -42,6 +42,25 @@ def test_every_contender_gets_the_same_budget(monkeypatch):
     assert set(used.values()) == {12}
 
 
+def test_the_conditions_change_what_they_say():
+    """Load scales the masses (and the joint's inertia) and the hand's force; 10 ms on a 10 ms plant is the
+    nominal run, so it does not apply there."""
+    joint = C.study_plant("joint")
+    a, b = joint.plant(), joint.plant(load=1.5)
+    assert b.joint.inertia == pytest.approx(1.5 * a.joint.inertia)
+    assert b.joint.gravity_torque == pytest.approx(1.5 * a.joint.gravity_torque)
+    twin = C.study_plant("rayon-5kg")
+    assert twin.plant(load=0.5).load_mass == pytest.approx(2.5)
+    f = C._force(twin, C.LOAD_END, 0.5)
+    assert f.max() == pytest.approx(0.5 * twin.catch) and twin.catch == pytest.approx(twin.plant().weight)
+    assert twin.plant(friction=2.0).friction.f_s == pytest.approx(2 * twin.plant().friction.f_s)
+    assert C._not_applicable(twin, "steps", "pi", "period_10ms", {"pi": C.Tuned("", "pi", {}, 0, 0, 0, 0)}, 0.01)
+    textile = C.study_plant("textile")
+    assert not C._not_applicable(textile, "steps", "pi", "period_10ms", {"pi": C.Tuned("", "pi", {}, 0, 0, 0, 0)}, 0.01)
+    assert C.condition_setup(textile, "period_100ms")[2] == pytest.approx(0.1)
+    assert C.condition_setup(textile, "delay_20ms")[3].delay == pytest.approx(0.02)
+
+
 def test_tuning_is_reproducible_and_its_gains_hold_on_an_independent_run():
     sp = C.study_plant("textile")
     a = C.tune(sp, "pi", budget=12, seed=3)
@@ -53,6 +72,8 @@ def test_tuning_is_reproducible_and_its_gains_hold_on_an_independent_run():
         assert not res.diverged
     res = simulate(sp.plant(), C.make_contender("pi", a.gains, sp), ref, t_end=t_end, dt=C.DT, x0=x0)
     assert C.objective(res.t, res.x, ref.value(res.t)) == pytest.approx(a.objective, rel=1e-12)
+    with pytest.raises(ParameterError, match="budget"):
+        C.tune(sp, "pi", budget=10.0)
 
 
 def test_the_richer_boxes_contain_the_integral_law():
@@ -109,6 +130,10 @@ def test_the_quick_matrix_is_complete_and_typed(quick):
     assert not np.any(r["applicable"][(r["plant"] == "textile") & (r["task"] == "load")])
     assert quick.meta["simulations"] == quick.meta["tuning_simulations"] + int(r["applicable"].sum())
     assert set(quick.gains["simulations"][quick.gains["contender"] != "policy"]) == {C.QUICK["budget"]}
+    # hunting is measured on the steps and load runs only
+    measured = r["hunting_cycles"] >= 0
+    assert not np.any(measured & np.char.startswith(r["task"].astype(str), "sine"))
+    assert np.all(measured[r["applicable"] & ~r["diverged"] & (r["task"] == "steps")])
 
 
 def test_the_quick_matrix_measures_what_it_says(quick):
@@ -138,6 +163,10 @@ def test_the_quick_matrix_measures_what_it_says(quick):
     (dict(conditions=("windy",)), "condition"),
     (dict(budget=7), "budget"),
     (dict(budget=0), "budget"),
+    (dict(budget=9.5), "budget"),
+    (dict(seed=-1), "seed"),
+    (dict(seed=1.5), "seed"),
+    (dict(plants="textile", tasks="sine_1Hz"), "tasks"),
 ])
 def test_bad_settings_are_refused_by_name(kwargs, word):
     with pytest.raises(ParameterError, match=word):

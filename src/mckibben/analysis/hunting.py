@@ -20,6 +20,10 @@ Rules:
   reference by the rules of :mod:`mckibben.analysis.metrics`, and counts
   about that tail's *mean*, not the reference: a steady offset is not
   hunting, nor is a transient that dies before the tail.
+* A cycle must be sustained: a tail counts (its cycles, and as hunting) only
+  if the peak-to-peak of its second half is at least :data:`SUSTAIN_RATIO`
+  of its first half's, so a transient still dying in the tail is no limit
+  cycle.
 * The default amplitude of a segment is the largest of :data:`HUNTING_FLOOR`,
   :data:`STEP_FRACTION` of the run's largest step and :data:`NOISE_FACTOR`
   times the tail's robust noise standard deviation (from the first
@@ -51,6 +55,7 @@ from .metrics import LEVEL_TOLERANCE_M, segment_bounds
 __all__ = [
     "Hunting",
     "hunting_cycles",
+    "SUSTAIN_RATIO",
     "detect_hunting",
     "robust_noise_std",
     "HUNTING_FLOOR",
@@ -66,6 +71,8 @@ STEP_FRACTION = 0.01
 NOISE_FACTOR = 10.0
 """Default amplitude in robust noise standard deviations: thresholds at +-5 sigma. (At 6 sigma, thresholds at
 +-3 sigma, white noise alone counts about 3 cycles per 5000 samples and 34 per 50000, measured.)"""
+SUSTAIN_RATIO = 0.8
+"""A tail's second half must keep this share of its first half's peak-to-peak for its cycles to count."""
 MIN_TAIL_SAMPLES = 16
 """Fewest samples of a segment's tail that are examined; shorter tails are left out."""
 _MAD_TO_STD = 1.4826
@@ -224,6 +231,13 @@ def _check_options(amplitude, tail_fraction, min_cycles) -> tuple[float | None, 
     return amp, frac, int(min_cycles)
 
 
+def _sustained(xx: np.ndarray) -> bool:
+    """The second half of a tail keeps :data:`SUSTAIN_RATIO` of the first half's peak-to-peak."""
+    half = xx.size // 2
+    first, second = np.ptp(xx[:half]), np.ptp(xx[half:])
+    return bool(second >= SUSTAIN_RATIO * first)
+
+
 def detect_hunting(t, x, x_ref, *, amplitude=None, tail_fraction=0.5, min_cycles=3) -> Hunting:
     """Look for a limit cycle in the tail of every segment of constant reference.
 
@@ -270,6 +284,8 @@ def detect_hunting(t, x, x_ref, *, amplitude=None, tail_fraction=0.5, min_cycles
                                                 NOISE_FACTOR * robust_noise_std(xx))
         seg = _tail(tt, xx, width)
         examined += 1
+        if not _sustained(xx):
+            continue
         cycles += seg.cycles
         if seg.cycles >= need:
             ptp = max(ptp, seg.peak_to_peak)

@@ -32,6 +32,7 @@ Tondu 2014, Eq. (7), Section 2.3, Section 3.2.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import time
 import warnings
@@ -41,7 +42,7 @@ from typing import Callable
 
 import numpy as np
 
-from .._validate import validate_choice, validate_positive
+from .._validate import validate_choice
 from ..errors import ParameterError, SimulationWarning
 
 __all__ = [
@@ -103,6 +104,9 @@ LOAD_CATCH = (6.0, 9.0)
 """The load is caught from 6 s and released at 9 s (holding at the task's level)."""
 LOAD_END = 15.0
 """Horizon of the load task, s."""
+HUNT_AFTER_RELEASE_S = 0.5
+"""Hunting is looked for on the steps task, and on the load task from this long after the release, s (the
+sinusoids have no constant level but their start's hold; the caught phase is a perturbation, not a level)."""
 
 RESULT_COLUMNS = (
     "plant", "plant_kind", "position_unit", "contender", "task", "condition", "applicable", "note", "diverged",
@@ -110,9 +114,10 @@ RESULT_COLUMNS = (
     "perturbation_peak", "recovery_s", "air_g", "hunting_cycles", "hunting",
 )
 """Columns of :attr:`CompareStudy.results` (positions in the plant's unit: m, or rad on the joint)."""
-GAIN_COLUMNS = ("plant", "contender", "gains", "objective", "simulations", "admissible", "budget", "note")
-"""Columns of :attr:`CompareStudy.gains`."""
-_STR_COLUMNS = {"plant", "plant_kind", "position_unit", "contender", "task", "condition", "note", "gains"}
+GAIN_COLUMNS = ("plant", "contender", "gains", "gains_si", "objective", "simulations", "admissible", "budget", "note")
+"""Columns of :attr:`CompareStudy.gains` (``gains``: rounded, with units; ``gains_si``: the same as a JSON
+object of SI numbers at full precision, which rebuilds the controller exactly)."""
+_STR_COLUMNS = {"plant", "plant_kind", "position_unit", "contender", "task", "condition", "note", "gains", "gains_si"}
 _BOOL_COLUMNS = {"applicable", "diverged", "hunting"}
 _INT_COLUMNS = {"hunting_cycles", "simulations", "admissible", "budget"}
 
@@ -165,7 +170,8 @@ class StudyPlant:
     build: Callable = field(repr=False, compare=False)
 
     def plant(self, load: float = 1.0, friction: float = 1.0):
-        """The plant with its load (masses) times ``load`` and its friction forces times ``friction``."""
+        """The plant with its load times ``load`` (the masses; on the joint the link's mass and inertia) and
+        its friction forces times ``friction``."""
         return self.build(load, friction)
 
 
@@ -209,7 +215,8 @@ def _joint() -> StudyPlant:
     base = load_joint_preset("laas-elbow").plant()
 
     def build(fl, ff):
-        j = dataclasses.replace(base.joint, link_mass=base.joint.link_mass * fl, load_mass=base.joint.load_mass * fl)
+        j = dataclasses.replace(base.joint, link_mass=base.joint.link_mass * fl, load_mass=base.joint.load_mass * fl,
+                                inertia=base.joint.inertia * fl)
         return dataclasses.replace(base, joint=j, friction=scale_forces(base.friction, ff))
 
     rest, j = base.rest_position, base.joint
@@ -466,8 +473,10 @@ def _run_row(sp: StudyPlant, run: tuple, task: str, res, i: int, x_ref: np.ndarr
         row.update(_load_measures(sp, t, x))
     else:
         row.update(_tracking_measures(t, x, x_ref, task))
-    hunt = detect_hunting(t, x, x_ref)
-    row.update(hunting_cycles=int(hunt.cycles), hunting=bool(hunt.hunting))
+    if task in ("steps", "load"):
+        k = 0 if task == "steps" else int(np.searchsorted(t, LOAD_CATCH[1] + HUNT_AFTER_RELEASE_S))
+        hunt = detect_hunting(t[k:], x[k:], x_ref[k:])
+        row.update(hunting_cycles=int(hunt.cycles), hunting=bool(hunt.hunting))
     row["air_g"] = _air_g(plant, {name: res.traces[name][i] for name in ("x",) + _air_columns(sp)})
     return row
 
@@ -542,8 +551,7 @@ def tune(sp: StudyPlant, contender: str, *, budget: int = 96, seed: int = 0) -> 
     :data:`MARGIN`. The seed is ``(seed, plant, contender)``, so a study is reproducible run by run.
     """
     names, lo, hi, log = search_space(contender, sp)
-    if budget < 8 or budget % 2:
-        raise ParameterError(f"`budget` must be an even number of simulations >= 8; got {budget!r}")
+    budget, seed = _check_budget(budget), _check_seed(seed)
     rng = np.random.default_rng([seed, _key(sp.name), TUNED.index(contender)])
     plant = sp.plant()
     centre, half = np.full(len(names), 0.5), 0.5
@@ -561,6 +569,18 @@ def tune(sp: StudyPlant, contender: str, *, budget: int = 96, seed: int = 0) -> 
     if best_u is None:
         return Tuned(sp.name, contender, None, math.inf, used, 0, budget, "no admissible gains within the budget")
     return Tuned(sp.name, contender, _to_gains(names, lo, hi, log, best_u), best_j, used, admissible, budget)
+
+
+def _check_budget(budget) -> int:
+    if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 8 or budget % 2:
+        raise ParameterError(f"`budget` must be an even integer number of simulations >= 8; got {budget!r}")
+    return int(budget)
+
+
+def _check_seed(seed) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**53:
+        raise ParameterError(f"`seed` must be an integer in [0, 2**53); got {seed!r}")
+    return int(seed)
 
 
 def _key(name: str) -> int:
@@ -592,6 +612,8 @@ def _not_applicable(sp: StudyPlant, task: str, contender: str, condition: str, t
     """Why a (contender, task, condition) cannot run on ``sp`` ('' if it can)."""
     if task == "load" and sp.catch == 0.0:
         return "the phenomenological plant takes no external force (no load to catch)"
+    if condition == "period_10ms" and abs(sp.period - 0.01) < 1e-12:
+        return "the nominal period already is 10 ms (the runs would be the nominal ones)"
     if contender == "policy":
         if not (sp.kind == "twin" and sp.name.startswith("rayon")):
             return "the policy was trained on the rayon twin only"
@@ -604,9 +626,11 @@ def _not_applicable(sp: StudyPlant, task: str, contender: str, condition: str, t
     return ""
 
 
-def _force(sp: StudyPlant, t_end: float) -> np.ndarray:
+def _force(sp: StudyPlant, t_end: float, load: float) -> np.ndarray:
+    """The hand's force over each output step, N (N m): the whole weight of the load (times ``load``) while
+    caught."""
     left = np.arange(int(round(t_end / DT))) * DT
-    return np.where((left >= LOAD_CATCH[0]) & (left < LOAD_CATCH[1]), sp.catch, 0.0)
+    return np.where((left >= LOAD_CATCH[0]) & (left < LOAD_CATCH[1]), sp.catch * load, 0.0)
 
 
 def _runs(sp, task, contenders, conditions, tuned, policy, policy_period, seed):
@@ -620,7 +644,7 @@ def _runs(sp, task, contenders, conditions, tuned, policy, policy_period, seed):
             lf, ff, period, sensor = condition_setup(sp, cond, seed)
             gains = None if c == "policy" else tuned[c].gains
             ctl = make_contender(c, gains, sp, period=period, policy=policy)
-            runs.append((c, cond, sp.plant(lf, ff), ctl, sensor))
+            runs.append((c, cond, sp.plant(lf, ff), ctl, sensor, lf))
     return runs, skipped
 
 
@@ -634,7 +658,7 @@ def evaluate_task(sp: StudyPlant, task: str, tuned: dict, contenders, conditions
     if not runs:
         return rows, {}
     ref, t_end, x0 = task_setup(sp, task)
-    force = _force(sp, t_end) if task == "load" else None
+    force = np.stack([_force(sp, t_end, r[5]) for r in runs]) if task == "load" else None
     sensors = [r[4] if r[4] is not None else Sensor() for r in runs]
     res = _batch([r[2] for r in runs], [r[3] for r in runs], ref, t_end, x0, sensors=sensors, force=force,
                  traces=("x",) + _air_columns(sp))
@@ -692,7 +716,7 @@ def _settings(plants, contenders, tasks, conditions, budget, policy, quick):
     conditions = _names("conditions", conditions, CONDITIONS, q.get("conditions", CONDITIONS))
     if budget is None:
         budget = q.get("budget", 96)
-    return plants, contenders, tasks, conditions, int(validate_positive("budget", budget, "simulations"))
+    return plants, contenders, tasks, conditions, _check_budget(budget)
 
 
 def run_study(*, plants=None, contenders=None, tasks=None, conditions=None, budget=None, seed: int = 0,
@@ -724,8 +748,13 @@ def run_study(*, plants=None, contenders=None, tasks=None, conditions=None, budg
     """
     plants, contenders, tasks, conditions, budget = _settings(plants, contenders, tasks, conditions, budget,
                                                              policy, quick)
-    pp = _policy_period(policy) if "policy" in contenders else math.nan
+    seed = _check_seed(seed)
+    policy = policy if "policy" in contenders else None
+    pp = _policy_period(policy) if policy is not None else math.nan
     specs = [study_plant(n) for n in plants]
+    if not any(task in sp.tasks for sp in specs for task in tasks):
+        raise ParameterError(f"`tasks` {list(tasks)} must include one that `plants` {list(plants)} run; the 0.5 and "
+                             "1 Hz sinusoids are the joint's only")
     tuned_names = [c for c in contenders if c != "policy"]
     total = len(specs) * (len(tuned_names) + len(tasks))
     done, t0 = 0, time.perf_counter()
@@ -736,6 +765,7 @@ def run_study(*, plants=None, contenders=None, tasks=None, conditions=None, budg
             tr = tune(sp, c, budget=budget, seed=seed)
             tuned_all[sp.name][c] = tr
             gain_rows.append(dict(plant=sp.name, contender=c, gains=_gain_text(tr.gains, sp.unit),
+                                  gains_si=json.dumps(tr.gains) if tr.gains is not None else "",
                                   objective=tr.objective, simulations=tr.simulations, admissible=tr.admissible,
                                   budget=budget, note=tr.note))
             done += 1
@@ -743,6 +773,7 @@ def run_study(*, plants=None, contenders=None, tasks=None, conditions=None, budg
         if "policy" in contenders:
             why = _not_applicable(sp, "steps", "policy", "nominal", {}, pp)
             gain_rows.append(dict(plant=sp.name, contender="policy", gains=f"trained weights ({Path(policy).name})",
+                                  gains_si="",
                                   objective=math.nan, simulations=0, admissible=0, budget=0,
                                   note=f"not run: {why}" if why else "trained elsewhere (see its file); not tuned here"))
     t1 = time.perf_counter()

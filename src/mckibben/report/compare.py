@@ -66,7 +66,7 @@ TOLERANCE = 0.10
 _FLOOR = 1e-3
 """Values below this share of a group's largest count as that floor when divided (a best of zero)."""
 _RAW = {"overshoot_pct": "overshoot (%), median over plants and tasks (raw)",
-        "hunting_cycles": "runs hunting (limit cycle), count over plants and tasks"}
+        "hunting_cycles": "runs hunting (a sustained limit cycle), of the steps and load runs"}
 _RESULTS = ("plant", "plant_kind", "position_unit", "contender", "task", "condition", "applicable", "note",
             "diverged", "overshoot_pct", "t95_s", "steady_error", "iae", "score", "tracking_rms", "tracking_max",
             "perturbation_peak", "recovery_s", "air_g", "hunting_cycles", "hunting")
@@ -235,7 +235,8 @@ def heatmap(study, measure: str) -> HeatMap:
     values, runs = np.full((len(cons), len(conds)), np.nan), np.zeros((len(cons), len(conds)), np.int64)
     for i, c in enumerate(cons):
         for j, k in enumerate(conds):
-            x = per[(r["contender"] == c) & (r["condition"] == k) & r["applicable"]]
+            sel = (r["contender"] == c) & (r["condition"] == k) & r["applicable"]
+            x = per[sel & (r["hunting_cycles"] >= 0)] if kind == "count" else per[sel]
             x = x if kind == "count" else x[~np.isnan(x)]
             runs[i, j] = x.size
             if x.size:
@@ -344,13 +345,27 @@ def _x(ratio: float) -> str:
     return f"{ratio:.2f}x ({(ratio - 1.0) * 100:+.0f} %)"
 
 
-def _versus(med: dict, key, contenders) -> tuple[str, float] | None:
-    """The best other contender at ``key`` and the integral's ratio to it (None: not both measured)."""
-    others = {c: med[(key, c)] for c in contenders if c != INTEGRAL and (key, c) in med}
-    if (key, INTEGRAL) not in med or not others:
+def _paired(r: dict, rel: np.ndarray, sel: np.ndarray, column: str, key, contenders) -> tuple[str, float] | None:
+    """The other contender the integral action trails most at ``r[column] == key`` and the ratio of the two
+    medians, each pair compared on the runs (plant, task, condition) both have (None: no such pair).
+
+    A contender run on fewer plants (the policy) is so compared on its own plants only."""
+    here = sel & (r[column] == key) & ~np.isnan(rel)
+    mine = {(p, t, k): v for p, t, k, c, v, h in zip(r["plant"], r["task"], r["condition"], r["contender"], rel, here)
+            if h and c == INTEGRAL}
+    out = {}
+    for c in contenders:
+        if c == INTEGRAL:
+            continue
+        pairs = [(mine[tuple(g)], v) for *g, cc, v, h in zip(r["plant"], r["task"], r["condition"], r["contender"], rel, here)
+                 if h and cc == c and tuple(g) in mine]
+        if pairs:
+            a, b = np.array(pairs).T
+            out[c] = _ratio(float(np.median(a)), float(np.median(b)))
+    if not out:
         return None
-    best = min(others, key=others.get)
-    return best, _ratio(med[(key, INTEGRAL)], others[best])
+    best = max(out, key=out.get)
+    return best, out[best]
 
 
 def _steps_why(r: dict, plant: str, best: str) -> str:
@@ -370,14 +385,14 @@ def _num(v: float, digits: int) -> str:
 
 def _nominal_verdict(r: dict, rel: np.ndarray, plants, contenders) -> list[str]:
     nom = (r["condition"] == "nominal") & r["applicable"]
-    med = _medians(r["plant"], r["contender"], rel, nom)
-    found = [(p, vs) for p in plants if (vs := _versus(med, p, contenders)) is not None]
+    found = [(p, vs) for p in plants if (vs := _paired(r, rel, nom, "plant", p, contenders)) is not None]
     if not found:
         return ["No plant has the integral action and another contender measured at the nominal condition."]
     good = [f"{p} ({q:.2f}x {best})" for p, (best, q) in found if q <= 1.0 + TOLERANCE]
     bad = sorted(((q, p, best) for p, (best, q) in found if q > 1.0 + TOLERANCE), reverse=True)
-    lines = [f"At the nominal condition the integral action is within {TOLERANCE * 100:g} % of the best other "
-             f"contender's score J on {len(good)} of {len(found)} plants"
+    lines = [f"At the nominal condition (the tuning objective itself, on the runs it was tuned on) the integral "
+             f"action is within {TOLERANCE * 100:g} % of the best other contender's score J on {len(good)} of "
+             f"{len(found)} plants"
              + (f" ({', '.join(good)})." if good else ".")]
     if bad:
         winners = Counter(best for _, _, best in bad)
@@ -393,14 +408,14 @@ def _nominal_verdict(r: dict, rel: np.ndarray, plants, contenders) -> list[str]:
 
 def _robust_verdict(r: dict, rel: np.ndarray, conditions, contenders) -> list[str]:
     sel = (r["condition"] != "nominal") & r["applicable"]
-    med = _medians(r["condition"], r["contender"], rel, sel)
-    found = [(k, vs) for k in conditions if k != "nominal" and (vs := _versus(med, k, contenders)) is not None]
+    found = [(k, vs) for k in conditions
+             if k != "nominal" and (vs := _paired(r, rel, sel, "condition", k, contenders)) is not None]
     if not found:
         return []
     good = [k for k, (_, q) in found if q <= 1.0 + TOLERANCE]
     worst = max(found, key=lambda kv: kv[1][1])
     best = min(found, key=lambda kv: kv[1][1])
-    return [f"With the nominal gains kept, its median relative score over the plants and tasks is within "
+    return [f"With the nominal gains kept, its median relative score on the steps task over the plants is within "
             f"{TOLERANCE * 100:g} % of the best other contender's under {len(good)} of {len(found)} perturbed "
             f"conditions{' (' + ', '.join(good) + ')' if good else ''}; its closest is {best[0]} "
             f"({best[1][1]:.2f}x {best[1][0]}), its farthest {worst[0]} ({_x(worst[1][1])} behind {worst[1][0]})."]
@@ -421,23 +436,39 @@ def _hunting_verdict(r: dict, gains: dict, conditions, contenders) -> list[str]:
     count = Counter((k, c) for k, c, h, a in zip(r["condition"], r["contender"], r["hunting"], ok) if h and a)
     if not count:
         return ["No run hunted (no limit cycle detected)."]
-    runs = Counter(c for c, a in zip(r["contender"], ok) if a)
+    runs = Counter(c for c, a, n in zip(r["contender"], ok, r["hunting_cycles"]) if a and n >= 0)
     total = {c: sum(count[(k, c)] for k in conditions) for c in contenders}
     each = ", ".join(f"{c} {total[c]} of {runs[c]}" for c in contenders if runs[c])
-    lines = [f"Runs that hunted (a sustained limit cycle about a level): {each}."]
+    lines = [f"Runs that hunted (a sustained limit cycle about a level, in the steps and load runs): {each}."]
     gaps = sorted(((max(count[(k, c)] for c in pd) - count[(k, INTEGRAL)], k) for k in conditions if pd),
                   reverse=True)
     gaps = [(g, k) for g, k in gaps if g > 0][:2]
     if gaps:
         lines.append("The contenders with a P or D term hunt most, against the integral action, under "
-                     + " and ".join(f"{k} (" + ", ".join(f"{c} {count[(k, c)]}" for c in pd)
+                     + " and ".join(f"{k} (" + ", ".join(f"{c} {count[(k, c)]}" for c in pd
+                                                         if count[(k, c)] > count[(k, INTEGRAL)])
                                     + f"; integral {count[(k, INTEGRAL)]})" for _, k in gaps) + ".")
     return lines
 
 
-_OTHER_MEASURES = {"overshoot_pct": "overshoot", "recovery_s": "recovery time",
+OVERSHOOT_POINTS = 1.0
+"""The integral's overshoot is "as good" within this many percentage points of the best's (a ratio to a best
+of 0.01 % would say nothing)."""
+_OTHER_MEASURES = {"recovery_s": "recovery time",
                    "air_g": "air exhausted", "tracking_rms": "rms tracking error"}
 """Measures besides the score that the verdict checks for where the integral action is as good."""
+
+
+def _overshoot_pairs(r: dict) -> list[bool]:
+    """Per nominal steps run of the integral action: its overshoot within OVERSHOOT_POINTS of the best's."""
+    sel = (r["condition"] == "nominal") & r["applicable"] & (r["task"] == "steps") & ~r["diverged"]
+    out = []
+    for p in dict.fromkeys(r["plant"][sel]):
+        here = sel & (r["plant"] == p)
+        mine = here & (r["contender"] == INTEGRAL)
+        if mine.any() and np.isfinite(r["overshoot_pct"][here]).any():
+            out.append(bool(r["overshoot_pct"][mine][0] <= np.nanmin(r["overshoot_pct"][here]) + OVERSHOOT_POINTS))
+    return out
 
 
 def _other_measures_verdict(study, r: dict) -> list[str]:
@@ -449,6 +480,9 @@ def _other_measures_verdict(study, r: dict) -> list[str]:
         rel = rel[~np.isnan(rel)]
         if rel.size:
             parts.append(f"{label} on {int(np.sum(rel <= 1.0 + TOLERANCE))} of {rel.size}")
+    over = _overshoot_pairs(r)
+    if over:
+        parts.insert(0, f"overshoot (within {OVERSHOOT_POINTS:g} point) on {sum(over)} of {len(over)}")
     if not parts:
         return []
     steps = nom & (r["task"] == "steps") & np.isfinite(r["steady_error"])
@@ -473,8 +507,7 @@ def _sine_tasks(tasks) -> list[tuple[float, str]]:
 def _tracking_verdict(r: dict, study, tasks, contenders) -> list[str]:
     rel = relative_to_best(study, "tracking_rms")
     sel = (r["condition"] == "nominal") & r["applicable"]
-    med = _medians(r["task"], r["contender"], rel, sel)
-    found = [(f, vs) for f, t in _sine_tasks(tasks) if (vs := _versus(med, t, contenders)) is not None]
+    found = [(f, vs) for f, t in _sine_tasks(tasks) if (vs := _paired(r, rel, sel, "task", t, contenders)) is not None]
     if not found:
         return []
     ratios = [vs[1] for _, vs in found]
@@ -606,9 +639,11 @@ def _nominal_lines(study, r: dict, rel: np.ndarray) -> list[str]:
             raw = _num(float(j[0]), 3) if j.size else "n/a"
             cells.append(f"{raw} ({_cell(med.get((p, c), np.nan), 'relative')})")
         rows.append([c, *cells])
-    return ["### Nominal plants", "", "Each cell: the score J (s) of the steps task, and in brackets the median "
-            "over the plant's tasks of J relative to the best contender on that task (1.00 = best; fail: the "
-            "median run diverged).", "", *_table(["contender", *plants], rows), ""] + _steps_lines(study, r)
+    return ["### Nominal plants", "", "Each cell: the score J (s) of the steps task, and in brackets J relative "
+            "to the best contender on that plant (1.00 = best; fail: the run diverged). This is the tuning "
+            "objective itself, on the runs it was tuned on: the contenders with more gains (whose boxes "
+            "contain the integral law) can only match or beat it here; the other tasks and the perturbed "
+            "conditions are where the gains meet what they were not tuned for.", "", *_table(["contender", *plants], rows), ""] + _steps_lines(study, r)
 
 
 def _steps_lines(study, r: dict) -> list[str]:
@@ -638,10 +673,11 @@ def _matrix_lines(hm: HeatMap, kind: str) -> list[str]:
 
 
 def _robust_lines(study) -> list[str]:
-    return ["### Robustness", "", "Median over the plants and tasks of the score J relative to the best "
-            "contender on the same plant, task and condition (1.00 = best), the gains tuned on the nominal "
-            "plant:", "", *_matrix_lines(heatmap(study, "score"), "relative"), "",
-            "### Hunting", "", "Runs that hunted (a limit cycle around the target) over the runs that apply:", "",
+    return ["### Robustness", "", "Median over the plants of the score J of the steps task relative to the best "
+            "contender on the same plant and condition (1.00 = best), the gains tuned on the nominal plant "
+            "(the nominal column is the tuning objective itself):", "", *_matrix_lines(heatmap(study, "score"), "relative"), "",
+            "### Hunting", "", "Runs that hunted (a sustained limit cycle about a level: the steps task, and the load task after the "
+            "release) over the runs where it was measured:", "",
             *_matrix_lines(heatmap(study, "hunting_cycles"), "count"), ""]
 
 
@@ -792,12 +828,12 @@ def claim_row(study):
     r = _results(study)
     rel = relative_to_best(study, "score")
     nom = (r["condition"] == "nominal") & r["applicable"]
-    med = _medians(r["plant"], r["contender"], rel, nom)
     contenders = _order(study, "contenders", r["contender"])
-    ratios = [vs[1] for p in _order(study, "plants", r["plant"]) if (vs := _versus(med, p, contenders))]
+    ratios = [vs[1] for p in _order(study, "plants", r["plant"]) if (vs := _paired(r, rel, nom, "plant", p, contenders))]
     ok = r["applicable"]
-    hunt = {c: int(np.sum(r["hunting"] & ok & (r["contender"] == c))) for c in contenders}
-    runs = {c: int(np.sum(ok & (r["contender"] == c))) for c in contenders}
+    measured = ok & (r["hunting_cycles"] >= 0)
+    hunt = {c: int(np.sum(r["hunting"] & measured & (r["contender"] == c))) for c in contenders}
+    runs = {c: int(np.sum(measured & (r["contender"] == c))) for c in contenders}
     within = sum(q <= 1.0 + TOLERANCE for q in ratios)
     ours = (f"equal tuning budget, {len(ratios)} plants: the integral's nominal score J is within "
             f"{TOLERANCE * 100:g} % of the best other contender's on {within}"
