@@ -66,7 +66,19 @@ __all__ = [
     "make_contender",
     "objective",
     "tune",
+    "task_setup",
+    "condition_setup",
+    "evaluate_task",
     "run_study",
+    "DT",
+    "STEP_TIMES",
+    "STEPS_END",
+    "SINE_HOLD",
+    "LOAD_CATCH",
+    "LOAD_END",
+    "HUNT_AFTER_RELEASE_S",
+    "PID_FILTER_S",
+    "SMC_FILTER_S",
 ]
 
 CONTENDERS = ("integral", "pi", "pid", "smc", "policy")

@@ -350,6 +350,15 @@ def _paired(r: dict, rel: np.ndarray, sel: np.ndarray, column: str, key, contend
     medians, each pair compared on the runs (plant, task, condition) both have (None: no such pair).
 
     A contender run on fewer plants (the policy) is so compared on its own plants only."""
+    out = _paired_all(r, rel, sel, column, key, contenders)
+    if not out:
+        return None
+    best = max(out, key=out.get)
+    return best, out[best]
+
+
+def _paired_all(r: dict, rel: np.ndarray, sel: np.ndarray, column: str, key, contenders) -> dict:
+    """Other contender -> the integral's median over its median, on the runs both have (see :func:`_paired`)."""
     here = sel & (r[column] == key) & ~np.isnan(rel)
     mine = {(p, t, k): v for p, t, k, c, v, h in zip(r["plant"], r["task"], r["condition"], r["contender"], rel, here)
             if h and c == INTEGRAL}
@@ -362,10 +371,7 @@ def _paired(r: dict, rel: np.ndarray, sel: np.ndarray, column: str, key, contend
         if pairs:
             a, b = np.array(pairs).T
             out[c] = _ratio(float(np.median(a)), float(np.median(b)))
-    if not out:
-        return None
-    best = max(out, key=out.get)
-    return best, out[best]
+    return out
 
 
 def _steps_why(r: dict, plant: str, best: str) -> str:
@@ -413,12 +419,28 @@ def _robust_verdict(r: dict, rel: np.ndarray, conditions, contenders) -> list[st
     if not found:
         return []
     good = [k for k, (_, q) in found if q <= 1.0 + TOLERANCE]
-    worst = max(found, key=lambda kv: kv[1][1])
-    best = min(found, key=lambda kv: kv[1][1])
-    return [f"With the nominal gains kept, its median relative score on the steps task over the plants is within "
-            f"{TOLERANCE * 100:g} % of the best other contender's under {len(good)} of {len(found)} perturbed "
-            f"conditions{' (' + ', '.join(good) + ')' if good else ''}; its closest is {best[0]} "
-            f"({best[1][1]:.2f}x {best[1][0]}), its farthest {worst[0]} ({_x(worst[1][1])} behind {worst[1][0]})."]
+    lines = [f"With the nominal gains kept, its median relative score on the steps task is within "
+             f"{TOLERANCE * 100:g} % of the best other contender's under {len(good)} of {len(found)} perturbed "
+             f"conditions{' (' + ', '.join(good) + ')' if good else ''}."]
+    drift = _drift(r, rel, found, contenders)
+    if drift:
+        lo, hi = min(drift), max(drift)
+        lines.append(f"Against its nominal standing on the same plants and the same contender, a perturbation "
+                     f"changes that ratio by {lo[0]:.2f}x ({lo[1]}, against {lo[2]}) to {hi[0]:.2f}x ({hi[1]}, "
+                     f"against {hi[2]}); below 1 it gains ground, above 1 it loses more than at nominal.")
+    return lines
+
+
+def _drift(r: dict, rel: np.ndarray, found, contenders) -> list[tuple[float, str, str]]:
+    """(ratio under the condition / ratio at nominal on the plants that condition applies to, condition, rival)."""
+    out = []
+    for k, (rival, q) in found:
+        plants = set(r["plant"][(r["condition"] == k) & r["applicable"] & (r["contender"] == INTEGRAL)])
+        nom = (r["condition"] == "nominal") & r["applicable"] & np.isin(r["plant"], list(plants))
+        q0 = _paired_all(r, rel, nom, "condition", "nominal", contenders).get(rival)
+        if q0 and np.isfinite(q0) and np.isfinite(q):
+            out.append((q / q0, k, rival))
+    return out
 
 
 def _gain_names(gains: dict) -> dict:
