@@ -4,10 +4,11 @@ Two measurements, in one process:
 
 1. The whole study (``mckibben.experiments.compare.run_study``, the settings of
    ``mckibben compare``: every plant, task, condition and contender, budget 96,
-   the learned policy of ``examples/optional`` when present): the first call
-   (which compiles, or loads from the kernel cache, every plant and controller
-   pair) apart, then the same study repeated (3 times, ``--quick`` 2, quick
-   study) with medians and minima of the total, the tuning and the test
+   the learned policy of ``examples/optional`` when present): first on an empty
+   kernel cache in a fresh process (compiling every plant and controller pair;
+   not with ``--quick``), then the first call of this process (which loads them
+   from the cache) apart, then the same study repeated (3 times, ``--quick`` 2,
+   quick study) with medians and minima of the total, the tuning and the test
    matrix, and the number of simulations.
 2. Batch against serial on the same runs: the test matrix of one plant and one
    task (every contender and condition) through one ``simulate_batch`` call
@@ -23,6 +24,9 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -40,6 +44,16 @@ def _study(quick: bool):
     t0 = time.perf_counter()
     st = run_study(quick=quick, policy=policy)
     return time.perf_counter() - t0, st
+
+
+def _cold(quick: bool) -> float:
+    """Seconds of one study in a fresh process on an empty kernel cache (compilation included)."""
+    code = ("import time; from pathlib import Path; import sys; sys.path.insert(0, %r); import bench_compare as b; "
+            "t, _ = b._study(%r); print(t)") % (str(HERE), quick)
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, MCKIBBEN_CACHE_DIR=cache)
+        out = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True)
+    return float(out.stdout.split()[-1])
 
 
 def _runs(plant_name: str, task: str):
@@ -109,6 +123,7 @@ def main() -> None:
     ap.add_argument("--out", help="also write the tables to this Markdown file")
     args = ap.parse_args()
     repeats = 2 if args.quick else 3
+    cold = None if args.quick else _cold(args.quick)
     first, st = _study(args.quick)
     rows = []
     for _ in range(repeats):
@@ -120,7 +135,9 @@ def main() -> None:
              f"conditions {len(m['conditions'])}, budget {m['budget']} simulations per tuned contender and plant; "
              f"{m['simulations']} simulations per study ({m['tuning_simulations']} tuning, "
              f"{m['evaluation_simulations']} test matrix).", "",
-             f"First call (compiling or loading every kernel pair): {first:.1f} s.", "",
+             ("" if cold is None else f"On an empty kernel cache, in a fresh process (compiling every plant and "
+              f"controller pair): {cold:.1f} s. ")
+             + f"First call of this process (loading the compiled pairs from the cache): {first:.1f} s.", "",
              f"| phase | median (s) | min (s) | simulations/s (median) |", "|---|---:|---:|---:|"]
     for key, label, n in (("elapsed_s", "whole study", m["simulations"]),
                           ("tuning_s", "tuning", m["tuning_simulations"]),

@@ -344,3 +344,16 @@ def test_compare_section_writes_the_files_under_compare(study, tmp_path, monkeyp
     assert seen == {"budget": 8} and lines[0] == "## Controller comparison" and len(rows) == 1
     assert (tmp_path / "compare" / "compare.md").exists() and (tmp_path / "compare" / "heatmap_score.png").exists()
     assert any("](compare/heatmap_score.png)" in line for line in lines)
+
+
+def test_the_robustness_sentence_measures_against_the_nominal_standing(study):
+    """Making the integral action 3x worse under one condition makes that condition the sentence's upper end."""
+    text = _verdict_text(study)
+    assert "Against its nominal standing on the same plants" in text
+    r = study.results
+    sel = (r["condition"] == "noise") & (r["contender"] == "integral")
+    worse = with_values(study, "score", np.asarray(r["score"], float)[sel] * 3.0, condition="noise",
+                        contender="integral")
+    after = _verdict_text(worse)
+    m = re.search(r"to ([0-9.]+)x \((\w+), against", after)
+    assert m and m.group(2) == "noise" and float(m.group(1)) > 2.0
