@@ -73,5 +73,18 @@ def validate_choice(name: str, value: object, choices: tuple[str, ...]) -> str:
     return str(value)
 
 
+def validate_vector(name: str, value: object):
+    """``value`` as a 1-D float array (NaN allowed), else :class:`ParameterError` naming ``name``."""
+    import numpy as np
+
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"`{name}` must be a 1-D array of numbers; got {type(value).__name__}") from None
+    if v.ndim != 1:
+        raise ParameterError(f"`{name}` must be a 1-D array; got shape {v.shape}")
+    return v
+
+
 def _u(unit: str) -> str:
     return f" {unit}" if unit else ""

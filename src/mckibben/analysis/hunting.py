@@ -48,7 +48,7 @@ from numbers import Integral
 
 import numpy as np
 
-from .._validate import validate_finite, validate_interval, validate_positive
+from .._validate import validate_vector, validate_finite, validate_interval, validate_positive
 from ..errors import ParameterError
 from .metrics import LEVEL_TOLERANCE_M, segment_bounds
 
@@ -149,21 +149,11 @@ def hunting_cycles(x, level, amplitude) -> int:
     int
         Complete cycles (two complete phases each; see the module's rules).
     """
-    xs = _as_vector("x", x)
+    xs = validate_vector("x", x)
     level = validate_finite("level", level)
     amplitude = validate_positive("amplitude", amplitude)
     xs = xs[np.isfinite(xs)]
     return _count(*_schmitt(xs, level, amplitude))
-
-
-def _as_vector(name: str, a) -> np.ndarray:
-    try:
-        v = np.asarray(a, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"`{name}` must be a 1-D array of numbers; got {type(a).__name__}") from None
-    if v.ndim != 1:
-        raise ParameterError(f"`{name}` must be a 1-D array; got shape {v.shape}")
-    return v
 
 
 def robust_noise_std(x) -> float:
@@ -180,7 +170,7 @@ def robust_noise_std(x) -> float:
     x : array_like, shape (n,)
         Finite samples (n >= 3), any unit (the result has it: m or rad).
     """
-    x = _as_vector("x", x)
+    x = validate_vector("x", x)
     if x.size < 3 or not np.all(np.isfinite(x)):
         raise ParameterError(f"`x` must hold at least 3 samples, all finite; got {x.size} samples")
     d = np.diff(x)
@@ -211,7 +201,7 @@ def _tail(t: np.ndarray, x: np.ndarray, amplitude: float) -> _Tail:
 
 
 def _check_run(t, x, x_ref) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    t, x, r = _as_vector("t", t), _as_vector("x", x), _as_vector("x_ref", x_ref)
+    t, x, r = validate_vector("t", t), validate_vector("x", x), validate_vector("x_ref", x_ref)
     if t.size < 2 or x.shape != t.shape or r.shape != t.shape:
         raise ParameterError(
             f"`t`, `x` and `x_ref` must have the same length >= 2; got {t.size}, {x.size} and {r.size}"

@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from .._validate import validate_finite, validate_nonnegative
+from .._validate import validate_vector, validate_finite, validate_nonnegative
 from ..errors import ParameterError
 from ..models.pneumatics import R_AIR
 from .metrics import segment_bounds
@@ -45,18 +45,8 @@ __all__ = [
 ]
 
 
-def _vector(name: str, a) -> np.ndarray:
-    try:
-        v = np.asarray(a, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"`{name}` must be a 1-D array of numbers; got {type(a).__name__}") from None
-    if v.ndim != 1:
-        raise ParameterError(f"`{name}` must be a 1-D array; got shape {v.shape}")
-    return v
-
-
 def _run(t, x, x_ref) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    t, x, r = _vector("t", t), _vector("x", x), _vector("x_ref", x_ref)
+    t, x, r = validate_vector("t", t), validate_vector("x", x), validate_vector("x_ref", x_ref)
     if t.size < 2 or x.shape != t.shape or r.shape != t.shape:
         raise ParameterError(
             f"`t`, `x` and `x_ref` must have the same length >= 2; got {t.size}, {x.size} and {r.size}"
@@ -194,8 +184,8 @@ def recovery(t, x, level, t_release, band) -> tuple[float, float]:
     ----------
     Tondu 2014, Section 3.2 (the load caught and released of Figs. 9b and 10d).
     """
-    t, x = _vector("t", t), _vector("x", x)
-    lev = _vector("level", level) if np.ndim(level) else np.full(x.shape, validate_finite("level", level))
+    t, x = validate_vector("t", t), validate_vector("x", x)
+    lev = validate_vector("level", level) if np.ndim(level) else np.full(x.shape, validate_finite("level", level))
     if t.shape != x.shape or lev.shape != x.shape:
         raise ParameterError(f"`t`, `x` (and an array `level`) must have the same length; got {t.size} and {x.size}")
     band = validate_nonnegative("band", band)
@@ -227,7 +217,7 @@ def half_wave_extrema(d) -> np.ndarray:
     ndarray
         One value per half-wave, the sample of largest ``|d|`` in it, same unit.
     """
-    d = _vector("d", d)
+    d = validate_vector("d", d)
     if d.size == 0:
         return np.zeros(0)
     if not np.all(np.isfinite(d)):
@@ -257,7 +247,7 @@ def _columns(plant, states) -> tuple[str, list[np.ndarray]]:
             "JointPlant of TonduLopezMuscle muscles"
         )
     try:
-        cols = [_vector(f"states[{n!r}]", states[n]) for n in names]
+        cols = [validate_vector(f"states[{n!r}]", states[n]) for n in names]
     except (KeyError, TypeError):
         raise ParameterError(f"`states` must map {', '.join(map(repr, names))} to arrays (m or rad, Pa)") from None
     if any(c.shape != cols[0].shape for c in cols):
