@@ -276,12 +276,14 @@ def _plot_heatmap(hm: HeatMap, path) -> Path:
                  label=_BAR_LABEL[hm.kind])
     for i in range(nc):
         for j in range(nk):
-            ax.text(j, i, _cell(hm.values[i, j], hm.kind), ha="center", va="center", fontsize=8,
-                    color=_ink(cmap, norm, shown[i, j]))
+            ink = _ink(cmap, norm, shown[i, j])
+            ax.text(j, i - 0.12, _cell(hm.values[i, j], hm.kind), ha="center", va="center", fontsize=8, color=ink)
+            if hm.runs[i, j]:
+                ax.text(j, i + 0.25, f"n={hm.runs[i, j]}", ha="center", va="center", fontsize=5.5, color=ink)
     ax.set_xticks(range(nk), hm.conditions, rotation=30, ha="right", fontsize=8)
     ax.set_yticks(range(nc), hm.contenders, fontsize=8)
     fail = "; fail: the median run diverged or never settled" if hm.kind == "relative" else ""
-    ax.set_title(f"{hm.title}\n(grey: n/a, no run applies{fail})", fontsize=8.5)
+    ax.set_title(f"{hm.title}\n(n: the runs behind a cell; grey: n/a, no run applies{fail})", fontsize=8.5)
     cols = {"contender": np.repeat(hm.contenders, nk), "condition": np.tile(hm.conditions, nc),
             "value": hm.values.ravel(), "runs": hm.runs.ravel()}
     return _save_with_data(fig, cols, path)
