@@ -60,7 +60,7 @@ def test_argparse_rejects_non_numbers_with_exit_2(capsys):
 
 
 def test_reproduce_writes_figures_and_report(tmp_path, capsys):
-    assert main(["reproduce", "--out", str(tmp_path), "--no-progress"]) == 0
+    assert main(["reproduce", "--out", str(tmp_path), "--no-progress", "--compare", "quick"]) == 0
     for name in ("fig1a", "fig1b", "fig1c", "fig1d"):
         assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
         assert (tmp_path / f"{name}.csv").stat().st_size > 100
@@ -68,6 +68,8 @@ def test_reproduce_writes_figures_and_report(tmp_path, capsys):
     assert report.count("| curve |") == 3
     assert "k_I = 10" in report
     assert "stability_map.png" in report and "Section 2.3" in report
+    assert "## Controller comparison" in report and "A quick study" in report
+    assert (tmp_path / "compare" / "compare.csv").stat().st_size > 1000
     from mckibben.report.figures import PAPER_FIGURES
 
     # every figure is one of the table's, named after the paper's figure, with its data beside it; the

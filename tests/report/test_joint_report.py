@@ -165,7 +165,7 @@ def test_reproduce_adds_the_joint_section_then_the_comparison(tmp_path, monkeypa
     monkeypatch.setattr(rep, "static_verdicts", lambda numbers, claims: [])
     monkeypatch.setattr(rep, "joint_section", lambda out, bar: (["## Antagonistic joint", ""], [
         rj.Verdict("joint", "Conclusion", "announced", "ours", NO_DATA, "no data")]))
-    monkeypatch.setattr(rep, "compare_section", lambda out, bar: (["## Controller comparison", ""], [
+    monkeypatch.setattr(rep, "compare_section", lambda out, bar, **kw: (["## Controller comparison", ""], [
         rj.Verdict("integral", "Conclusion", "claimed", "ours", NO_DATA, "measured")]))
     text = rep.reproduce(tmp_path, progress=False).read_text()
     assert text.index("## Section 3\n") < text.index("## Antagonistic joint") < text.index("## Controller comparison")

@@ -46,7 +46,7 @@ def test_reproduce_bar_reaches_100_percent(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(rep, "_twin_section", twin)
     monkeypatch.setattr(rep, "experiments_section", experiments)
     monkeypatch.setattr(rep, "static_verdicts", lambda numbers, claims: [])
-    monkeypatch.setattr(rep, "compare_section", lambda out, bar: (["## Controller comparison", ""], []))
+    monkeypatch.setattr(rep, "compare_section", lambda out, bar, **kw: (["## Controller comparison", ""], []))
     report = rep.reproduce(tmp_path, progress=True)
     assert report.read_text().startswith("# mckibben reproduction report")
     err = capsys.readouterr().err

@@ -10,6 +10,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from .._io import output_dir, write_csv
+from .._validate import validate_choice
 
 from ..experiments import fig1
 from ..experiments import stability as stab
@@ -376,15 +377,17 @@ def _write_verdicts_csv(verdicts, path: Path) -> None:
     write_csv({f.name: [getattr(v, f.name) for v in verdicts] for f in dataclasses.fields(verdicts[0])}, path)
 
 
-def reproduce(out_dir, *, progress: bool = True) -> Path:
+def reproduce(out_dir, *, progress: bool = True, compare: str = "full") -> Path:
     """Compute every reproduced figure into ``out_dir``; returns the path of ``report.md``.
 
     The antagonistic joint's section (:mod:`mckibben.report.joint`) comes after the paper's, then the
-    controller comparison (:mod:`mckibben.report.compare`, files in ``compare/``). Beside the report: each
+    controller comparison (:mod:`mckibben.report.compare`, files in ``compare/``; ``compare``: ``"full"``
+    the whole study, ``"quick"`` its quick form, ``"none"`` left out). Beside the report: each
     figure as PNG with its data as CSV, ``report.html``, and
     ``paper_vs_ours.csv`` (columns claim, figure, paper, ours, verdict, why),
     the table the documentation's "paper vs ours" page is rendered from.
     """
+    validate_choice("compare", compare, ("full", "quick", "none"))
     out = output_dir(out_dir)
     start = time.perf_counter()
     bar = _Progress(enabled=progress)
@@ -402,7 +405,8 @@ def reproduce(out_dir, *, progress: bool = True) -> Path:
     data_lines, data_rows = real_data_section(out)
     joint_lines, joint_rows = joint_lines + data_lines, data_rows + joint_rows
     bar.section("compare")
-    compare_lines, compare_rows = compare_section(out, bar)
+    compare_lines, compare_rows = (compare_section(out, bar, quick=compare == "quick") if compare != "none"
+                                   else ([], []))
     verdicts = (fig1_verdicts(panels) + static_verdicts(numbers, claims_hold) + verdicts + joint_rows
                 + compare_rows)
     _write_verdicts_csv(verdicts, out / "paper_vs_ours.csv")
