@@ -51,6 +51,7 @@ import numpy as np
 from .._validate import validate_vector, validate_finite, validate_interval, validate_positive
 from ..errors import ParameterError
 from .metrics import LEVEL_TOLERANCE_M, segment_bounds
+from .performance import _run as _checked_run
 
 __all__ = [
     "Hunting",
@@ -201,13 +202,7 @@ def _tail(t: np.ndarray, x: np.ndarray, amplitude: float) -> _Tail:
 
 
 def _check_run(t, x, x_ref) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    t, x, r = validate_vector("t", t), validate_vector("x", x), validate_vector("x_ref", x_ref)
-    if t.size < 2 or x.shape != t.shape or r.shape != t.shape:
-        raise ParameterError(
-            f"`t`, `x` and `x_ref` must have the same length >= 2; got {t.size}, {x.size} and {r.size}"
-        )
-    if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0.0)):
-        raise ParameterError("`t` must be finite and strictly increasing (s)")
+    t, x, r = _checked_run(t, x, x_ref)
     if not np.all(np.isfinite(r)):
         raise ParameterError("`x_ref` must be finite at every sample")
     return t, x, r
