@@ -327,6 +327,8 @@ def test_the_paper_vs_ours_row_follows_the_nominal_scores(study):
     assert f"pi {n}/" in row.ours
     worse = with_values(study, "score", 1e3, condition="nominal", contender="integral")
     assert "on 0," in rc.claim_row(worse).ours and rc.claim_row(worse).verdict == "differs"
+    counts = [int(n) for n in re.findall(r"on (\d+) plant\(s\)", rc.claim_row(worse).why)]
+    assert sum(counts) == len(PLANTS)  # every plant has a contender ahead of the integral action
 
 
 def test_compare_section_writes_the_files_under_compare(study, tmp_path, monkeypatch):

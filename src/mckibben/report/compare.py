@@ -25,6 +25,7 @@ Tondu 2014, Section 3 (the single integral action's robustness and accuracy, the
 from __future__ import annotations
 
 import importlib.util
+import math
 import re
 from collections import Counter
 from dataclasses import dataclass
@@ -864,10 +865,16 @@ def claim_row(study):
             + (f", {min(ratios):.2f}x to {max(ratios):.2f}x the best" if ratios else "")
             + "; runs hunting: " + ", ".join(f"{c} {hunt[c]}/{runs[c]}" for c in contenders if runs[c]))
     verdict_code = PARTLY if within * 2 >= len(ratios) else DIFFERS
+    found = [vs for p in _order(study, "plants", r["plant"]) if (vs := _paired(r, rel, nom, "plant", p, contenders))]
+    winners = Counter(best for best, q in found if q > 1.0 + TOLERANCE)
+    rate = {c: hunt[c] / runs[c] for c in contenders if runs[c]}
+    fewest = min(rate.values()) if rate else math.nan
+    why = ("ahead of it at nominal: " + (", ".join(f"{c} on {n} plant(s)" for c, n in winners.most_common())
+                                          if winners else "no contender")
+           + f"; its share of hunting runs {rate.get(INTEGRAL, math.nan):.2f} against the fewest's {fewest:.2f}"
+           + " (see the Controller comparison section)")
     return Verdict("A single integral action is robust and accurate without P or D terms", "Section 2.3, Conclusion",
-                   "claimed; compared with no other controller", ours, verdict_code,
-                   "accuracy and hunting hold up; with the same tuning effort PI/PID/sliding mode are faster "
-                   "(see the Controller comparison section)")
+                   "claimed; compared with no other controller", ours, verdict_code, why)
 
 
 def compare_section(out, bar=None, **settings) -> tuple[list[str], list]:
