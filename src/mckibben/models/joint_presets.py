@@ -49,7 +49,8 @@ from .presets import _KEYS as _RIG_KEYS
 from .presets import _muscle, _pneumatics, _Reader, read_toml_text
 from .presets._friction import parse_friction
 
-__all__ = ["JOINT_PRESET_NAMES", "JointPreset", "load_joint_file", "load_joint_preset", "parse_joint_text"]
+__all__ = ["JOINT_PRESET_NAMES", "JointPreset", "load_joint_file", "load_joint_preset", "parse_joint_text",
+           "joint_preset_text"]
 
 JOINT_PRESET_NAMES = ("laas-elbow", "rayon-joint")
 """The shipped joints, usable with :func:`load_joint_preset`."""
@@ -66,6 +67,8 @@ _KEYS = {
     "pressure": {"model", "lag_s", "max_bar", "p0_bar", "span_bar", *_PNEUMATIC_KEYS},
     "friction": None,
     "control": {"k_i_bar_per_rad_s"},
+    "calibration": None,
+    "baseline": None,
 }
 """Allowed keys per table (``[friction]``'s depend on its law: checked by ``parse_friction``)."""
 _REQUIRED = {"muscle": ("length_m", "radius_m", "braid_angle_deg"),
@@ -167,11 +170,15 @@ class JointPreset:
 
 def load_joint_preset(name: str) -> JointPreset:
     """One of the shipped joints (:data:`JOINT_PRESET_NAMES`)."""
+    return parse_joint_text(joint_preset_text(name), source=f"preset:{name}")
+
+
+def joint_preset_text(name: str) -> str:
+    """The TOML text of one of the shipped joints (:data:`JOINT_PRESET_NAMES`), comments included."""
     if name not in JOINT_PRESET_NAMES:
         allowed = ", ".join(repr(n) for n in JOINT_PRESET_NAMES)
         raise PresetError(f"`preset` must be one of {allowed}; got {name!r}")
-    text = resources.files("mckibben.models.presets").joinpath("joints", f"{name}.toml").read_text(encoding="utf-8")
-    return parse_joint_text(text, source=f"preset:{name}")
+    return resources.files("mckibben.models.presets").joinpath("joints", f"{name}.toml").read_text(encoding="utf-8")
 
 
 def load_joint_file(path) -> JointPreset:

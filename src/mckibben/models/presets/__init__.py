@@ -36,7 +36,7 @@ from ..pneumatics import IPConverter, Orifice, PneumaticChain
 from ..rig import RigMechanics, SleeveFriction, TwinPlant
 from ._friction import FRICTION_KEYS, parse_friction, sleeve_of
 
-__all__ = ["PRESET_NAMES", "PresetError", "RigPreset", "load_preset", "load_file", "parse_text"]
+__all__ = ["PRESET_NAMES", "PresetError", "RigPreset", "load_preset", "load_file", "parse_text", "preset_text"]
 
 PRESET_NAMES = ("rayon", "plastic", "metal")
 """The paper's three prototypes (Table 1), usable with :func:`load_preset`."""
@@ -54,7 +54,11 @@ _KEYS = {
         "hard_stop_m", "period_s",
     },
     "control": {"paper_k_i", "k_i_bar_per_m_s", "tuning_load_kg", "tuning_step_m"},
+    "calibration": None,
+    "baseline": None,
 }
+"""Allowed keys per table; ``[calibration]`` and ``[baseline]`` (written by ``mckibben calibrate``) are read and
+checked by :mod:`mckibben.analysis.calibration`, not here."""
 _REQUIRED = {"muscle": ("length_m", "radius_m", "braid_angle_deg"), "friction": ()}
 """Required keys (the ``[friction]`` ones depend on its law: see ``_friction``)."""
 
@@ -132,11 +136,15 @@ class RigPreset:
 
 def load_preset(name: str) -> RigPreset:
     """One of the paper's prototypes: ``"rayon"``, ``"plastic"`` or ``"metal"``."""
+    return parse_text(preset_text(name), source=f"preset:{name}")
+
+
+def preset_text(name: str) -> str:
+    """The TOML text of one of the paper's prototypes (:data:`PRESET_NAMES`), comments included."""
     if name not in PRESET_NAMES:
         allowed = ", ".join(repr(n) for n in PRESET_NAMES)
         raise PresetError(f"`preset` must be one of {allowed}; got {name!r}")
-    text = resources.files(__name__).joinpath(f"{name}.toml").read_text()
-    return parse_text(text, source=f"preset:{name}")
+    return resources.files(__name__).joinpath(f"{name}.toml").read_text(encoding="utf-8")
 
 
 def read_toml_text(path, what: str) -> tuple[str, str]:
@@ -198,7 +206,7 @@ def _read(text: str, source: str) -> _Reader:
         if not isinstance(body, dict):
             raise PresetError(f"{source}: `{table}` must be a table ([{table}]); got {body!r}")
         for key in body:
-            if table != "friction" and key not in _KEYS[table]:
+            if table != "friction" and _KEYS[table] is not None and key not in _KEYS[table]:
                 allowed = ", ".join(sorted(_KEYS[table]))
                 raise PresetError(f"{source}: unknown key `[{table}] {key}`; allowed: {allowed}")
     for table, keys in _REQUIRED.items():

@@ -1,0 +1,494 @@
+"""Simulation-based least squares of a model's parameters on recorded runs.
+
+Each candidate parameter set is driven open loop by every log's recorded
+pressure commands from the log's first state (:mod:`mckibben.sim.replay`,
+all logs and all parameter sets of a Jacobian in one compiled batch call),
+and its outputs (position or angle, and the pressures where the log has
+them) are compared with the log's, each signal weighted by the noise level
+estimated in the data (:func:`~mckibben.analysis.calibration.logs.noise_level`).
+The search runs in scaled coordinates (the log of a positive parameter that
+spans decades, else the value over its search span) with bounded trust-region
+least squares from several starts; the Jacobian is by forward differences.
+
+Intervals: the residuals of a model on real data are not white (the model's
+own error is smooth in time), so the covariance ``s^2 (J^T J)^-1`` is
+inflated by ``(1 + rho) / (1 - rho)``, ``rho`` the residuals' lag-one
+autocorrelation (an AR(1) effective sample size), with Student's t on the
+effective degrees of freedom. A parameter whose 95 % interval is wider than
+:data:`PINNED_LOG_FACTOR` (log scale) or :data:`PINNED_LINEAR_SHARE` of its
+value, that sits on a bound, or whose correlation with another exceeds
+:data:`PINNED_CORRELATION`, is named in a warning: the data do not pin it.
+
+References
+----------
+Tondu 2014, Eq. (1)-(6) (the model fitted); scipy.optimize.least_squares (trust region reflective);
+Ljung, System Identification (1999), Section 7 (output-error fits) and 9 (intervals).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..._validate import validate_positive
+from ...errors import DataError, ParameterError
+from ...models.mckibben import BAR
+from .logs import CalibrationLog, noise_level
+from .parameters import CALIBRATION_TABLE, DEFAULT_FREE, PARAMETERS, ModelSpec, check_free, set_key
+
+__all__ = ["Calibration", "calibrate", "simulate_logs", "initial_state_of", "commands_of", "PINNED_LOG_FACTOR",
+           "PINNED_LINEAR_SHARE", "PINNED_CORRELATION", "LOG_STEP", "LINEAR_STEP"]
+
+PINNED_LOG_FACTOR = 1.5
+"""A log-scale parameter whose 95 % interval reaches beyond this factor either way is not pinned."""
+PINNED_LINEAR_SHARE = 0.25
+"""A linear parameter whose 95 % half-width exceeds this share of max(|value|, 2 % of its search span) is not pinned."""
+PINNED_CORRELATION = 0.95
+"""Parameters correlated beyond this are pinned as a combination, not each."""
+LOG_STEP = 1e-2
+"""Forward-difference step in the log of a log-scale parameter (1 %)."""
+LINEAR_STEP = 2e-3
+"""Forward-difference step of a linear parameter, as a share of its search span."""
+NOISE_FLOOR = {"m": 1e-6, "rad": 1e-5, "Pa": 10.0}
+"""The smallest noise level a signal is weighted with (an exact or quantised signal estimates ~0)."""
+
+
+def _check_logs(logs, kind: str) -> tuple[CalibrationLog, ...]:
+    logs = tuple(logs)
+    if not logs:
+        raise DataError("`logs` must hold at least one log")
+    for lg in logs:
+        if not isinstance(lg, CalibrationLog):
+            raise DataError(f"`logs` must hold CalibrationLog objects; got {type(lg).__name__}")
+        if lg.kind != kind:
+            raise DataError(f"{lg.name}: a {lg.kind} log cannot calibrate a {kind} model")
+    return logs
+
+
+def initial_state_of(plant, log: CalibrationLog, gain: float, offset: float):
+    """``(x0, pressures0)`` of a replay of ``log``: the first measured output (minus ``offset``) at rest, and the
+    first measured pressures (else the first commands times ``gain``), Pa."""
+    p0 = log.pressures[0] if log.pressures is not None else gain * log.commands[0]
+    return float(log.output[0] - offset), np.asarray(p0, dtype=float)
+
+
+def commands_of(plant, pressures: np.ndarray) -> np.ndarray:
+    """The plant's own commands for pressure commands ``pressures`` (n, m), Pa: the two pressures themselves on a
+    two-pressure plant (the joint), else ``u = P / p_max`` (the twin's converter at full scale ``p_max``)."""
+    if plant.PRESSURE_COMMANDS == 2:
+        return np.ascontiguousarray(pressures, dtype=float)
+    p_max = plant.pneumatics.converter.p_max_bar * BAR
+    return np.ascontiguousarray(pressures[:, :1] / p_max, dtype=float)
+
+
+def _run_of(spec: ModelSpec, log: CalibrationLog, plant, gain: float, offset: float):
+    from ...sim.replay import ReplayRun
+
+    x0, p0 = initial_state_of(plant, log, gain, offset)
+    return ReplayRun(plant=plant, t=log.t, commands=commands_of(plant, gain * log.commands), x0=x0, pressures0=p0)
+
+
+def _pressure_names(kind: str) -> tuple[str, ...]:
+    return ("p",) if kind == "muscle" else ("p1", "p2")
+
+
+def simulate_logs(specs, logs, *, pressures: bool = True) -> list[list[dict]]:
+    """Replay every log on every model, in one batch call.
+
+    Parameters
+    ----------
+    specs : ModelSpec or sequence of ModelSpec
+        The models (same kind as the logs).
+    logs : sequence of CalibrationLog
+    pressures : bool
+        Also return the simulated pressures.
+
+    Returns
+    -------
+    list (per spec) of list (per log) of dict
+        ``output`` (m or rad, the offset added: comparable with the log's), ``pressures`` (n, m) Pa or None,
+        ``ok`` (False: the state went non-finite, NaN from there).
+
+    References
+    ----------
+    Tondu 2014, Eq. (1)-(6).
+    """
+    from ...sim.replay import replay_batch
+
+    specs = [specs] if isinstance(specs, ModelSpec) else list(specs)
+    runs, extra = [], []
+    for spec in specs:
+        plant, gain, offset = spec.plant(), spec.command_gain, spec.offset
+        for lg in logs:
+            runs.append(_run_of(spec, lg, plant, gain, offset))
+            extra.append(offset)
+    names = ("x", *_pressure_names(specs[0].kind)) if pressures else ("x",)
+    res = replay_batch(runs, outputs=names)
+    out, k = [], 0
+    for _spec in specs:
+        row = []
+        for _lg in logs:
+            pr = np.column_stack([res.outputs[n][k] for n in names[1:]]) if pressures else None
+            row.append({"output": res.outputs["x"][k] + extra[k], "pressures": pr, "ok": bool(res.ok[k])})
+            k += 1
+        out.append(row)
+    return out
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """The fit's fixed data: the model, the logs, the free parameters and each signal's weight."""
+
+    spec: ModelSpec
+    logs: tuple
+    free: tuple
+    sigma_out: tuple
+    sigma_p: tuple
+    use_pressures: bool
+
+    @property
+    def params(self):
+        return [PARAMETERS[self.spec.kind][n] for n in self.free]
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.array([_to_z(p, p.lo) for p in self.params])
+        hi = np.array([_to_z(p, p.hi) for p in self.params])
+        return lo, hi
+
+    def spec_at(self, z) -> ModelSpec:
+        return self.spec.with_values({p.name: _from_z(p, zi) for p, zi in zip(self.params, z)})
+
+
+def _to_z(p, v: float) -> float:
+    return math.log(v) if p.log else v / (p.hi - p.lo)
+
+
+def _from_z(p, z: float) -> float:
+    return math.exp(z) if p.log else z * (p.hi - p.lo)
+
+
+def _sigmas(logs, use_pressures: bool, unit: str):
+    """One noise level per signal, the median of the logs' estimates (a log's own estimate would weight a
+    quiet log tens of times more than a noisy one of the same sensor); floored at :data:`NOISE_FLOOR`."""
+    s_out = max(float(np.nanmedian([noise_level(lg.output) for lg in logs])), NOISE_FLOOR[unit])
+    with_p = [lg for lg in logs if use_pressures and lg.pressures is not None]
+    s_p = (np.maximum(np.nanmedian([[noise_level(c) for c in lg.pressures.T] for lg in with_p], axis=0),
+                      NOISE_FLOOR["Pa"]) if with_p else None)
+    return (tuple(s_out for _ in logs),
+            tuple(s_p if (use_pressures and lg.pressures is not None) else None for lg in logs))
+
+
+def _residual(prob: _Problem, sims: list[dict]) -> np.ndarray:
+    parts = []
+    for lg, sim, so, sp in zip(prob.logs, sims, prob.sigma_out, prob.sigma_p):
+        parts.append((sim["output"] - lg.output) / so)
+        if sp is not None:
+            parts.append(((sim["pressures"] - lg.pressures) / sp).ravel())
+    r = np.concatenate(parts)
+    bad = ~np.isfinite(r)
+    if np.any(bad):  # a diverged replay: a large, finite residual the search moves away from
+        r[bad] = 1e6
+    return r
+
+
+class _Counter:
+    def __init__(self) -> None:
+        self.simulations = 0
+        self.calls = 0
+
+
+def _evaluate(prob: _Problem, zs, counter: _Counter) -> list[np.ndarray]:
+    """Residual vectors of the parameter sets ``zs``, from one batch replay of every log on every set."""
+    specs = [prob.spec_at(z) for z in zs]
+    sims = simulate_logs(specs, prob.logs, pressures=prob.use_pressures)
+    counter.simulations += len(specs) * len(prob.logs)
+    counter.calls += 1
+    return [_residual(prob, s) for s in sims]
+
+
+def _steps(prob: _Problem, z: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    h = np.array([LOG_STEP if p.log else LINEAR_STEP for p in prob.params])
+    return np.where(z + h > hi, -h, h)
+
+
+def _search(prob: _Problem, z0, counter: _Counter, max_evaluations: int, progress):
+    from scipy.optimize import least_squares
+
+    lo, hi = prob.bounds()
+    cache = {}
+
+    def fun(z):
+        key = z.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = _evaluate(prob, [z], counter)[0]
+        r = cache[key]
+        if progress is not None:
+            progress(counter.simulations, 0.5 * float(r @ r))
+        return r
+
+    def jac(z):
+        h = _steps(prob, z, hi)
+        zs = [z + np.eye(z.size)[i] * h[i] for i in range(z.size)]
+        r0 = fun(z)
+        cols = _evaluate(prob, zs, counter)
+        return np.column_stack([(c - r0) / hi_ for c, hi_ in zip(cols, h)])
+
+    return least_squares(fun, np.clip(z0, lo, hi), jac=jac, bounds=(lo, hi), method="trf", x_scale=1.0,
+                         max_nfev=max_evaluations)
+
+
+def _starts(prob: _Problem, starts: int, seed: int) -> list[np.ndarray]:
+    lo, hi = prob.bounds()
+    z0 = np.clip([_to_z(p, v) for p, v in zip(prob.params, prob.spec.values(prob.free).values())], lo, hi)
+    rng = np.random.default_rng(seed)
+    out = [z0]
+    for _ in range(starts - 1):
+        spread = np.array([math.log(2.0) if p.log else max(0.1 * abs(_from_z(p, z)), 0.02 * (p.hi - p.lo))
+                           / (p.hi - p.lo) for p, z in zip(prob.params, z0)])
+        out.append(np.clip(z0 + rng.uniform(-1.0, 1.0, z0.size) * spread, lo, hi))
+    return out
+
+
+def _autocorrelation(r: np.ndarray) -> float:
+    """Lag-one autocorrelation of the residuals, clipped to [0, 0.999]."""
+    if r.size < 3 or not np.any(r):
+        return 0.0
+    c = float(np.dot(r[1:], r[:-1]) / np.dot(r, r))
+    return min(max(c, 0.0), 0.999)
+
+
+def _intervals(prob: _Problem, res, level: float = 0.95):
+    """``(values, intervals, stderr_z, correlation, t_quantile, n_effective)`` at the solution."""
+    from scipy.special import stdtrit
+
+    r, jac, n, k = res.fun, res.jac, res.fun.size, res.x.size
+    rho = _autocorrelation(r)
+    n_eff = max(k + 1.0, n * (1.0 - rho) / (1.0 + rho))
+    s2 = float(r @ r) / max(n - k, 1) * (1.0 + rho) / (1.0 - rho)
+    try:
+        cov = np.linalg.inv(jac.T @ jac) * s2
+    except np.linalg.LinAlgError:
+        cov = np.full((k, k), np.inf)
+    se = np.sqrt(np.abs(np.diag(cov)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(se, se)
+    tq = float(stdtrit(n_eff - k, 0.5 + level / 2.0))
+    values, intervals = {}, {}
+    for p, z, s in zip(prob.params, res.x, se):
+        v = _from_z(p, z)
+        values[p.name] = v
+        w = tq * s
+        intervals[p.name] = ((v * math.exp(-w), v * math.exp(w)) if p.log else (v - w * (p.hi - p.lo),
+                                                                                v + w * (p.hi - p.lo)))
+    return values, intervals, se, corr, tq, n_eff
+
+
+def _pinning(prob: _Problem, res, values, intervals, corr) -> tuple[dict, list[str]]:
+    """``(pinned, notes)``: whether each parameter is pinned, and the warnings that name those that are not."""
+    lo, hi = prob.bounds()
+    pinned, notes = {}, []
+    for i, p in enumerate(prob.params):
+        v, (a, b) = values[p.name], intervals[p.name]
+        why = None
+        if not (math.isfinite(a) and math.isfinite(b)):
+            why = "the data do not determine it (singular Jacobian)"
+        elif p.log and (b / v > PINNED_LOG_FACTOR or v / a > PINNED_LOG_FACTOR):
+            why = f"95 % interval {a:.4g} to {b:.4g} {p.unit}, wider than a factor {PINNED_LOG_FACTOR:g}"
+        elif not p.log and 0.5 * (b - a) > PINNED_LINEAR_SHARE * max(abs(v), 0.02 * (p.hi - p.lo)):
+            why = f"95 % interval {a:.4g} to {b:.4g} {p.unit}"
+        elif min(res.x[i] - lo[i], hi[i] - res.x[i]) < 1e-6 * max(1.0, abs(res.x[i])):
+            why = f"it sits on a bound of its search ({p.lo:g} to {p.hi:g} {p.unit})"
+        pinned[p.name] = why is None
+        if why:
+            notes.append(f"`{p.name}` is not pinned by the data: {why} (value {v:.4g} {p.unit})")
+    for i, a in enumerate(prob.free):
+        for j in range(i + 1, len(prob.free)):
+            if abs(corr[i, j]) > PINNED_CORRELATION:
+                b = prob.free[j]
+                notes.append(f"`{a}` and `{b}` are strongly correlated ({corr[i, j]:+.3f}): the data pin their "
+                             "combination, not each; fix one (leave it out of --free) and fit the rest")
+    return pinned, notes
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A fitted model, how far each parameter is pinned, and how well it reproduces its logs.
+
+    Attributes
+    ----------
+    spec : ModelSpec
+        The calibrated model file (the start's text with the fitted values and a ``[calibration]`` record).
+    start : ModelSpec
+        The model it started from.
+    free : tuple of str
+    values, start_values : dict
+        Fitted and starting value of each free parameter, in its key's unit (:data:`PARAMETERS`).
+    intervals : dict
+        ``name -> (low, high)``: 95 % intervals, same units.
+    pinned : dict
+        ``name -> bool``.
+    correlation : ndarray, shape (k, k)
+        Of the free parameters (in the search's scaled coordinates).
+    notes : list of str
+        The warnings (parameters the data do not pin, strong correlations).
+    rms : dict
+        ``log name -> rms`` of simulated minus measured output (m or rad), at the fit.
+    noise : dict
+        ``log name -> noise level`` of the output used as its weight (m or rad).
+    cost : float
+        Half the sum of squared weighted residuals at the fit.
+    simulations : int
+        Replays run (parameter sets times logs).
+    batch_calls : int
+        Compiled batch calls made.
+    starts : int
+    effective_samples : float
+        The residuals' effective sample size (AR(1)).
+    time_s : float
+        Wall time of the fit, s.
+    baseline : object or None
+        The linear baseline fitted on the same logs (:class:`~mckibben.analysis.baseline.LinearBaseline`).
+    logs : tuple of str
+    """
+
+    spec: ModelSpec
+    start: ModelSpec
+    free: tuple
+    values: dict
+    start_values: dict
+    intervals: dict
+    pinned: dict
+    correlation: np.ndarray
+    notes: list
+    rms: dict
+    noise: dict
+    cost: float
+    simulations: int
+    batch_calls: int
+    starts: int
+    effective_samples: float
+    time_s: float
+    baseline: object = None
+    logs: tuple = field(default_factory=tuple)
+
+    def summary(self) -> dict:
+        """A JSON-ready summary (values, intervals, pinned, correlation, rms, cost, simulations, notes)."""
+        return {"kind": self.spec.kind, "source": self.start.source, "logs": list(self.logs),
+                "free": list(self.free),
+                "parameters": {n: {"value": self.values[n], "start": self.start_values[n],
+                                   "ci95": list(self.intervals[n]), "pinned": self.pinned[n],
+                                   "unit": PARAMETERS[self.spec.kind][n].unit} for n in self.free},
+                "correlation": {f"{a}~{b}": float(self.correlation[i, j]) for i, a in enumerate(self.free)
+                                for j, b in enumerate(self.free) if j > i},
+                "rms": self.rms, "noise": self.noise, "cost": self.cost, "simulations": self.simulations,
+                "batch_calls": self.batch_calls, "starts": self.starts, "time_s": self.time_s,
+                "notes": list(self.notes)}
+
+
+def _record(spec: ModelSpec, cal: dict) -> ModelSpec:
+    """``spec`` with the calibration's record in its ``[calibration]`` table (and the baseline's)."""
+    text = spec.text
+    for key, value in cal.items():
+        text = set_key(text, CALIBRATION_TABLE, key, value)
+    return ModelSpec(spec.kind, text, spec.source)
+
+
+def _with_baseline(spec: ModelSpec, baseline) -> ModelSpec:
+    if baseline is None:
+        return spec
+    text = spec.text
+    for key, value in baseline.to_dict().items():
+        text = set_key(text, "baseline", key, value)
+    return ModelSpec(spec.kind, text, spec.source)
+
+
+def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 0, max_evaluations: int = 30,
+              use_pressures: bool = True, baseline: bool = True, progress=None) -> Calibration:
+    """Fit the ``free`` parameters of ``spec`` to ``logs`` (simulation-based least squares).
+
+    Parameters
+    ----------
+    logs : sequence of CalibrationLog
+        The fit logs (same kind as ``spec``).
+    spec : ModelSpec
+        The model to start from (a preset or a file); whatever is not freed keeps its value.
+    free : sequence of str or str, optional
+        Names of :data:`PARAMETERS` (default :data:`DEFAULT_FREE` of the kind).
+    starts : int
+        Starts of the search (the model's own values, then random points about them).
+    seed : int
+        Seed of the random starts.
+    max_evaluations : int
+        Residual evaluations per start (each Jacobian costs one batch replay of ``len(free)`` sets).
+    use_pressures : bool
+        Fit the measured pressures too, where the logs have them.
+    baseline : bool
+        Also fit the linear baseline (:func:`~mckibben.analysis.baseline.fit_baseline`) on the same logs.
+    progress : callable, optional
+        ``progress(simulations, cost)`` after each residual evaluation.
+
+    Returns
+    -------
+    Calibration
+
+    References
+    ----------
+    Tondu 2014, Eq. (1)-(6); scipy.optimize.least_squares.
+    """
+    t0 = time.perf_counter()
+    logs = _check_logs(logs, spec.kind)
+    free = check_free(spec.kind, DEFAULT_FREE[spec.kind] if free is None else free)
+    if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 1:
+        raise ParameterError(f"`starts` must be a whole number >= 1; got {starts!r}")
+    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, (int, np.integer)) or max_evaluations < 2:
+        raise ParameterError(f"`max_evaluations` must be a whole number >= 2; got {max_evaluations!r}")
+    unit = "rad" if spec.kind == "joint" else "m"
+    s_out, s_p = _sigmas(logs, use_pressures, unit)
+    prob = _Problem(spec, logs, free, s_out, s_p, use_pressures)
+    counter, best = _Counter(), None
+    for z0 in _starts(prob, int(starts), seed):
+        res = _search(prob, z0, counter, int(max_evaluations), progress)
+        if best is None or res.cost < best.cost:
+            best = res
+    return _result(prob, best, counter, int(starts), t0, baseline)
+
+
+def _result(prob: _Problem, best, counter: _Counter, starts: int, t0: float, baseline: bool) -> Calibration:
+    values, intervals, _se, corr, _tq, n_eff = _intervals(prob, best)
+    pinned, notes = _pinning(prob, best, values, intervals, corr)
+    comments = {n: f"[CAL] fitted by mckibben calibrate: 95 % {intervals[n][0]:.4g} to {intervals[n][1]:.4g}"
+                   + ("" if pinned[n] else " (not pinned)") for n in prob.free}
+    fitted = prob.spec.with_values(values, comments)
+    sims = simulate_logs(fitted, prob.logs, pressures=False)[0]
+    rms = {lg.name: float(np.sqrt(np.nanmean((s["output"] - lg.output) ** 2))) for lg, s in zip(prob.logs, sims)}
+    bl = _fit_baseline(prob.logs) if baseline else None
+    record = {"kind": prob.spec.kind, "started_from": prob.spec.source, "logs": [lg.name for lg in prob.logs],
+              "free": list(prob.free), "rms_fit": [rms[lg.name] for lg in prob.logs],
+              **{f"ci95_{n}": list(intervals[n]) for n in prob.free}}
+    fitted = _with_baseline(_record(fitted, record), bl)
+    return Calibration(spec=fitted, start=prob.spec, free=prob.free, values=values,
+                       start_values=prob.spec.values(prob.free), intervals=intervals, pinned=pinned,
+                       correlation=corr, notes=notes, rms=rms, noise=dict(zip([lg.name for lg in prob.logs],
+                                                                              prob.sigma_out)),
+                       cost=float(best.cost), simulations=counter.simulations, batch_calls=counter.calls,
+                       starts=starts, effective_samples=float(n_eff), time_s=time.perf_counter() - t0,
+                       baseline=bl, logs=tuple(lg.name for lg in prob.logs))
+
+
+def baseline_data(logs):
+    """The logs as the linear baseline's data: inputs the pressure commands (Pa), output the measured one."""
+    from ..baseline import BaselineData
+
+    return [BaselineData(t=lg.t, inputs=lg.commands, output=lg.output, name=lg.name) for lg in logs]
+
+
+def _fit_baseline(logs):
+    from ..baseline import fit_baseline
+
+    kind = logs[0].kind
+    names = ("p1_Pa", "p2_Pa") if kind == "joint" else ("p_Pa",)
+    return fit_baseline(baseline_data(logs), input_names=names, output_name="theta_rad" if kind == "joint" else "x_m")

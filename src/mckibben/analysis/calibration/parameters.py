@@ -1,0 +1,293 @@
+"""The calibration's parameters by name, and the model file they live in.
+
+A calibrated model is a preset file (TOML: a muscle rig as
+``models/presets/*.toml``, or a joint as ``models/presets/joints/*.toml``):
+every parameter the calibration may free is one key of one table of that
+file (:data:`PARAMETERS`), or of its ``[calibration]`` table for what a
+preset does not hold (the command gain, the position offset and the load of
+a single muscle). :class:`ModelSpec` is such a file's text; it builds the
+plant and writes new values into the text, keeping its comments.
+
+References
+----------
+Tondu 2014, Eq. (1)-(6), Section 3 (the rig), Section 4 (the joint).
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ...errors import ParameterError, PresetError
+from ...models.joint_presets import joint_preset_text, parse_joint_text
+from ...models.mckibben import BAR
+from ...models.presets import parse_text, preset_text, read_toml_text
+
+__all__ = ["Parameter", "PARAMETERS", "DEFAULT_FREE", "ModelSpec", "parameter_names", "check_free",
+           "CALIBRATION_TABLE"]
+
+CALIBRATION_TABLE = "calibration"
+"""The table of a calibrated file that holds what a preset has no key for, and the calibration's record."""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One parameter the calibration may free.
+
+    Attributes
+    ----------
+    name : str
+        Its name on the command line (``--free``).
+    table, key : str
+        Where it lives in the model file (its unit is the key's: see ``unit``).
+    unit : str
+        The key's unit (the file's: bar, deg, kg, s, ...).
+    lo, hi : float
+        Bounds of the search, in ``unit``.
+    log : bool
+        Searched on a log scale (a positive quantity spanning decades).
+    get : callable
+        The value in ``unit`` from the parsed preset (``RigPreset`` or ``JointPreset``) and the
+        ``[calibration]`` table (a dict).
+    doc : str
+        What it is.
+    """
+
+    name: str
+    table: str
+    key: str
+    unit: str
+    lo: float
+    hi: float
+    log: bool
+    get: Callable
+    doc: str
+
+
+def _friction(attr: str) -> Callable:
+    def get(preset, cal):
+        law = preset.friction_law
+        if law is None or not hasattr(law, "f_s"):
+            raise ParameterError(f"the friction law of {preset.source} ({type(law).__name__}) has no f_s, f_k, v_k: "
+                                 "free its parameters with their own keys is not supported; use the textile law")
+        return {"fs": law.f_s, "ratio": law.f_k / law.f_s, "vk": law.v_k}[attr]
+    return get
+
+
+def _common(kind: str) -> tuple[Parameter, ...]:
+    """The parameters of the muscle(s) and their supply, ``kind`` "muscle" or "joint" (the tables differ)."""
+    pn = "pneumatics" if kind == "muscle" else "pressure"
+    return (
+        Parameter("converter_lag", pn, "converter_time_constant_s", "s", 0.002, 1.0, True,
+                  lambda p, c: p.pneumatics.converter.time_constant, "the I/P converter's time constant"),
+        Parameter("converter_gain", CALIBRATION_TABLE, "command_gain", "", 0.5, 1.5, False,
+                  lambda p, c: float(c.get("command_gain", 1.0)),
+                  "the delivered pressure over the commanded one (the converter's gain)"),
+        Parameter("orifice_conductance", pn, "sonic_conductance_m3_per_s_Pa", "m^3/(s Pa)", 1e-10, 1e-7, True,
+                  lambda p, c: p.pneumatics.orifice.sonic_conductance, "the supply's ISO 6358 sonic conductance"),
+        Parameter("friction_fs", "friction", "fs_5bar_N", "N", 0.1, 300.0, True, _friction("fs"),
+                  "the sleeve's static friction at 5 bar, Eq. (6)"),
+        Parameter("friction_fk_ratio", "friction", "fk_over_fs", "", 0.2, 10.0, True, _friction("ratio"),
+                  "kinetic over static friction, Eq. (6)"),
+        Parameter("friction_vk", "friction", "vk_m_per_s", "m/s", 1e-3, 1.0, True, _friction("vk"),
+                  "the friction's speed constant, Eq. (6)"),
+        Parameter("r0", "muscle", "radius_m", "m", 1e-3, 0.05, True,
+                  lambda p, c: _muscle_of(p).radius, "the muscle's initial radius, Eq. (1)"),
+        Parameter("alpha0", "muscle", "braid_angle_deg", "deg", 5.0, 50.0, False,
+                  lambda p, c: _muscle_of(p).braid_angle_deg, "the initial braid angle, Eq. (1)"),
+        Parameter("k", "muscle", "k", "", 1.0, 3.0, False, lambda p, c: _muscle_of(p).k,
+                  "the end-effect correction of the Tondu-Lopez muscle"),
+    )
+
+
+def _muscle_of(preset):
+    return preset.muscle if hasattr(preset, "muscle") else preset.joint.muscle
+
+
+_MUSCLE_ONLY = (
+    Parameter("bladder_stiffness", "muscle", "bladder_stiffness_N_per_m", "N/m", 1.0, 1e4, True,
+              lambda p, c: max(p.bladder_stiffness, 1.0), "the rubber bladder's elastic return"),
+    Parameter("mounting_offset", CALIBRATION_TABLE, "offset_m", "m", -0.02, 0.02, False,
+              lambda p, c: float(c.get("offset_m", 0.0)), "measured minus model position (the encoder's zero)"),
+    Parameter("load", CALIBRATION_TABLE, "load_kg", "kg", 0.0, 30.0, False,
+              lambda p, c: float(c.get("load_kg", 0.0)), "the load the muscle lifts"),
+    Parameter("inertia", "mechanics", "mobile_mass_kg", "kg", 1e-3, 10.0, True,
+              lambda p, c: p.mechanics.mobile_mass, "the moving mass besides the load"),
+)
+_JOINT_ONLY = (
+    Parameter("mounting_offset", "joint", "symmetric_angle_rad", "rad", -3.5, 3.5, False,
+              lambda p, c: p.joint.symmetric_angle, "the angle where both muscles are at eps0 (the mounting)"),
+    Parameter("pre_contraction", "joint", "pre_contraction", "", 0.0, 0.3, False,
+              lambda p, c: p.joint.pre_contraction, "both muscles' contraction at the symmetric angle"),
+    Parameter("inertia", "joint", "inertia_kg_m2", "kg m^2", 1e-4, 10.0, True,
+              lambda p, c: p.joint.inertia, "the link's moment of inertia about the joint"),
+    Parameter("viscous", "joint", "viscous_Nms_per_rad", "N m s/rad", 1e-3, 20.0, True,
+              lambda p, c: p.joint.viscous, "the joint's viscous friction"),
+    Parameter("link_mass", "joint", "link_mass_kg", "kg", 0.01, 50.0, True,
+              lambda p, c: p.joint.link_mass, "the link's mass at link_com_m (its gravity torque)"),
+    Parameter("gravity_zero", "joint", "gravity_zero_rad", "rad", -3.5, 3.5, False,
+              lambda p, c: p.joint.gravity_zero, "the angle where the link hangs straight down"),
+    Parameter("pressure_threshold", "joint", "pressure_threshold_bar", "bar", 0.0, 2.0, False,
+              lambda p, c: p.joint.pressure_threshold / BAR, "the pressure a muscle needs before it pulls"),
+    Parameter("load", "joint", "load_mass_kg", "kg", 0.0, 30.0, False,
+              lambda p, c: p.joint.load_mass, "a load at load_arm_m"),
+    Parameter("pressure_lag", "pressure", "lag_s", "s", 0.002, 1.0, True,
+              lambda p, c: p.lag, "the pressures' first-order lag (pressure model \"lag\" only)"),
+)
+PARAMETERS = {
+    "muscle": {p.name: p for p in (*_common("muscle"), *_MUSCLE_ONLY)},
+    "joint": {p.name: p for p in (*_common("joint"), *_JOINT_ONLY)},
+}
+"""The parameters by plant kind and name."""
+DEFAULT_FREE = {
+    "muscle": ("converter_lag", "orifice_conductance", "bladder_stiffness", "friction_fs", "friction_fk_ratio", "k"),
+    "joint": ("converter_lag", "inertia", "viscous", "friction_fs", "mounting_offset", "pressure_threshold"),
+}
+"""What ``mckibben calibrate`` frees without ``--free``: six parameters that ordinary runs excite (the
+supply's dynamics, the friction, the static level), leaving the geometry the maker measured. A joint
+whose pressure model is ``"lag"`` frees ``pressure_lag`` instead of ``converter_lag``."""
+
+
+def parameter_names(kind: str) -> tuple[str, ...]:
+    """The names that may be freed on a ``kind`` ("muscle" or "joint") model."""
+    if kind not in PARAMETERS:
+        raise ParameterError(f"`kind` must be one of 'muscle', 'joint'; got {kind!r}")
+    return tuple(PARAMETERS[kind])
+
+
+def check_free(kind: str, free) -> tuple[str, ...]:
+    """``free`` (names, or one comma-separated string) checked against :data:`PARAMETERS` of ``kind``."""
+    names = parameter_names(kind)
+    if isinstance(free, str):
+        free = [f.strip() for f in free.split(",") if f.strip()]
+    free = tuple(free)
+    if not free:
+        raise ParameterError(f"`free` must name at least one parameter of a {kind}; allowed: {', '.join(names)}")
+    for f in free:
+        if f not in names:
+            raise ParameterError(f"`free` names an unknown {kind} parameter {f!r}; allowed: {', '.join(names)}")
+    if len(set(free)) != len(free):
+        raise ParameterError(f"`free` names a parameter twice: {', '.join(free)}")
+    return free
+
+
+_TABLE = re.compile(r"^\s*\[([A-Za-z0-9_-]+)\]\s*(#.*)?$")
+
+
+def _format(value) -> str:
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_format(v) for v in value) + "]"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    v = float(value)
+    if not np.isfinite(v):
+        return "nan" if np.isnan(v) else ("inf" if v > 0 else "-inf")
+    return repr(v)
+
+
+def set_key(text: str, table: str, key: str, value, comment: str = "") -> str:
+    """``text`` (TOML) with ``[table] key = value`` (replacing the key's line, else added to the table, else a
+    new table at the end); ``comment`` is appended to the line."""
+    line = f"{key} = {_format(value)}" + (f"  # {comment}" if comment else "")
+    lines = text.splitlines()
+    start = next((i for i, s in enumerate(lines) if (m := _TABLE.match(s)) and m.group(1) == table), None)
+    if start is None:
+        return text.rstrip("\n") + f"\n\n[{table}]\n{line}\n"
+    end = next((i for i in range(start + 1, len(lines)) if _TABLE.match(lines[i])), len(lines))
+    pat = re.compile(rf"^\s*{re.escape(key)}\s*=")
+    for i in range(start + 1, end):
+        if pat.match(lines[i]):
+            lines[i] = line
+            return "\n".join(lines) + "\n"
+    last = max((i for i in range(start, end) if lines[i].strip()), default=start)
+    lines.insert(last + 1, line)
+    return "\n".join(lines) + "\n"
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """A model file's text (a muscle rig or a joint preset, calibrated or not) and what it builds.
+
+    Attributes
+    ----------
+    kind : {"muscle", "joint"}
+    text : str
+        The TOML text.
+    source : str
+        Where it came from (``preset:NAME`` or a path).
+    """
+
+    kind: str
+    text: str
+    source: str
+
+    @classmethod
+    def from_preset(cls, name: str, kind: str) -> "ModelSpec":
+        """A shipped preset (``kind`` "muscle": rayon, plastic, metal; "joint": laas-elbow, rayon-joint)."""
+        if kind not in PARAMETERS:
+            raise ParameterError(f"`plant` must be one of 'muscle', 'joint'; got {kind!r}")
+        text = preset_text(name) if kind == "muscle" else joint_preset_text(name)
+        return cls(kind, text, f"preset:{name}")
+
+    @classmethod
+    def from_file(cls, path) -> "ModelSpec":
+        """A model file; its kind is "joint" where it has a ``[joint]`` table, else "muscle"."""
+        text, source = read_toml_text(path, "model file")
+        try:
+            doc = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise PresetError(f"{source}: not valid TOML: {exc}") from None
+        spec = cls("joint" if "joint" in doc else "muscle", text, source)
+        spec.preset()
+        return spec
+
+    def document(self) -> dict:
+        """The parsed TOML."""
+        return tomllib.loads(self.text)
+
+    def table(self, name: str = CALIBRATION_TABLE) -> dict:
+        """One table of the file (empty if absent)."""
+        return dict(self.document().get(name, {}))
+
+    def preset(self):
+        """The parsed preset (``RigPreset`` or ``JointPreset``)."""
+        parse = parse_text if self.kind == "muscle" else parse_joint_text
+        return parse(self.text, source=self.source)
+
+    def values(self, names) -> dict:
+        """The current value of each named parameter, in its key's unit."""
+        preset, cal = self.preset(), self.table()
+        return {n: float(PARAMETERS[self.kind][n].get(preset, cal)) for n in names}
+
+    def with_values(self, values: dict, comments: dict | None = None) -> "ModelSpec":
+        """A copy with ``values`` (name -> value in the key's unit) written into its text."""
+        text = self.text
+        for n, v in values.items():
+            p = PARAMETERS[self.kind][n]
+            text = set_key(text, p.table, p.key, float(v), (comments or {}).get(n, ""))
+        return ModelSpec(self.kind, text, self.source)
+
+    def plant(self, preset=None):
+        """The plant of the file (a muscle: the twin at the ``[calibration] load_kg``, 0 by default)."""
+        preset = self.preset() if preset is None else preset
+        if self.kind == "muscle":
+            return preset.plant(float(self.table().get("load_kg", 0.0)))
+        return preset.plant()
+
+    @property
+    def command_gain(self) -> float:
+        """Delivered over commanded pressure (``[calibration] command_gain``, 1 by default)."""
+        return float(self.table().get("command_gain", 1.0))
+
+    @property
+    def offset(self) -> float:
+        """Measured minus model position of a muscle, m (``[calibration] offset_m``; 0 on a joint)."""
+        return float(self.table().get("offset_m", 0.0)) if self.kind == "muscle" else 0.0

@@ -1,0 +1,104 @@
+"""How well a calibrated model predicts logs: rms and largest error, against the linear baseline.
+
+References
+----------
+Tondu 2014, Eq. (1)-(6); Ljung, System Identification (1999), Section 16 (model validation on fresh data).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .fit import simulate_logs
+from .logs import CalibrationLog
+from .parameters import ModelSpec
+
+__all__ = ["Validation", "validate", "baseline_of", "errors_of"]
+
+
+def baseline_of(spec: ModelSpec):
+    """The linear baseline stored in a calibrated file's ``[baseline]`` table, or None."""
+    table = spec.table("baseline")
+    if not table:
+        return None
+    from ..baseline import LinearBaseline
+
+    return LinearBaseline.from_dict(table)
+
+
+def errors_of(err: np.ndarray, unit: str) -> dict:
+    """``{"rms_<unit>": ..., "max_abs": ...}`` of an error array (NaN where a replay diverged)."""
+    e = np.asarray(err, dtype=float)
+    if not np.all(np.isfinite(e)):
+        return {f"rms_{unit}": float("inf"), "max_abs": float("inf")}
+    return {f"rms_{unit}": float(np.sqrt(np.mean(e ** 2))), "max_abs": float(np.max(np.abs(e)))}
+
+
+@dataclass(frozen=True)
+class Validation:
+    """Per-log and pooled errors of a model (and of its baseline) on logs.
+
+    Attributes
+    ----------
+    unit : str
+        ``"rad"`` or ``"m"``.
+    logs : list of dict
+        Per log: ``log`` (name), ``samples``, ``rms_<unit>``, ``max_abs`` and, where a baseline is known,
+        ``baseline`` (the same two).
+    pooled : dict
+        The same over every sample of every log.
+    traces : dict
+        Per log name: ``t_s``, ``measured``, ``model`` and, with a baseline, ``baseline`` (arrays).
+    """
+
+    unit: str
+    logs: list
+    pooled: dict
+    traces: dict
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``unit``, ``logs`` and ``pooled``."""
+        return {"unit": self.unit, "logs": self.logs, "pooled": self.pooled}
+
+
+def validate(spec: ModelSpec, logs, *, baseline="stored") -> Validation:
+    """Simulate each log from its commands on ``spec`` and measure the output's error.
+
+    Parameters
+    ----------
+    spec : ModelSpec
+        A model file (calibrated or not).
+    logs : sequence of CalibrationLog
+        Held-out logs, of the model's kind.
+    baseline : "stored", LinearBaseline or None
+        The linear baseline to compare with: the one the file stores (``[baseline]``), one given, or none.
+
+    References
+    ----------
+    Tondu 2014, Eq. (1)-(6).
+    """
+    from .fit import _check_logs
+
+    logs = _check_logs(logs, spec.kind)
+    bl = baseline_of(spec) if isinstance(baseline, str) and baseline == "stored" else baseline
+    unit = "rad" if spec.kind == "joint" else "m"
+    sims = simulate_logs(spec, logs, pressures=False)[0]
+    rows, traces, e_all, b_all = [], {}, [], []
+    for lg, sim in zip(logs, sims):
+        err = sim["output"] - lg.output
+        row = {"log": lg.name, "samples": int(lg.t.size), **errors_of(err, unit)}
+        traces[lg.name] = {"t_s": lg.t, "measured": lg.output, "model": sim["output"]}
+        e_all.append(err)
+        if bl is not None:
+            yb = bl.simulate(lg.t, lg.commands, y0=lg.output[0])
+            row["baseline"] = errors_of(yb - lg.output, unit)
+            traces[lg.name]["baseline"] = yb
+            b_all.append(yb - lg.output)
+        rows.append(row)
+    pooled = errors_of(np.concatenate(e_all), unit)
+    pooled["samples"] = int(sum(lg.t.size for lg in logs))
+    if bl is not None:
+        pooled["baseline"] = errors_of(np.concatenate(b_all), unit)
+    return Validation(unit=unit, logs=rows, pooled=pooled, traces=traces)
