@@ -521,39 +521,24 @@ def replay_plant(plant, lag: float = 0.0):
 def replay_log(log: dict, plant) -> np.ndarray:
     """The angle (rad) of ``plant`` driven open loop by a log's recorded pressures, at the log's samples.
 
-    The plant's compiled kernel advances sample to sample (``advance_pressures``), each recorded pressure
-    pair (bar) held over its interval, no external torque; it starts at rest at the log's first angle
-    (clipped to the range of motion) with the first recorded pressures. Use :func:`replay_plant` for
-    pressures that are the logged ones. A state that turns non-finite leaves NaN from there on.
+    The plant's compiled kernel advances sample to sample (``advance_pressures``, through
+    :func:`mckibben.sim.replay.replay_batch`), each recorded pressure pair (bar) held over its interval,
+    no external torque; it starts at rest at the log's first angle (clipped to the range of motion) with
+    the first recorded pressures. Use :func:`replay_plant` for pressures that are the logged ones. A
+    state that turns non-finite leaves NaN from there on.
 
     References
     ----------
     Tondu 2014, Section 4 and Eq. (6).
     """
-    from ..sim.counters import COUNTERS
-    from ..sim.kernels import plant_kernels
+    from ..sim.replay import ReplayRun, replay_batch
 
-    kern = plant_kernels(plant)
-    q = plant.pack()
     t, p1, p2 = log["t_s"], log["p1_bar"] * BAR, log["p2_bar"] * BAR
-    lo, hi = plant.joint.theta_range
-    st = plant.initial_state(float(np.clip(log["theta_rad"][0], lo, hi)))
-    st[S_P1], st[S_PC1], st[S_P2], st[S_PC2] = p1[0], p1[0], p2[0], p2[0]
-    kern.start(q, st)
-    q[TAU_EXT] = 0.0
-    steps = np.diff(t)
-    if not np.all(steps > 0.0):
+    if not np.all(np.diff(t) > 0.0):
         raise DataError("`log` times must increase strictly")
-    dt_max = float(np.max(steps))
-    hsub = dt_max / plant.substeps(dt_max)
-    cnt = np.zeros(COUNTERS.size, dtype=np.int64)
-    out = np.full(t.size, np.nan)
-    out[0] = st[S_X]
-    for k in range(t.size - 1):
-        if not kern.advance_pressures(q, st, p1[k], p2[k], steps[k], hsub, cnt):
-            break
-        out[k + 1] = st[S_X]
-    return out
+    run = ReplayRun(plant, t, np.column_stack((p1, p2)), float(log["theta_rad"][0]),
+                    pressures0=np.array([p1[0], p2[0]]))
+    return replay_batch([run], outputs=("x",)).outputs["x"][0]
 
 
 def pressure_steps(log: dict, tol_bar: float = 0.05) -> list[tuple[int, float]]:
