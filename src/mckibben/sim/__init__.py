@@ -2,6 +2,7 @@
 
 from .batch import METRICS, BatchResult, simulate_batch
 from .check import check_plant
+from .replay import ReplayResult, ReplayRun, replay_batch
 from .sensing import Sensor
 from .stepper import PlantStepper
 from .vector import VectorPlant
@@ -14,4 +15,4 @@ from .engine import (
     simulate,
 )
 
-__all__ = ["check_plant", "Sensor", "PlantStepper", "VectorPlant", "simulate_batch", "BatchResult", "METRICS", "simulate", "SimulationResult", "SimulationWarning", "METHODS", "MODE_NAMES", "DEFAULT_DT"]
+__all__ = ["check_plant", "Sensor", "PlantStepper", "VectorPlant", "ReplayRun", "ReplayResult", "replay_batch", "simulate_batch", "BatchResult", "METRICS", "simulate", "SimulationResult", "SimulationWarning", "METHODS", "MODE_NAMES", "DEFAULT_DT"]
