@@ -236,6 +236,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     _add_muscle_parser(sub)
     _add_joint_parser(sub)
     _add_identify_parser(sub)
+    _add_calibrate_parsers(sub)
     _add_rig_parser(sub)
     _add_run_parser(sub)
     _add_log_parser(sub)
@@ -357,6 +358,41 @@ def _add_identify_parser(sub) -> None:
     for q in (fr, st_):
         q.add_argument("--json", action="store_true", help="print one JSON object")
         q.add_argument("--plot", metavar="PNG", help="write a figure of the data and the fit")
+
+
+def _add_calibrate_parsers(sub) -> None:
+    """``mckibben calibrate`` and ``mckibben validate``: the twin fitted to recorded runs, and judged on others."""
+    cal = sub.add_parser("calibrate", help="fit the twin (muscle or joint) to recorded runs: simulation-based "
+                                           "least squares, 95 % intervals, a fitted model file")
+    cal.add_argument("logs", nargs="*", metavar="LOG",
+                     help="run logs (.mlog of `mckibben run`) or CSV with a header (t_s, p1_bar, p2_bar, theta_rad; "
+                          "or t_s, x_m, p_cmd_bar[, p_meas_bar])")
+    cal.add_argument("--plant", choices=("muscle", "joint"), default=None,
+                     help="what the logs record (default: read from the logs' columns)")
+    src = cal.add_mutually_exclusive_group()
+    src.add_argument("--preset", default=None, help="start from a preset (muscle: rayon, plastic, metal; joint: "
+                                                    "laas-elbow, rayon-joint)")
+    src.add_argument("--file", default=None, metavar="F.toml", help="start from a model file (a preset's schema)")
+    cal.add_argument("--free", default=None, metavar="NAME,...",
+                     help="parameters to fit (default: the plant's documented six; see the guide for every name)")
+    cal.add_argument("--load-kg", type=float, default=None, help="muscle: the load the logs were run with, kg")
+    cal.add_argument("--starts", type=int, default=3, help="starts of the search (3)")
+    cal.add_argument("--max-evaluations", type=int, default=30, help="residual evaluations per start (30)")
+    cal.add_argument("--seed", type=int, default=0, help="seed of the random starts (0)")
+    cal.add_argument("--no-pressures", action="store_true", help="fit the output only, even where pressures are logged")
+    cal.add_argument("--targets", choices=("paper",), default=None,
+                     help="fit to the paper's reported figures instead of logs (with --preset)")
+    cal.add_argument("--out", required=True, metavar="FITTED.toml", help="the calibrated model file to write")
+    cal.add_argument("--figure", default=None, metavar="PNG",
+                     help="measured against simulated, residuals (default: beside --out, same stem)")
+    cal.add_argument("--json", action="store_true", help="print one JSON object")
+    cal.add_argument("--no-progress", action="store_true", help="no progress bar")
+    val = sub.add_parser("validate", help="simulate held-out logs on a calibrated model: errors against the "
+                                          "linear baseline")
+    val.add_argument("model", metavar="FITTED.toml", help="a model file (calibrated: with its [baseline])")
+    val.add_argument("logs", nargs="+", metavar="LOG", help="held-out logs (as for calibrate)")
+    val.add_argument("--figure", default=None, metavar="PNG", help="write measured, model and baseline per log")
+    val.add_argument("--json", action="store_true", help="print one JSON object (per log and `pooled`)")
 
 
 def _add_rig_parser(sub) -> None:
@@ -1674,6 +1710,130 @@ def _compare(args) -> int:
     return 0
 
 
+def _calibration_logs(paths, kind: str | None):
+    """The logs named on the command line (``.mlog``: a run log of ``mckibben run``; else a CSV), checked."""
+    from .analysis.calibration import log_from_columns, read_csv_log
+    from .errors import DataError
+    from .rig.log import read_log
+
+    from pathlib import Path
+
+    logs = []
+    for p in paths:
+        if str(p).endswith(".mlog"):
+            run = read_log(p)
+            logs.append(log_from_columns(run.columns, name=Path(p).name, faults=run.faults))
+        else:
+            logs.append(read_csv_log(p))
+    kinds = {lg.kind for lg in logs}
+    if len(kinds) > 1 or (kind is not None and kinds and kinds != {kind}):
+        raise DataError(f"`LOG` files must all record a {kind or 'single kind of plant'}; got "
+                        + ", ".join(f"{lg.name}: {lg.kind}" for lg in logs))
+    return logs
+
+
+def _start_spec(args, kind: str):
+    from .analysis.calibration import ModelSpec
+    from .errors import ParameterError
+
+    if args.file is not None:
+        spec = ModelSpec.from_file(args.file)
+        if spec.kind != kind:
+            raise ParameterError(f"`--file` {args.file} is a {spec.kind} model; the logs record a {kind}")
+    else:
+        spec = ModelSpec.from_preset(args.preset or ("laas-elbow" if kind == "joint" else "rayon"), kind)
+    if args.load_kg is not None:
+        if kind != "muscle":
+            raise ParameterError("`--load-kg` applies to a muscle's logs (a joint's load is its file's load_mass_kg)")
+        from ._validate import validate_interval
+
+        spec = spec.with_values({"load": validate_interval("--load-kg", args.load_kg, 0.0, 500.0, unit="kg")})
+    return spec
+
+
+def _calibrate(args) -> int:
+    """``mckibben calibrate``: :func:`~mckibben.analysis.calibration.calibrate`, the fitted file and its figure."""
+    from .analysis.calibration import calibrate, validate
+    from .errors import ParameterError
+    from .report.calibration import figure_validation
+
+    if args.targets is not None:
+        return _calibrate_targets(args)
+    if not args.logs:
+        raise ParameterError("`LOG` is required: name the logs to fit (or give --targets paper)")
+    logs = _calibration_logs(args.logs, args.plant)
+    kind = logs[0].kind
+    spec = _start_spec(args, kind)
+    bar, progress = _compare_progress(not args.no_progress)
+    try:
+        cal = calibrate(logs, spec, free=args.free, starts=args.starts, seed=args.seed,
+                        max_evaluations=args.max_evaluations, use_pressures=not args.no_pressures,
+                        progress=None if progress is None else (lambda n, c: progress(n, n, f"cost {c:.4g}")))
+    finally:
+        if bar is not None:
+            bar.close()
+    from pathlib import Path
+
+    out = Path(args.out)
+    out.write_text(cal.spec.text, encoding="utf-8")
+    fig = Path(args.figure) if args.figure else out.with_suffix(".png")
+    figure_validation(validate(cal.spec, logs), fig, title=f"calibration on {len(logs)} log(s)")
+    summary = dict(cal.summary(), out=str(out), figure=str(fig))
+    if args.json:
+        print(json.dumps(_finite(summary), allow_nan=False))
+    else:
+        _print_calibration(cal, out, fig)
+    for note in cal.notes:
+        print(f"mckibben: warning: {note}", file=sys.stderr)
+    return 0
+
+
+def _print_calibration(cal, out, fig) -> None:
+    from .analysis.calibration import PARAMETERS
+
+    print(f"{'parameter':22s} {'start':>12s} {'fitted':>12s} {'95 % interval':>27s}  unit")
+    for n in cal.free:
+        a, b = cal.intervals[n]
+        unit = PARAMETERS[cal.spec.kind][n].unit
+        print(f"{n:22s} {cal.start_values[n]:12.5g} {cal.values[n]:12.5g} {a:13.5g} to {b:<11.5g}  {unit}"
+              + ("" if cal.pinned[n] else "  (not pinned)"))
+    unit = "rad" if cal.spec.kind == "joint" else "m"
+    for name, r in cal.rms.items():
+        print(f"rms {name}: {r:.4g} {unit}")
+    print(f"wrote {out} and {fig} ({cal.simulations} simulations in {cal.batch_calls} batch calls, {cal.time_s:.1f} s)")
+
+
+def _calibrate_targets(args) -> int:
+    from .errors import ParameterError
+
+    raise ParameterError("`--targets paper` is not available yet")
+
+
+def _validate_cmd(args) -> int:
+    """``mckibben validate``: each log simulated from its commands; errors per log and pooled, and the baseline's."""
+    from .analysis.calibration import ModelSpec, validate
+
+    spec = ModelSpec.from_file(args.model)
+    logs = _calibration_logs(args.logs, spec.kind)
+    res = validate(spec, logs)
+    if args.figure:
+        from pathlib import Path
+
+        from .report.calibration import figure_validation
+
+        figure_validation(res, Path(args.figure), title=f"validation on {len(logs)} held-out log(s)")
+    if args.json:
+        print(json.dumps(_finite(res.to_dict()), allow_nan=False))
+        return 0
+    key = f"rms_{res.unit}"
+    print(f"{'log':36s} {'rms':>10s} {'max |e|':>10s} {'baseline rms':>13s} {'baseline max':>13s}  ({res.unit})")
+    for row in [*res.logs, dict(res.pooled, log="pooled")]:
+        b = row.get("baseline", {})
+        print(f"{row['log']:36s} {row[key]:10.4g} {row['max_abs']:10.4g} {b.get(key, float('nan')):13.4g} "
+              f"{b.get('max_abs', float('nan')):13.4g}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status.
 
@@ -1732,6 +1892,10 @@ def _dispatch(args) -> int:
             return _sweep(args)
         if args.command == "identify":
             return _identify(args)
+        if args.command == "calibrate":
+            return _calibrate(args)
+        if args.command == "validate":
+            return _validate_cmd(args)
         if args.command == "rig":
             return _rig_cmd(args)
         if args.command == "run":

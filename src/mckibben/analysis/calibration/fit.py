@@ -52,6 +52,8 @@ LOG_STEP = 1e-2
 """Forward-difference step in the log of a log-scale parameter (1 %)."""
 LINEAR_STEP = 2e-3
 """Forward-difference step of a linear parameter, as a share of its search span."""
+INITIAL_SAMPLES = 10
+"""The replay's start is the mean of at most this many first samples (while the commands hold)."""
 NOISE_FLOOR = {"m": 1e-6, "rad": 1e-5, "Pa": 10.0}
 """The smallest noise level a signal is weighted with (an exact or quantised signal estimates ~0)."""
 
@@ -69,10 +71,15 @@ def _check_logs(logs, kind: str) -> tuple[CalibrationLog, ...]:
 
 
 def initial_state_of(plant, log: CalibrationLog, gain: float, offset: float):
-    """``(x0, pressures0)`` of a replay of ``log``: the first measured output (minus ``offset``) at rest, and the
-    first measured pressures (else the first commands times ``gain``), Pa."""
-    p0 = log.pressures[0] if log.pressures is not None else gain * log.commands[0]
-    return float(log.output[0] - offset), np.asarray(p0, dtype=float)
+    """``(x0, pressures0)`` of a replay of ``log``: the measured output (minus ``offset``, m or rad) and the
+    measured pressures (else the commands times ``gain``, Pa), each the mean over the log's first samples while
+    its commands hold their first value (at most :data:`INITIAL_SAMPLES`): a single noisy sample would start
+    every replay off the log's state."""
+    same = np.all(log.commands[:INITIAL_SAMPLES] == log.commands[0], axis=1)
+    k = int(np.argmin(same)) if not np.all(same) else same.size
+    k = max(k, 1)
+    p0 = log.pressures[:k].mean(axis=0) if log.pressures is not None else gain * log.commands[0]
+    return float(np.mean(log.output[:k]) - offset), np.asarray(p0, dtype=float)
 
 
 def commands_of(plant, pressures: np.ndarray) -> np.ndarray:

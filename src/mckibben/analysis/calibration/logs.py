@@ -93,13 +93,15 @@ class CalibrationLog:
         return "rad" if self.kind == "joint" else "m"
 
     def excerpt(self, t_from: float, t_to: float) -> "CalibrationLog":
-        """The samples with ``t_from <= t <= t_to`` (s), times counted from the first kept one."""
+        """The samples with ``t_from <= t <= t_to`` (s), times counted from the first kept one; named
+        ``NAME[FROM-TO s]``."""
         keep = (self.t >= t_from) & (self.t <= t_to)
         if np.count_nonzero(keep) < MIN_SAMPLES:
             raise DataError(f"`t_from`, `t_to` = {t_from:g}, {t_to:g} s keep fewer than {MIN_SAMPLES} samples "
                             f"of {self.name!r} (0 to {self.duration_s:g} s)")
         pr = None if self.pressures is None else self.pressures[keep]
-        return CalibrationLog(self.name, self.kind, self.t[keep] - self.t[keep][0], self.commands[keep],
+        return CalibrationLog(f"{self.name}[{t_from:g}-{t_to:g} s]", self.kind, self.t[keep] - self.t[keep][0],
+                              self.commands[keep],
                               self.output[keep], pr, self.layout)
 
 
@@ -192,7 +194,8 @@ def log_from_columns(columns: dict, *, name: str = "<log>", faults=()) -> Calibr
 
 
 def read_csv_log(path) -> CalibrationLog:
-    """Read a plain CSV with a header (see :data:`LAYOUTS`) as a :class:`CalibrationLog`.
+    """Read a plain CSV with a header (see :data:`LAYOUTS`) as a :class:`CalibrationLog`; lines before the
+    header that start with ``#`` are comments.
 
     Raises
     ------
@@ -202,7 +205,10 @@ def read_csv_log(path) -> CalibrationLog:
     p = Path(path)
     try:
         with p.open(encoding="utf-8") as fh:
-            header = fh.readline().strip().split(",")
+            line = fh.readline()
+            while line.startswith("#"):
+                line = fh.readline()
+            header = line.strip().split(",")
             data = np.loadtxt(fh, delimiter=",", ndmin=2) if header != [""] else None
     except OSError as exc:
         raise DataError(f"{p}: cannot be read ({exc.strerror or exc})") from None

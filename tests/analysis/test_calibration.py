@@ -1,0 +1,254 @@
+"""Calibration from logs: reading and refusing logs, named parameters in the model file, the fit, the
+parameter recovery from synthetic logs of known twins, and validation.
+
+Real data: tests/data/laas_elbow_steps_excerpt.csv (42 s at 100 Hz of shared/data/laas-elbow/
+simwithinitpres6step1.csv, its source named in its header).
+"""
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mckibben.analysis.calibration as cal
+from mckibben.analysis.calibration.parameters import set_key
+from mckibben.errors import DataError, ParameterError
+from mckibben.models.mckibben import BAR
+
+EXCERPT = Path(__file__).resolve().parents[1] / "data" / "laas_elbow_steps_excerpt.csv"
+Q_ENCODER = 6.3e-6  # the rayon preset's encoder quantum, m
+
+
+def _staircase(seed: int, seconds: float = 20.0, dt: float = 0.01, lo: float = 0.8, hi: float = 4.5):
+    """A rest at 0 bar for 1 s, then ten random pressure levels (bar) held alike: what an ordinary run commands."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(round(seconds / dt))) * dt
+    levels = rng.uniform(lo, hi, 10)
+    p = levels[np.minimum((t / (seconds / 10)).astype(int), 9)]
+    p[t < 1.0] = 0.0
+    return t, p
+
+
+def _synthetic_muscle_logs(truth, seeds, noise_m=2e-5, noise_pa=300.0, seed=7):
+    rng = np.random.default_rng(seed)
+    logs = []
+    for s in seeds:
+        t, p = _staircase(s)
+        cmd = (p * BAR)[:, None]
+        blank = cal.CalibrationLog(f"syn{s}", "muscle", t, cmd, np.zeros(t.size), np.zeros((t.size, 1)), "muscle-log")
+        sim = cal.simulate_logs(truth, [blank])[0][0]
+        x = np.round((sim["output"] + noise_m * rng.standard_normal(t.size)) / Q_ENCODER) * Q_ENCODER
+        pm = sim["pressures"] + noise_pa * rng.standard_normal(sim["pressures"].shape)
+        logs.append(cal.CalibrationLog(f"syn{s}", "muscle", t, cmd, x, pm, "muscle-log"))
+    return logs
+
+
+TRUE_MUSCLE = {"converter_lag": 0.07, "orifice_conductance": 3e-9, "bladder_stiffness": 900.0, "friction_fs": 22.0,
+               "friction_fk_ratio": 3.0, "k": 1.1}
+
+
+@pytest.fixture(scope="module")
+def muscle_recovery():
+    nominal = cal.ModelSpec.from_preset("rayon", "muscle").with_values({"load": 5.0})
+    truth = nominal.with_values(TRUE_MUSCLE)
+    logs = _synthetic_muscle_logs(truth, (1, 2))
+    return nominal, truth, logs, cal.calibrate(logs, nominal, starts=1, max_evaluations=30, baseline=False)
+
+
+def test_recovery_every_pinned_parameter_within_its_interval(muscle_recovery):
+    nominal, _truth, _logs, fit = muscle_recovery
+    assert fit.free == cal.DEFAULT_FREE["muscle"]
+    start = nominal.values(fit.free)
+    pinned = [n for n in fit.free if fit.pinned[n]]
+    assert len(pinned) >= 5, fit.notes
+    for n in pinned:
+        lo, hi = fit.intervals[n]
+        assert lo <= TRUE_MUSCLE[n] <= hi, (n, fit.values[n], fit.intervals[n])
+        assert not lo <= start[n] <= hi, n  # the start was perturbed beyond the interval: the fit moved it
+
+
+def test_recovery_residuals_are_the_noise(muscle_recovery):
+    _nominal, _truth, logs, fit = muscle_recovery
+    n = sum(2 * lg.t.size for lg in logs)  # position and pressure of every sample
+    assert 0.5 < 2.0 * fit.cost / n < 1.5  # weighted by the noise estimated from the data: unit variance
+    for lg in logs:
+        assert fit.rms[lg.name] < 4e-5
+
+
+def test_recovery_counts_and_written_file(muscle_recovery):
+    nominal, _truth, logs, fit = muscle_recovery
+    assert fit.simulations % len(logs) == 0 and fit.batch_calls >= 2
+    assert fit.simulations >= fit.batch_calls * len(logs)
+    doc = tomllib.loads(fit.spec.text)
+    assert doc["pneumatics"]["converter_time_constant_s"] == pytest.approx(fit.values["converter_lag"])
+    assert doc["calibration"]["free"] == list(fit.free)
+    assert doc["calibration"]["load_kg"] == 5.0
+    again = cal.ModelSpec("muscle", fit.spec.text, "again")
+    assert again.values(fit.free) == pytest.approx(fit.values, rel=1e-12)
+    assert "[CAL]" in fit.spec.text and "# Rayon-yarn" in fit.spec.text  # the start's comments kept
+
+
+def test_recovery_of_a_joint():
+    nominal = cal.ModelSpec.from_preset("laas-elbow", "joint")
+    true = {"inertia": 0.12, "viscous": 0.7, "friction_fs": 20.0, "mounting_offset": 1.79, "converter_lag": 0.08,
+            "pressure_threshold": 0.3}
+    truth = nominal.with_values(true)
+    rng = np.random.default_rng(3)
+    t = np.arange(2500) * 0.01
+    dp = np.where(t < 1.0, 0.0, rng.choice([-1.0, -0.5, 0.5, 1.0], 1 + t.size // 300)[(t // 3).astype(int)])
+    cmd = np.column_stack([2.1 + dp, 2.1 - dp]) * BAR
+    cmd[t < 1.0] = 2.1 * BAR
+    blank = cal.CalibrationLog("j", "joint", t, cmd, np.full(t.size, 0.86), None, "joint-csv")
+    sim = cal.simulate_logs(truth, [blank], pressures=False)[0][0]["output"]
+    theta = sim + 8e-4 * rng.standard_normal(t.size)
+    log = cal.CalibrationLog("j", "joint", t, cmd, theta, None, "joint-csv")
+    fit = cal.calibrate([log], nominal, starts=1, max_evaluations=30, baseline=False)
+    pinned = [n for n in fit.free if fit.pinned[n]]
+    assert len(pinned) >= 4, fit.notes
+    for n in pinned:
+        lo, hi = fit.intervals[n]
+        assert lo <= true[n] <= hi, (n, fit.values[n], fit.intervals[n])
+
+
+# -- logs ------------------------------------------------------------------------------------------------------
+
+
+def _columns(n=200, **over):
+    t = np.arange(n) * 0.01
+    cols = {"t_s": t, "p1_bar": np.where(t > 1.0, 3.0, 2.0), "p2_bar": np.full(n, 2.0),
+            "theta_rad": np.linspace(0.0, 0.1, n)}
+    cols.update(over)
+    return cols
+
+
+def test_log_layouts_are_mapped():
+    lg = cal.log_from_columns(_columns(), name="a")
+    assert lg.kind == "joint" and lg.layout == "joint-csv" and lg.pressures is None
+    assert lg.commands[-1, 0] == pytest.approx(3.0 * BAR)
+    n = 100
+    t = np.arange(n) * 0.01 + 5.0
+    run = {"t_s": t, "x_m": np.zeros(n), "p_cmd_bar": np.linspace(0, 2, n), "p_meas_bar": np.linspace(0, 1.9, n),
+           "x_ref_m": np.zeros(n), "fault": [""] * n}
+    lg = cal.log_from_columns(run, name="run.mlog")
+    assert lg.kind == "muscle" and lg.t[0] == 0.0 and lg.pressures[-1, 0] == pytest.approx(1.9 * BAR)
+
+
+@pytest.mark.parametrize("change, match", [
+    (lambda c: c.update(t_s=c["t_s"][::-1].copy()), "unsorted"),
+    (lambda c: c["t_s"].__setitem__(5, c["t_s"][4]), "repeated"),
+    (lambda c: c["t_s"].__setitem__(slice(50, None), c["t_s"][50:] + 1.0), "gap"),
+    (lambda c: c["theta_rad"].__setitem__(7, np.nan), "non-finite value at row 7"),
+    (lambda c: c.update(p1_bar=np.full(c["t_s"].size, 2.0)), "too little excitation"),
+    (lambda c: c.pop("theta_rad"), "cannot be mapped"),
+    (lambda c: c.update(fault=[""] * 100 + ["jump: x"] + [""] * 99), "faulted"),
+])
+def test_bad_logs_are_refused_with_a_reason(change, match):
+    cols = _columns()
+    change(cols)
+    with pytest.raises(DataError, match=match):
+        cal.log_from_columns(cols, name="bad.csv")
+
+
+def test_short_log_and_faults_argument_refused():
+    with pytest.raises(DataError, match="samples"):
+        cal.log_from_columns(_columns(n=5))
+    with pytest.raises(DataError, match="faulted"):
+        cal.log_from_columns(_columns(), faults=[(1.0, "watchdog: late")])
+
+
+def test_csv_with_comment_header_is_read():
+    lg = cal.read_csv_log(EXCERPT)
+    assert lg.kind == "joint" and lg.t.size > 4000 and lg.t[0] == 0.0
+    assert np.all(np.diff(lg.t) > 0)
+
+
+def test_noise_level_of_white_and_quantised_noise():
+    rng = np.random.default_rng(0)
+    t = np.arange(20000) * 0.01
+    y = np.sin(0.5 * t) + 0.002 * rng.standard_normal(t.size)
+    assert cal.noise_level(y) == pytest.approx(0.002, rel=0.05)
+    assert cal.noise_level(np.round(y / 1e-3) * 1e-3) == pytest.approx(0.002, rel=0.1)
+    steps = np.where(t > 100, 1.0, 0.0) + 0.002 * rng.standard_normal(t.size)
+    assert cal.noise_level(steps) == pytest.approx(0.002, rel=0.1)  # a step does not count as noise
+
+
+# -- parameters ------------------------------------------------------------------------------------------------
+
+
+def test_set_key_replaces_adds_and_creates():
+    text = "# head\n[a]\nx = 1.0  # note\ny = 2\n\n[b]\nz = 3\n"
+    out = set_key(text, "a", "x", 5.5, "fitted")
+    assert tomllib.loads(out)["a"] == {"x": 5.5, "y": 2} and "# head" in out and "fitted" in out
+    out = set_key(out, "b", "w", [1.0, 2.0])
+    assert tomllib.loads(out)["b"] == {"z": 3, "w": [1.0, 2.0]}
+    out = set_key(out, "c", "name", 'say "hi"')
+    assert tomllib.loads(out)["c"]["name"] == 'say "hi"'
+
+
+def test_free_names_are_checked():
+    with pytest.raises(ParameterError, match="unknown joint parameter 'bogus'"):
+        cal.check_free("joint", "inertia,bogus")
+    with pytest.raises(ParameterError, match="twice"):
+        cal.check_free("muscle", ["k", "k"])
+    with pytest.raises(ParameterError, match="at least one"):
+        cal.check_free("muscle", "")
+    assert cal.check_free("joint", " inertia , viscous ") == ("inertia", "viscous")
+    for kind in ("muscle", "joint"):
+        spec = cal.ModelSpec.from_preset("rayon" if kind == "muscle" else "laas-elbow", kind)
+        values = spec.values(cal.parameter_names(kind))
+        for name, p in cal.PARAMETERS[kind].items():
+            if name != "pressure_lag":
+                assert p.lo <= values[name] <= p.hi, (kind, name, values[name])
+
+
+def test_with_values_builds_the_plant_it_says():
+    spec = cal.ModelSpec.from_preset("laas-elbow", "joint").with_values(
+        {"inertia": 0.2, "pressure_threshold": 0.5, "friction_fs": 11.0})
+    plant = spec.plant()
+    assert plant.joint.inertia == 0.2 and plant.joint.pressure_threshold == pytest.approx(0.5 * BAR)
+    assert plant.friction.f_s == pytest.approx(11.0)
+    assert plant.friction.f_k == pytest.approx(11.0 * 1.0)  # fk_over_fs kept
+
+
+def test_calibrate_refuses_bad_arguments():
+    spec = cal.ModelSpec.from_preset("rayon", "muscle")
+    lg = cal.log_from_columns(_columns())
+    with pytest.raises(DataError, match="joint log cannot calibrate a muscle"):
+        cal.calibrate([lg], spec)
+    with pytest.raises(DataError, match="at least one log"):
+        cal.calibrate([], spec)
+    joint = cal.ModelSpec.from_preset("laas-elbow", "joint")
+    with pytest.raises(ParameterError, match="`starts`"):
+        cal.calibrate([lg], joint, starts=0)
+    with pytest.raises(ParameterError, match="`max_evaluations`"):
+        cal.calibrate([lg], joint, max_evaluations=1)
+
+
+# -- real data -------------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def real_fit():
+    lg = cal.read_csv_log(EXCERPT)
+    fit_part, held = lg.excerpt(0.0, 30.0), lg.excerpt(30.0, 42.0)
+    spec = cal.ModelSpec.from_preset("laas-elbow", "joint")
+    return spec, fit_part, held, cal.calibrate([fit_part], spec, starts=1, max_evaluations=12, baseline=False)
+
+
+def test_real_excerpt_fit_improves_on_the_preset(real_fit):
+    spec, fit_part, held, fit = real_fit
+    before = cal.validate(spec, [fit_part], baseline=None).pooled["rms_rad"]
+    assert fit.rms[fit_part.name] < before
+    assert fit.rms[fit_part.name] == pytest.approx(cal.validate(fit.spec, [fit_part], baseline=None).pooled["rms_rad"],
+                                                   rel=1e-9)
+
+
+def test_validation_pools_every_sample(real_fit):
+    _spec, fit_part, held, fit = real_fit
+    v = cal.validate(fit.spec, [fit_part, held], baseline=None)
+    errs = np.concatenate([v.traces[k]["model"] - v.traces[k]["measured"] for k in v.traces])
+    assert v.pooled["rms_rad"] == pytest.approx(np.sqrt(np.mean(errs ** 2)), rel=1e-12)
+    assert v.pooled["max_abs"] == pytest.approx(max(r["max_abs"] for r in v.logs))
+    assert v.pooled["samples"] == fit_part.t.size + held.t.size
+    assert set(v.to_dict()) == {"unit", "logs", "pooled"}
