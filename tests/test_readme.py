@@ -96,7 +96,14 @@ def test_every_muscle_file_key_is_in_the_table():
     rows |= set(re.findall(r"^\| `[a-zA-Z_0-9]+`, `([a-zA-Z_0-9]+)`", README, flags=re.M))
     for table, keys in presets._KEYS.items():
         assert f"**`[{table}]`**" in README, table
-        assert keys <= rows, (table, sorted(keys - rows))
+        if keys is not None:  # [calibration] and [baseline] are read by analysis.calibration
+            assert keys <= rows, (table, sorted(keys - rows))
+    from mckibben.analysis.calibration.parameters import CALIBRATION_TABLE, PARAMETERS
+
+    for kind in PARAMETERS.values():
+        for p in kind.values():
+            if p.table == CALIBRATION_TABLE:
+                assert p.key in rows, p.key
 
 
 @pytest.mark.parametrize("folder", ["examples", "benchmarks"])

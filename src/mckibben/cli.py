@@ -1710,6 +1710,29 @@ def _compare(args) -> int:
     return 0
 
 
+class _LazyBar:
+    """A tqdm bar on stderr, opened at the first ``progress(done, cost)`` call (an argument refused before the
+    work starts leaves stderr with its one line)."""
+
+    def __init__(self, desc: str, unit: str, *, enabled: bool) -> None:
+        self.desc, self.unit, self.enabled, self.bar = desc, unit, enabled, None
+
+    def progress(self, done: int, cost: float) -> None:
+        if not self.enabled:
+            return
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(desc=self.desc, unit=self.unit)
+        self.bar.n = done
+        self.bar.set_postfix_str(f"cost {cost:.4g}", refresh=False)
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 def _calibration_logs(paths, kind: str | None):
     """The logs named on the command line (``.mlog``: a run log of ``mckibben run``; else a CSV), checked."""
     from .analysis.calibration import log_from_columns, read_csv_log
@@ -1764,14 +1787,13 @@ def _calibrate(args) -> int:
     logs = _calibration_logs(args.logs, args.plant)
     kind = logs[0].kind
     spec = _start_spec(args, kind)
-    bar, progress = _compare_progress(not args.no_progress)
+    bar = _LazyBar("calibrate", "sim", enabled=not args.no_progress)
     try:
         cal = calibrate(logs, spec, free=args.free, starts=args.starts, seed=args.seed,
                         max_evaluations=args.max_evaluations, use_pressures=not args.no_pressures,
-                        progress=None if progress is None else (lambda n, c: progress(n, n, f"cost {c:.4g}")))
+                        progress=bar.progress)
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     from pathlib import Path
 
     out = Path(args.out)

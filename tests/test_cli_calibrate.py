@@ -1,0 +1,112 @@
+"""``mckibben calibrate`` and ``mckibben validate`` end to end: a real LAAS excerpt (CSV), a run log of the
+project's own format (.mlog), the written model file, the figure, JSON, and bad input in one line."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mckibben.analysis.calibration as cal
+from mckibben.cli import main
+from mckibben.models.joint_presets import load_joint_file
+from mckibben.models.mckibben import BAR
+from mckibben.models.presets import load_file
+from mckibben.rig.log import LogRow, LogWriter
+
+EXCERPT = Path(__file__).resolve().parent / "data" / "laas_elbow_steps_excerpt.csv"
+
+
+def _split_excerpt(tmp_path):
+    """The excerpt cut in two CSV files: 0-30 s to fit, 30-42 s held out."""
+    lines = [ln for ln in EXCERPT.read_text().splitlines() if not ln.startswith("#")]
+    rows = [ln.split(",") for ln in lines[1:]]
+    t0 = float(rows[0][0])
+    fit = [r for r in rows if float(r[0]) - t0 <= 30.0]
+    held = [r for r in rows if float(r[0]) - t0 > 30.0]
+    paths = []
+    for name, part in (("fit.csv", fit), ("held.csv", held)):
+        p = tmp_path / name
+        p.write_text(lines[0] + "\n" + "\n".join(",".join(r) for r in part) + "\n")
+        paths.append(p)
+    return paths
+
+
+@pytest.fixture(scope="module")
+def joint_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("calibrate")
+    fit, held = _split_excerpt(tmp)
+    out = tmp / "fitted.toml"
+    argv = ["calibrate", str(fit), "--plant", "joint", "--preset", "laas-elbow", "--free", "inertia,viscous,friction_fs",
+            "--starts", "1", "--max-evaluations", "6", "--out", str(out), "--json", "--no-progress"]
+    return tmp, fit, held, out, argv
+
+
+def test_calibrate_writes_a_model_file_and_a_figure(joint_run, capsys):
+    tmp, fit, _held, out, argv = joint_run
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["free"] == ["inertia", "viscous", "friction_fs"]
+    assert set(summary["parameters"]["inertia"]) >= {"value", "start", "ci95", "pinned", "unit"}
+    assert summary["simulations"] > 0 and summary["out"] == str(out)
+    joint = load_joint_file(out)  # the calibrated file is a joint file
+    assert joint.joint.inertia == pytest.approx(summary["parameters"]["inertia"]["value"])
+    assert Path(summary["figure"]).is_file() and Path(summary["figure"]).with_suffix(".csv").is_file()
+
+
+def test_validate_prints_per_log_pooled_and_baseline(joint_run, capsys):
+    _tmp, fit, held, out, argv = joint_run
+    if not out.exists():
+        assert main(argv) == 0
+        capsys.readouterr()
+    assert main(["validate", str(out), str(held), str(fit), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert [r["log"] for r in res["logs"]] == ["held.csv", "fit.csv"]
+    for part in (*res["logs"], res["pooled"]):
+        assert part["rms_rad"] > 0 and part["max_abs"] >= part["rms_rad"]
+        assert part["baseline"]["rms_rad"] > 0
+    assert res["pooled"]["samples"] == sum(r["samples"] for r in res["logs"])
+    assert main(["validate", str(out), str(held)]) == 0
+    text = capsys.readouterr().out
+    assert "pooled" in text and "baseline" in text
+
+
+def test_calibrate_reads_the_projects_run_log(tmp_path, capsys):
+    truth = cal.ModelSpec.from_preset("rayon", "muscle").with_values({"load": 2.0, "converter_lag": 0.08})
+    t = np.arange(800) * 0.01
+    p = np.where(t < 1.0, 0.0, np.where(t < 4.0, 2.5, 1.2))
+    blank = cal.CalibrationLog("b", "muscle", t, (p * BAR)[:, None], np.zeros(t.size), np.zeros((t.size, 1)),
+                               "muscle-log")
+    sim = cal.simulate_logs(truth, [blank])[0][0]
+    path = tmp_path / "run.mlog"
+    w = LogWriter(path, {"rig": "sim:rayon"})
+    for k in range(t.size):
+        w.put(LogRow(t[k], 1e9 + t[k], 0.05, float(sim["output"][k]), float(p[k]),
+                     float(sim["pressures"][k, 0] / BAR), 0.0, 0.01, 0))
+    w.close({"reason": "done"})
+    out = tmp_path / "m.toml"
+    assert main(["calibrate", str(path), "--preset", "rayon", "--load-kg", "2", "--free", "converter_lag",
+                 "--starts", "1", "--max-evaluations", "6", "--out", str(out), "--json", "--no-progress"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["kind"] == "muscle"
+    assert summary["parameters"]["converter_lag"]["value"] == pytest.approx(0.08, rel=0.02)
+    assert load_file(out).pneumatics.converter.time_constant == pytest.approx(
+        summary["parameters"]["converter_lag"]["value"])
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["calibrate", "{tmp}/unsorted.csv", "--out", "{tmp}/o.toml"], "unsorted"),
+    (["calibrate", "{tmp}/fit.csv", "--free", "inertia,bogus", "--out", "{tmp}/o.toml"], "unknown joint parameter"),
+    (["calibrate", "{tmp}/fit.csv", "--plant", "muscle", "--out", "{tmp}/o.toml"], "must all record a muscle"),
+    (["calibrate", "--out", "{tmp}/o.toml"], "`LOG` is required"),
+    (["calibrate", "{tmp}/nothing.csv", "--out", "{tmp}/o.toml"], "cannot be read"),
+    (["calibrate", "{tmp}/fit.csv", "--load-kg", "3", "--out", "{tmp}/o.toml"], "applies to a muscle"),
+    (["validate", "{tmp}/nothing.toml", "{tmp}/fit.csv"], "cannot be read"),
+])
+def test_bad_input_is_one_line(tmp_path, capsys, argv, match):
+    fit, _held = _split_excerpt(tmp_path)
+    lines = fit.read_text().splitlines()
+    (tmp_path / "unsorted.csv").write_text("\n".join([lines[0], *lines[1:40][::-1], *lines[40:]]) + "\n")
+    assert main([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert match in err and err.count("\n") == 1 and "Traceback" not in err
