@@ -1,5 +1,6 @@
-"""Analysis: step metrics, stability bounds (Section 2.3), identification from data (Section 3.1), hunting,
-performance measures (integrated and tracking error, recovery, air consumption).
+"""Analysis: step metrics, stability bounds (Section 2.3), identification from data (Section 3.1), calibration of
+the twin from recorded runs, hunting, performance measures (integrated and tracking error, recovery, air
+consumption).
 
 Its public names are imported on first use, so that reading the step metrics does not
 load scipy (identification, stability) and the engine (the simulated bound).
@@ -8,7 +9,7 @@ load scipy (identification, stability) and the engine (the simulated bound).
 from .._lazy import lazy_attributes
 
 _LAZY = {
-    "hunting": ".", "identification": ".", "joint_stability": ".", "metrics": ".", "performance": ".",
+    "calibration": ".", "hunting": ".", "identification": ".", "joint_stability": ".", "metrics": ".", "performance": ".",
     "simbound": ".", "stability": ".",
     "DataError": ".identification", "FrictionFit": ".identification", "StaticFit": ".identification",
     "fit_friction": ".identification", "fit_static": ".identification", "read_columns": ".identification",
@@ -31,6 +32,7 @@ _LAZY = {
 """Public names, each imported on first use as ``from WHERE import NAME`` (``"."``: a module of this package)."""
 
 __all__ = [
+    "calibration",
     "hunting",
     "performance",
     "identification",
