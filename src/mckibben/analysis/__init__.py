@@ -9,7 +9,8 @@ from .._lazy import lazy_attributes
 
 _LAZY = {
     "hunting": ".", "identification": ".", "joint_stability": ".", "metrics": ".", "performance": ".",
-    "simbound": ".", "stability": ".",
+    "simbound": ".", "stability": ".", "baseline": ".",
+    "BaselineData": ".baseline", "LinearBaseline": ".baseline", "fit_baseline": ".baseline",
     "DataError": ".identification", "FrictionFit": ".identification", "StaticFit": ".identification",
     "fit_friction": ".identification", "fit_static": ".identification", "read_columns": ".identification",
     "SETTLING_BAND": ".metrics", "RunSegments": ".metrics", "SegmentMetrics": ".metrics",
@@ -31,6 +32,10 @@ _LAZY = {
 """Public names, each imported on first use as ``from WHERE import NAME`` (``"."``: a module of this package)."""
 
 __all__ = [
+    "baseline",
+    "BaselineData",
+    "LinearBaseline",
+    "fit_baseline",
     "hunting",
     "performance",
     "identification",
