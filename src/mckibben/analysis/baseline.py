@@ -218,7 +218,7 @@ def _states_general(den, t: np.ndarray, du: np.ndarray, delay: float) -> np.ndar
     """The canonical states ``(n, m, 3)`` at ``t`` (any increasing grid, s) driven from rest by ``du`` (n, m)
     held between samples and delayed by ``delay`` (s): exact on each piece between the samples and the
     instants where a delayed input changes."""
-    tol = 1e-9 * max(1.0, abs(t[-1]))
+    tol = 1e-6 * float(np.min(np.diff(t))) if t.size > 1 else 0.0  # closer instants are one
     shifted = t + delay
     edges = np.union1d(t, shifted[shifted < t[-1]])
     edges = edges[np.r_[True, np.diff(edges) > tol]]
@@ -570,8 +570,7 @@ def _coarse_start(grids: list[_Grid], h: float, delays: np.ndarray) -> tuple[np.
     cd = np.unique(np.round(delays / q).astype(int))
     starts = [_arx(coarse, int(k), q * h) for k in cd]
     k = int(np.argmin([c for c, _ in starts]))
-    theta, dc = _alternate(starts[k][1], int(cd[k]), coarse, q * h, cd)
-    theta = np.clip(theta, *(b + s for b, s in zip(_bounds(h), (1e-6, -1e-6))))
+    theta, _ = _alternate(starts[k][1], int(cd[k]), coarse, q * h, cd)  # within the fine grid's bounds too
     return theta, _scan(theta, grids, h, delays)[0]
 
 
