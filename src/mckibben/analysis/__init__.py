@@ -9,8 +9,9 @@ load scipy (identification, stability) and the engine (the simulated bound).
 from .._lazy import lazy_attributes
 
 _LAZY = {
-    "calibration": ".", "hunting": ".", "identification": ".", "joint_stability": ".", "metrics": ".", "performance": ".",
-    "simbound": ".", "stability": ".",
+    "baseline": ".", "calibration": ".", "hunting": ".", "identification": ".", "joint_stability": ".",
+    "metrics": ".", "performance": ".", "simbound": ".", "stability": ".",
+    "BaselineData": ".baseline", "LinearBaseline": ".baseline", "fit_baseline": ".baseline",
     "DataError": ".identification", "FrictionFit": ".identification", "StaticFit": ".identification",
     "fit_friction": ".identification", "fit_static": ".identification", "read_columns": ".identification",
     "SETTLING_BAND": ".metrics", "RunSegments": ".metrics", "SegmentMetrics": ".metrics",
@@ -32,6 +33,10 @@ _LAZY = {
 """Public names, each imported on first use as ``from WHERE import NAME`` (``"."``: a module of this package)."""
 
 __all__ = [
+    "baseline",
+    "BaselineData",
+    "LinearBaseline",
+    "fit_baseline",
     "calibration",
     "hunting",
     "performance",
