@@ -46,7 +46,7 @@ def figure_validation(validation, path, *, title: str = "") -> Path:
     if not isinstance(traces, dict) or not traces:
         raise ParameterError(f"`validation` must be a Validation with traces; got {type(validation).__name__}")
     names = list(traces)
-    fig = Figure(figsize=(11.0, 2.6 * len(names) + 0.6), layout="constrained")
+    fig = Figure(figsize=(11.0, 2.6 * len(names) + 0.6))
     axes = fig.subplots(len(names), 2, squeeze=False, width_ratios=(3, 1.3))
     unit = validation.unit
     rms = {r["log"]: r for r in validation.logs}
