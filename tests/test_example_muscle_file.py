@@ -16,7 +16,7 @@ def test_every_key_is_in_the_file_set_or_shown_commented():
     doc = tomllib.loads(text)
     assert set(doc) == set(presets._KEYS)
     for table, keys in presets._KEYS.items():
-        for key in keys:
+        for key in keys or ():  # [calibration], [baseline]: read by analysis.calibration
             assert re.search(rf"^#?\s*{key} = ", text, flags=re.M), f"[{table}] {key}"
     commented = set(re.findall(r"^# (\w+) = ", text, flags=re.M))
     assert commented == {"fk_5bar_N", "paper_k_i"}  # the exclusive alternative and the paper-only key
