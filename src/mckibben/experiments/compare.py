@@ -60,12 +60,17 @@ __all__ = [
     "GAIN_COLUMNS",
     "StudyPlant",
     "Tuned",
+    "BoxSearch",
     "CompareStudy",
     "study_plant",
     "search_space",
     "make_contender",
     "objective",
     "tune",
+    "search_box",
+    "margin_gains",
+    "check_budget",
+    "check_seed",
     "task_setup",
     "condition_setup",
     "evaluate_task",
@@ -310,8 +315,13 @@ def make_contender(name: str, gains: dict, sp: StudyPlant, *, period: float | No
     return controller_class(name)(**gains, **extra, lag=sp.lag, anti_windup=True, period=period)
 
 
-def _margin_gains(contender: str, gains: dict) -> dict:
-    return {k: v * MARGIN if k in _LOOP_GAINS[contender] else v for k, v in gains.items()}
+def margin_gains(contender: str, gains: dict, margin: float = MARGIN) -> dict:
+    """``gains`` (SI) with the loop gains of ``contender`` (``k_i``; ``k_p``, ``k_d``; the sliding mode's
+    ``k_s``) times ``margin``: the gains of the margin run."""
+    return {k: v * margin if k in _LOOP_GAINS[contender] else v for k, v in gains.items()}
+
+
+_margin_gains = margin_gains
 
 
 def _gain_text(gains: dict | None, unit: str) -> str:
@@ -554,45 +564,83 @@ def _score_candidates(sp: StudyPlant, contender: str, plant, gains: list[dict]) 
     return J, ok[:m] & ok[m:]
 
 
-def tune(sp: StudyPlant, contender: str, *, budget: int = 96, seed: int = 0) -> Tuned:
-    """Tune ``contender`` on the nominal ``sp`` with ``budget`` simulations (see :data:`OBJECTIVE`).
+@dataclass(frozen=True)
+class BoxSearch:
+    """What :func:`search_box` found: the best admissible gains (None if none), their objective, what it cost.
 
-    The same optimiser for every contender: a Latin hypercube of half the candidates in the log-gain box
-    (:func:`search_space`), then a quarter in a box a third as wide about the best admissible candidate so
-    far, twice; each candidate is one batch run with its gains and one with its loop gains times
-    :data:`MARGIN`. The seed is ``(seed, plant, contender)``, so a study is reproducible run by run.
+    ``candidates`` holds every candidate in the order tried, as ``(gains, objective, admissible)``.
     """
-    names, lo, hi, log = search_space(contender, sp)
-    budget, seed = _check_budget(budget), _check_seed(seed)
-    rng = np.random.default_rng([seed, _key(sp.name), TUNED.index(contender)])
-    plant = sp.plant()
+
+    gains: dict | None
+    objective: float
+    simulations: int
+    admissible: int
+    candidates: tuple = ()
+
+
+def search_box(names, lo, hi, log, score: Callable, *, budget: int, rng) -> BoxSearch:
+    """The optimiser of :func:`tune`: a Latin hypercube in a (log-)gain box, then two boxes shrunk about the best.
+
+    Half the candidates of ``budget`` (each costs two simulations: its run and its margin run) are a Latin
+    hypercube of the box ``[lo, hi]`` (log scale where ``log``), then a quarter in a box a third as wide
+    about the best admissible candidate so far, twice. ``score(list of gains dicts)`` returns the objective
+    of each candidate (lower is better) and whether it is admissible (a bool array); ``rng`` is a numpy
+    ``Generator`` (the only source of randomness).
+    """
     centre, half = np.full(len(names), 0.5), 0.5
-    best_u, best_j, used, admissible = None, math.inf, 0, 0
+    best_u, best_j, used, admissible, tried = None, math.inf, 0, 0, []
     for n in _stage_sizes(budget):
         units = _unit_samples(rng, centre, half, n)
-        J, ok = _score_candidates(sp, contender, plant, [_to_gains(names, lo, hi, log, u) for u in units])
+        gains = [_to_gains(names, lo, hi, log, u) for u in units]
+        J, ok = score(gains)
         used += 2 * n
         admissible += int(ok.sum())
+        tried += [(g, float(j), bool(a)) for g, j, a in zip(gains, J, ok)]
         if np.any(ok) and np.min(J[ok]) < best_j:
             k = int(np.flatnonzero(ok)[np.argmin(J[ok])])
             best_u, best_j = units[k], float(J[k])
         if best_u is not None:
             centre, half = best_u, half / 3.0
-    if best_u is None:
-        return Tuned(sp.name, contender, None, math.inf, used, 0, budget, "no admissible gains within the budget")
-    return Tuned(sp.name, contender, _to_gains(names, lo, hi, log, best_u), best_j, used, admissible, budget)
+    best = None if best_u is None else _to_gains(names, lo, hi, log, best_u)
+    return BoxSearch(best, best_j, used, admissible if best is not None else 0, tuple(tried))
 
 
-def _check_budget(budget) -> int:
+def tune(sp: StudyPlant, contender: str, *, budget: int = 96, seed: int = 0) -> Tuned:
+    """Tune ``contender`` on the nominal ``sp`` with ``budget`` simulations (see :data:`OBJECTIVE`).
+
+    The same optimiser for every contender (:func:`search_box`): a Latin hypercube of half the candidates
+    in the log-gain box (:func:`search_space`), then a quarter in a box a third as wide about the best
+    admissible candidate so far, twice; each candidate is one batch run with its gains and one with its
+    loop gains times :data:`MARGIN`. The seed is ``(seed, plant, contender)``, so a study is reproducible
+    run by run.
+    """
+    names, lo, hi, log = search_space(contender, sp)
+    budget, seed = _check_budget(budget), _check_seed(seed)
+    rng = np.random.default_rng([seed, _key(sp.name), TUNED.index(contender)])
+    plant = sp.plant()
+    found = search_box(names, lo, hi, log, lambda gains: _score_candidates(sp, contender, plant, gains),
+                       budget=budget, rng=rng)
+    if found.gains is None:
+        return Tuned(sp.name, contender, None, math.inf, found.simulations, 0, budget,
+                     "no admissible gains within the budget")
+    return Tuned(sp.name, contender, found.gains, found.objective, found.simulations, found.admissible, budget)
+
+
+def check_budget(budget) -> int:
+    """``budget`` as an int: an even number of simulations >= 8 (two per candidate), else ParameterError."""
     if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 8 or budget % 2:
         raise ParameterError(f"`budget` must be an even integer number of simulations >= 8; got {budget!r}")
     return int(budget)
 
 
-def _check_seed(seed) -> int:
+def check_seed(seed) -> int:
+    """``seed`` as an int in [0, 2**53), else ParameterError."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**53:
         raise ParameterError(f"`seed` must be an integer in [0, 2**53); got {seed!r}")
     return int(seed)
+
+
+_check_budget, _check_seed = check_budget, check_seed
 
 
 def _key(name: str) -> int:
