@@ -241,6 +241,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     _add_log_parser(sub)
     _add_reproduce_parser(sub)
     _add_compare_parser(sub)
+    _add_tune_parser(sub)
     return parser
 
 
@@ -437,11 +438,13 @@ def _add_run_parser(sub) -> None:
                       help="gain of the integral law, bar/(m s) (default: the preset's); joint: bar/(rad s) (3)")
     from .control.registry import controller_names
 
-    runp.add_argument("--controller", choices=controller_names(), default="integral",
+    runp.add_argument("--controller", choices=controller_names(), default=None,
                       help="control law: integral (the preset's pressure controller, in bar; default) or any other, "
-                           "its command a fraction of the rig's pressure ceiling, sampled at --period")
-    runp.add_argument("--gains", default=None, metavar="FIELD=V,...",
-                      help="fields of a non-integral --controller, SI units (e.g. k_p=10,k_i=20,k_d=1,t_f=0.02)")
+                           "its command a fraction of the rig's pressure ceiling, sampled at --period "
+                           "(default: the --gains file's, else integral)")
+    runp.add_argument("--gains", default=None, metavar="FIELD=V,...|GAINS.toml",
+                      help="fields of a non-integral --controller, SI units (e.g. k_p=10,k_i=20,k_d=1,t_f=0.02); or "
+                           "a gains file of `mckibben tune --out` (its controller and gains, any law but the policy)")
     runp.add_argument("--policy", default=None, metavar="FILE",
                       help="weights file (.npz) of --controller policy; its period must be --period, its p_max_bar "
                            "the rig's full scale")
@@ -495,6 +498,34 @@ def _add_compare_parser(sub) -> None:
     cmp_.add_argument("--quick", action="store_true", help="a small study (a few plants and tasks)")
     cmp_.add_argument("--json", action="store_true", help="print one JSON object (out, simulations, elapsed, verdict)")
     cmp_.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _add_tune_parser(sub) -> None:
+    """``mckibben tune``: choose a controller's gains offline on a (calibrated) twin."""
+    tun = sub.add_parser("tune", help="choose a controller's gains offline on a (calibrated) twin, with a margin")
+    src = tun.add_mutually_exclusive_group(required=True)
+    src.add_argument("--preset", metavar="NAME",
+                     help=f"a muscle ({', '.join(_MUSCLE_PRESETS)}) or joint ({', '.join(_JOINT_PRESETS)}) preset")
+    src.add_argument("--file", metavar="F.toml",
+                     help="a muscle/rig or joint preset file (a joint file has [joint]), e.g. a calibrated one")
+    tun.add_argument("--controller", choices=("integral", "pi", "pid"), default="integral",
+                     help="law to tune (default: integral, Eq. (7))")
+    tun.add_argument("--load-kg", type=float, default=None,
+                     help="muscle: load on the chain, kg (the file's tuning load, else 1); joint: a mass at the "
+                          "load arm, kg (the file's)")
+    tun.add_argument("--objective", choices=("iae", "t95"), default="iae",
+                     help="iae: sum over the step segments of IAE/|step| (default); t95: the slowest segment's t95")
+    tun.add_argument("--max-overshoot", type=float, default=0.01,
+                     help="largest overshoot on every step segment, a fraction of the step (0.01: 1 %%)")
+    tun.add_argument("--reference", default=None,
+                     help="steps as for simulate (m; rad on a joint); default: the file's tuning step up and down")
+    tun.add_argument("--t-end", type=float, default=None, help="horizon, s (the last change + 8 s)")
+    tun.add_argument("--budget", type=int, default=None, help="simulations, even, >= 8 (48)")
+    tun.add_argument("--seed", type=int, default=0, help="seed of the optimiser (0)")
+    tun.add_argument("--margin", type=float, default=None,
+                     help="factor on the loop gains that must still neither diverge nor hunt (1.5)")
+    tun.add_argument("--out", metavar="GAINS.toml", default=None, help="write the gains file for run --gains")
+    tun.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def _plant(args, friction: str | None = None):
@@ -1361,6 +1392,8 @@ def _rig_controller(args, preset, pressure_controller):
 
     if args.controller == "policy" or args.policy is not None:
         return _run_policy(args)
+    if args.gains_file is not None:
+        return args.gains_file.controller(args.period)
     if args.controller == "integral":
         if args.gains is not None:
             raise ParameterError("`--gains` applies to a non-integral --controller; the integral law takes --ki")
@@ -1434,6 +1467,8 @@ def _joint_controller(args, cc):
         from .errors import ParameterError
 
         raise ParameterError("`--controller policy` runs one muscle (MuscleLift-v0's observation); got --plant joint")
+    if args.gains_file is not None:
+        return args.gains_file.controller(args.period)
     if args.controller == "integral" and args.gains is None:
         ki = 3.0 if args.ki is None else args.ki
         from ._validate import validate_positive
@@ -1446,6 +1481,36 @@ def _joint_controller(args, cc):
 
         raise ParameterError(f"`--ki` is the integral law's (bar/(rad s)); give --gains k_i=... for {args.controller}")
     return make_controller(args.controller, **_gains(args.gains), period=args.period)
+
+
+def _run_gains_file(args) -> None:
+    """Resolve ``run``'s ``--controller`` and read a ``--gains GAINS.toml`` file into ``args.gains_file``.
+
+    The file names its controller: an explicit ``--controller`` must be the same, ``--ki`` does not apply,
+    ``--plant`` must be the file's plant (muscle: one muscle; joint) and ``--period`` its tuned period.
+    """
+    from .errors import ParameterError
+
+    args.gains_file = None
+    if args.gains is None or not args.gains.strip().lower().endswith(".toml"):
+        args.controller = args.controller or "integral"
+        return
+    from .experiments.offline_tune import read_gains
+
+    g = read_gains(args.gains.strip())
+    if args.controller is not None and args.controller != g.name:
+        raise ParameterError(f"`--controller {args.controller}` must be the gains file's controller {g.name!r} "
+                             f"(or be left out); got {args.controller}")
+    if args.ki is not None:
+        raise ParameterError(f"`--ki` does not apply with a gains file ({g.source} sets [gains] k_i)")
+    plant = "joint" if args.plant == "joint" else "muscle"
+    if g.plant is not None and g.plant != plant:
+        raise ParameterError(f"`--gains` {g.source} holds gains for a {g.plant} (positions in "
+                             f"{'rad' if g.plant == 'joint' else 'm'}); got --plant {args.plant}")
+    if g.period is not None and not math.isclose(args.period, g.period, rel_tol=1e-9):
+        raise ParameterError(f"`--period` must be the period the gains were tuned at, {g.period:g} s "
+                             f"({g.source} [controller] period_s); got {args.period:g}")
+    args.controller, args.gains_file = g.name, g
 
 
 def _gains(text) -> dict:
@@ -1474,6 +1539,7 @@ def _run_cmd(args) -> int:
     from .rig.loop import SafetyLimits, run
 
     _quiet_pymodbus()
+    _run_gains_file(args)
     _rig_values(args, server=False)
     if args.plant == "joint":
         return _run_joint(args)
@@ -1674,11 +1740,62 @@ def _compare(args) -> int:
     return 0
 
 
+def _tune(args) -> int:
+    """``mckibben tune``: :func:`~mckibben.experiments.offline_tune.tune_offline`, printed (a table or one JSON
+    object), the gains file with ``--out``; 1 if no candidate was admissible within the budget."""
+    from .experiments.offline_tune import DEFAULT_BUDGET, load_spec, tune_offline, write_gains
+    from .experiments.compare import MARGIN
+
+    t0 = time.perf_counter()
+    spec = load_spec(preset=args.preset, file=args.file)
+    t = tune_offline(spec, controller=args.controller, objective=args.objective, max_overshoot=args.max_overshoot,
+                     load_kg=args.load_kg, reference=args.reference, t_end=args.t_end,
+                     budget=DEFAULT_BUDGET if args.budget is None else args.budget, seed=args.seed,
+                     margin=MARGIN if args.margin is None else args.margin)
+    if args.out is not None and t.gains is not None:
+        write_gains(t, args.out)
+    out = {**t.as_dict(), "elapsed_s": time.perf_counter() - t0, "out": args.out if t.gains is not None else None}
+    if args.json:
+        print(json.dumps(_finite(out), allow_nan=False))
+    else:
+        _print_tuning(t, out)
+    if t.gains is None:
+        print(f"mckibben: {t.note}: loosen --max-overshoot, raise --budget or change --reference", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _print_tuning(t, out: dict) -> None:
+    """The table of ``mckibben tune``: the gains with their units, the objective, the bound, the segments."""
+    from .experiments.offline_tune import unit_of
+
+    u = t.unit
+    print(f"{'controller':14s} {t.controller} on {t.source}" + ("" if t.load_kg is None else f", {t.load_kg:g} kg"))
+    for name, value in (t.gains or {}).items():
+        print(f"{name:14s} {value:.6g} {unit_of(name, u)}")
+    fixed = ", ".join(f"{k} {v}" for k, v in t.fixed.items())
+    print(f"{'fixed':14s} {fixed}")
+    print(f"{'objective':14s} {t.objective} = {t.objective_value:.4g} s, overshoot <= {100 * t.max_overshoot:g} %")
+    if t.bound is not None:
+        print(f"{'linear bound':14s} k_i <= {t.bound['value']:.4g} {t.bound['unit']} (tuned: {t.bound['ratio']:.3g} of it)")
+    print(f"{'bound, margin':14s} {t.bound_note}")
+    print(f"{'simulations':14s} {t.simulations} ({t.admissible} of {t.candidates} candidates admissible, "
+          f"{out['elapsed_s']:.1f} s)")
+    print(f"{'segment':8s} {'from':>9s} {'to':>9s} {'overshoot %':>12s} {'t95 s':>8s} {'error ' + u:>11s} "
+          f"{'IAE ' + u + ' s':>11s}")
+    for s in t.segments:
+        t95 = "never" if s["t95_s"] is None else f"{s['t95_s']:.3f}"
+        print(f"{s['segment']:<8d} {s['x_from']:9.4g} {s['x_to']:9.4g} {s['overshoot_pct']:12.3g} {t95:>8s} "
+              f"{s['steady_error']:11.3g} {s['iae']:11.4g}")
+    if out["out"]:
+        print(f"wrote {out['out']}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status.
 
-    0 on success (and for ``--help``/``--version``), 2 for invalid input (one line on stderr), 3 for a
-    rig run stopped by a fault, 130 when interrupted (Ctrl-C), 141 when the reader of stdout went away
+    0 on success (and for ``--help``/``--version``), 1 when ``tune`` finds no admissible gains, 2 for
+    invalid input (one line on stderr), 3 for a rig run stopped by a fault, 130 when interrupted (Ctrl-C), 141 when the reader of stdout went away
     (``| head``): the output is dropped quietly, as Unix tools do.
     """
     try:
@@ -1740,6 +1857,8 @@ def _dispatch(args) -> int:
             return _log_cmd(args)
         if args.command == "compare":
             return _compare(args)
+        if args.command == "tune":
+            return _tune(args)
         return _reproduce(args)
     except MckibbenError as exc:
         print(f"mckibben: error: {exc}", file=sys.stderr)

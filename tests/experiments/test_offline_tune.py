@@ -88,12 +88,14 @@ def test_each_objective_is_optimal_among_its_candidates(tuned):
         best = min(ok, key=lambda r: r[key])
         assert best["gains"] == t.gains and best[key] == t.objective_value
         assert all(t.objective_value <= r[key] for r in a[:first] if not r["refused"] and math.isfinite(r[key]))
-        for r in ok:  # every admissible candidate meets the constraint on every segment
-            assert all(s["overshoot_pct"] <= 100 * MAX_OVERSHOOT for s in r["segments"])
+        for r in ok:  # every admissible candidate meets the constraints on every segment
+            assert all(s["overshoot_pct"] <= 100 * MAX_OVERSHOOT and s["t95_s"] is not None for s in r["segments"])
     slowest = max(s["t95_s"] for s in tuned["t95"].segments)
     assert tuned["t95"].objective_value == slowest
     refused = [r for r in a if r["refused"]]
-    assert all(r["refused"].startswith(("its run", "its margin run", "overshoot")) for r in refused)
+    assert all(r["refused"].startswith(("its run", "its margin run", "overshoot", "segment")) for r in refused)
+    late = [r for r in a if r["refused"].startswith("segment")]
+    assert all(any(s["t95_s"] is None for s in r["segments"]) for r in late)
 
 
 def test_the_joint_margin_is_the_exact_linear_bound():
@@ -102,7 +104,7 @@ def test_the_joint_margin_is_the_exact_linear_bound():
     from mckibben.analysis.joint_stability import linearise_joint
 
     tp = T.tune_plant(T.load_spec(preset="laas-elbow"))
-    t = T.tune_offline(tp, controller="integral", budget=8, reference="steps:0=0.6,2=1.0", t_end=4.0)
+    t = T.tune_offline(tp, controller="integral", budget=12, reference="steps:0=0.6,3=1.0", t_end=6.0)
     assert t.gains is not None and t.bound is not None and t.unit == "rad"
     assert 1.5 * t.gains["k_i"] <= t.bound["value"] and t.bound["ratio"] <= 1 / 1.5
     ctl = T.tuned_controller(tp, "integral", t.gains)

@@ -8,10 +8,11 @@ boxes shrunk about the best) on the batch engine, for one of two objectives:
 
 * ``iae``: ``J = sum over the step segments of IAE_seg / |step_seg|`` (s; a first-order response of time
   constant tau scores tau per step);
-* ``t95``: ``J =`` the slowest segment's 95 % response time (s); a segment that never gets there makes
-  the candidate inadmissible;
+* ``t95``: ``J =`` the slowest segment's 95 % response time (s);
 
-under the constraint ``overshoot <= max_overshoot`` (a fraction of the step) on every step segment. The
+under the constraints ``overshoot <= max_overshoot`` (a fraction of the step) and a 95 % response time
+(:func:`mckibben.analysis.metrics.segment_metrics`' ``t95_s``) on every step segment: gains that leave a
+segment short of its band are refused whatever the objective. The
 segments are those of :func:`mckibben.analysis.metrics.segment_metrics` (segment 0 is the approach from
 rest to the first level).
 
@@ -64,6 +65,7 @@ __all__ = [
     "STEP_S",
     "JOINT_LEVELS_RAD",
     "MUSCLE_LEVELS",
+    "JOINT_STROKE_RAD",
     "TunePlant",
     "OfflineTuning",
     "GainsFile",
@@ -305,8 +307,8 @@ def evaluate_gains(tp: TunePlant, controller: str, gains_list, ref, t_end: float
     Keys: ``gains``; ``segments`` (see :func:`tune_offline`; empty if the run diverged); ``iae_s`` and
     ``t95_s``, the two objectives, s (inf where undefined); ``overshoot_pct``, the worst, %; ``refused``:
     '' if the candidate is admissible (its run and its margin run neither diverge nor hunt, the overshoot
-    is within ``max_overshoot`` on every segment, and on the joint its margin gains are linearly stable),
-    else why not. The ``t95`` objective also needs a finite ``t95_s``.
+    is within ``max_overshoot`` and the response reaches its 95 % band (a t95) on every segment, and on
+    the joint its margin gains are linearly stable), else why not.
     """
     ctls = [tuned_controller(tp, controller, g) for g in gains_list]
     ctls += [tuned_controller(tp, controller, g, margin) for g in gains_list]
@@ -334,6 +336,9 @@ def _refusal(row: dict, nominal: str, at_margin: str, max_overshoot: float, line
         return f"its margin run {at_margin}"
     if row["overshoot_pct"] > 100.0 * max_overshoot:
         return f"overshoot {row['overshoot_pct']:.3g} % > {100.0 * max_overshoot:g} %"
+    late = [s["segment"] for s in row["segments"] if s["t95_s"] is None]
+    if late:
+        return f"segment {late[0]} never stays within its 95 % band"
     return linear()
 
 
@@ -527,12 +532,20 @@ def unit_of(name: str, unit: str) -> str:
     return _UNITS.get(name, "").format(u=unit)
 
 
-def _comment_lines(t: OfflineTuning, date: str) -> list[str]:
-    from .. import __version__
+def _version() -> str:
+    """The installed package's version, or ``"(not installed)"``."""
+    from importlib.metadata import PackageNotFoundError, version
 
+    try:
+        return version("mckibben")
+    except PackageNotFoundError:
+        return "(not installed)"
+
+
+def _comment_lines(t: OfflineTuning, date: str) -> list[str]:
     load = "" if t.load_kg is None else f", load {t.load_kg:g} kg"
     what = "sum over the step segments of IAE / |step|" if t.objective == "iae" else "the slowest segment's t95"
-    lines = [f"# Gains of the {t.controller} law tuned offline by `mckibben tune` (mckibben {__version__})",
+    lines = [f"# Gains of the {t.controller} law tuned offline by `mckibben tune` (mckibben {_version()})",
              f"# on {t.source}{load}, {date}.",
              f"# Objective: {t.objective} = {t.objective_value:.6g} s ({what}); overshoot <= "
              f"{100 * t.max_overshoot:g} % on every step segment.",
