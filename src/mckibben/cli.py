@@ -1777,7 +1777,8 @@ def _print_tuning(t, out: dict) -> None:
     print(f"{'fixed':14s} {fixed}")
     print(f"{'objective':14s} {t.objective} = {t.objective_value:.4g} s, overshoot <= {100 * t.max_overshoot:g} %")
     if t.bound is not None:
-        print(f"{'linear bound':14s} k_i <= {t.bound['value']:.4g} {t.bound['unit']} (tuned: {t.bound['ratio']:.3g} of it)")
+        b = t.bound
+        print(f"{'linear bound':14s} k_i <= {b['value']:.4g} {b['unit']} (tuned: {b['ratio']:.3g} of it)")
     print(f"{'bound, margin':14s} {t.bound_note}")
     print(f"{'simulations':14s} {t.simulations} ({t.admissible} of {t.candidates} candidates admissible, "
           f"{out['elapsed_s']:.1f} s)")
@@ -1795,8 +1796,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status.
 
     0 on success (and for ``--help``/``--version``), 1 when ``tune`` finds no admissible gains, 2 for
-    invalid input (one line on stderr), 3 for a rig run stopped by a fault, 130 when interrupted (Ctrl-C), 141 when the reader of stdout went away
-    (``| head``): the output is dropped quietly, as Unix tools do.
+    invalid input (one line on stderr), 3 for a rig run stopped by a fault, 130 when interrupted (Ctrl-C),
+    141 when the reader of stdout went away (``| head``): the output is dropped quietly, as Unix tools do.
     """
     try:
         status = _main(argv)

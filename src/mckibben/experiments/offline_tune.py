@@ -169,10 +169,6 @@ def tune_plant(spec, load_kg: float | None = None) -> TunePlant:
 
     if isinstance(spec, JointPreset):
         plant = spec.plant(load_kg=load_kg)
-        lo, hi = plant.joint.theta_range
-        if not all(lo < v < hi for v in JOINT_LEVELS_RAD):
-            raise ParameterError(f"the joint's range [{lo:g}, {hi:g}] rad does not hold the default levels "
-                                 f"{JOINT_LEVELS_RAD} rad; give a `reference`")
         study = _study(spec.name, "joint", "rad", JOINT_STROKE_RAD, plant)
         return TunePlant(spec.source, "joint", "rad", load_kg, plant, study, JOINT_LEVELS_RAD,
                          float(plant.rest_position))
@@ -196,6 +192,11 @@ def default_reference(tp: TunePlant):
     from ..control.reference import StepSequence
 
     lo, hi = tp.levels
+    if tp.kind == "joint":
+        a, b = tp.plant.joint.theta_range
+        if not (a < lo < b and a < hi < b):
+            raise ParameterError(f"the joint's range [{a:g}, {b:g}] rad does not hold the default levels "
+                                 f"{tp.levels} rad; give a `reference`")
     return StepSequence((0.0, HOLD_S, HOLD_S + STEP_S), (lo, hi, lo)), HOLD_S + 2.0 * STEP_S
 
 
@@ -420,7 +421,7 @@ def _check_settings(controller, objective, max_overshoot, budget, seed, margin):
     max_overshoot = validate_interval("max_overshoot", max_overshoot, 0.0, 1.0, unit="(a fraction of the step)")
     margin = validate_finite("margin", margin)
     if margin < 1.0:
-        raise ParameterError(f"`margin` must be >= 1 (the factor on the loop gains the margin run uses); got {margin:g}")
+        raise ParameterError(f"`margin` must be >= 1 (the factor on the loop gains of the margin run); got {margin:g}")
     return max_overshoot, _cmp.check_budget(budget), _cmp.check_seed(seed), margin
 
 
