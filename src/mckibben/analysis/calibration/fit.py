@@ -300,18 +300,18 @@ def _pinning(prob: _Problem, res, values, intervals, corr) -> tuple[dict, list[s
     pinned, notes = {}, []
     for i, p in enumerate(prob.params):
         v, (a, b) = values[p.name], intervals[p.name]
-        why = None
+        why, u = None, (f" {p.unit}" if p.unit else "")
         if not (math.isfinite(a) and math.isfinite(b)):
             why = "the data do not determine it (singular Jacobian)"
         elif p.log and (b / v > PINNED_LOG_FACTOR or v / a > PINNED_LOG_FACTOR):
-            why = f"95 % interval {a:.4g} to {b:.4g} {p.unit}, wider than a factor {PINNED_LOG_FACTOR:g}"
+            why = f"95 % interval {a:.4g} to {b:.4g}{u}, wider than a factor {PINNED_LOG_FACTOR:g}"
         elif not p.log and 0.5 * (b - a) > PINNED_LINEAR_SHARE * max(abs(v), 0.02 * (p.hi - p.lo)):
-            why = f"95 % interval {a:.4g} to {b:.4g} {p.unit}"
+            why = f"95 % interval {a:.4g} to {b:.4g}{u}"
         elif min(res.x[i] - lo[i], hi[i] - res.x[i]) < 1e-6 * max(1.0, abs(res.x[i])):
-            why = f"it sits on a bound of its search ({p.lo:g} to {p.hi:g} {p.unit})"
+            why = f"it sits on a bound of its search ({p.lo:g} to {p.hi:g}{u})"
         pinned[p.name] = why is None
         if why:
-            notes.append(f"`{p.name}` is not pinned by the data: {why} (value {v:.4g} {p.unit})")
+            notes.append(f"`{p.name}` is not pinned by the data: {why} (value {v:.4g}{u})")
     for i, a in enumerate(prob.free):
         for j in range(i + 1, len(prob.free)):
             if abs(corr[i, j]) > PINNED_CORRELATION:
