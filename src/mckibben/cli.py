@@ -1877,12 +1877,10 @@ def _calibrate(args) -> int:
 
 
 def _print_calibration(cal, out, fig) -> None:
-    from .analysis.calibration import PARAMETERS
-
     print(f"{'parameter':22s} {'start':>12s} {'fitted':>12s} {'95 % interval':>27s}  unit")
     for n in cal.free:
         a, b = cal.intervals[n]
-        unit = PARAMETERS[cal.spec.kind][n].unit
+        unit = cal.spec.parameter(n).unit
         print(f"{n:22s} {cal.start_values[n]:12.5g} {cal.values[n]:12.5g} {a:13.5g} to {b:<11.5g}  {unit}"
               + ("" if cal.pinned[n] else "  (not pinned)"))
     unit = "rad" if cal.spec.kind == "joint" else "m"

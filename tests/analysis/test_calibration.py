@@ -252,3 +252,29 @@ def test_validation_pools_every_sample(real_fit):
     assert v.pooled["max_abs"] == pytest.approx(max(r["max_abs"] for r in v.logs))
     assert v.pooled["samples"] == fit_part.t.size + held.t.size
     assert set(v.to_dict()) == {"unit", "logs", "pooled"}
+
+
+def test_a_friction_laws_own_field_can_be_freed():
+    base = cal.ModelSpec.from_preset("laas-elbow", "joint")
+    text = base.text[:base.text.index("[friction]")] + (
+        '[friction]\nlaw = "lugre"\nfs_5bar_N = 20.0\nfk_5bar_N = 15.0\nvk_m_per_s = 0.01\nsigma0 = 1.0e5\n')
+    spec = cal.ModelSpec("joint", text, "lugre")
+    p = spec.parameter("friction.sigma0")
+    assert (p.table, p.key, p.log) == ("friction", "sigma0", True) and p.lo == pytest.approx(1e3)
+    assert spec.with_values({"friction.sigma0": 3e5}).plant().friction.sigma0 == pytest.approx(3e5)
+    assert cal.check_free("joint", "inertia,friction.sigma1", spec) == ("inertia", "friction.sigma1")
+    with pytest.raises(ParameterError, match="friction_fs"):
+        spec.parameter("friction.f_s")
+    with pytest.raises(ParameterError, match="not a field of the friction law LuGre"):
+        spec.parameter("friction.bogus")
+    with pytest.raises(ParameterError, match="friction.FIELD"):
+        cal.check_free("joint", "friction.sigma0")  # no model to read the law from
+
+
+def test_a_lag_joint_frees_its_pressure_lag():
+    from mckibben.analysis.calibration.fit import _default_free
+
+    base = cal.ModelSpec.from_preset("laas-elbow", "joint")
+    lag = cal.ModelSpec("joint", set_key(base.text, "pressure", "model", "lag"), "lag")
+    assert "converter_lag" in _default_free(base) and "pressure_lag" not in _default_free(base)
+    assert "pressure_lag" in _default_free(lag) and "converter_lag" not in _default_free(lag)

@@ -158,7 +158,7 @@ class _Problem:
 
     @property
     def params(self):
-        return [PARAMETERS[self.spec.kind][n] for n in self.free]
+        return [self.spec.parameter(n) for n in self.free]
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo = np.array([_to_z(p, p.lo) for p in self.params])
@@ -388,7 +388,7 @@ class Calibration:
                 "free": list(self.free),
                 "parameters": {n: {"value": self.values[n], "start": self.start_values[n],
                                    "ci95": list(self.intervals[n]), "pinned": self.pinned[n],
-                                   "unit": PARAMETERS[self.spec.kind][n].unit} for n in self.free},
+                                   "unit": self.spec.parameter(n).unit} for n in self.free},
                 "correlation": {f"{a}~{b}": float(self.correlation[i, j]) for i, a in enumerate(self.free)
                                 for j, b in enumerate(self.free) if j > i},
                 "rms": self.rms, "noise": self.noise, "cost": self.cost, "simulations": self.simulations,
@@ -448,7 +448,7 @@ def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 
     """
     t0 = time.perf_counter()
     logs = _check_logs(logs, spec.kind)
-    free = check_free(spec.kind, DEFAULT_FREE[spec.kind] if free is None else free)
+    free = check_free(spec.kind, _default_free(spec) if free is None else free, spec)
     if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 1:
         raise ParameterError(f"`starts` must be a whole number >= 1; got {starts!r}")
     if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, (int, np.integer)) or max_evaluations < 2:
@@ -462,6 +462,15 @@ def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 
         if best is None or res.cost < best.cost:
             best = res
     return _result(prob, best, counter, int(starts), t0, baseline)
+
+
+def _default_free(spec: ModelSpec) -> tuple[str, ...]:
+    """:data:`DEFAULT_FREE` of the kind; a joint with the ``"lag"`` pressure model frees ``pressure_lag`` instead
+    of ``converter_lag``."""
+    free = DEFAULT_FREE[spec.kind]
+    if spec.kind == "joint" and spec.preset().pressure_model == "lag":
+        free = tuple("pressure_lag" if n == "converter_lag" else n for n in free)
+    return free
 
 
 def _result(prob: _Problem, best, counter: _Counter, starts: int, t0: float, baseline: bool) -> Calibration:

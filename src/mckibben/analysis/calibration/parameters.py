@@ -28,7 +28,7 @@ from ...models.mckibben import BAR
 from ...models.presets import parse_text, preset_text, read_toml_text
 
 __all__ = ["Parameter", "PARAMETERS", "DEFAULT_FREE", "ModelSpec", "parameter_names", "check_free",
-           "CALIBRATION_TABLE"]
+           "CALIBRATION_TABLE", "friction_parameter", "FRICTION_PREFIX", "EQ6_FIELDS"]
 
 CALIBRATION_TABLE = "calibration"
 """The table of a calibrated file that holds what a preset has no key for, and the calibration's record."""
@@ -71,11 +71,42 @@ class Parameter:
 def _friction(attr: str) -> Callable:
     def get(preset, cal):
         law = preset.friction_law
-        if law is None or not hasattr(law, "f_s"):
-            raise ParameterError(f"the friction law of {preset.source} ({type(law).__name__}) has no f_s, f_k, v_k: "
-                                 "free its parameters with their own keys is not supported; use the textile law")
-        return {"fs": law.f_s, "ratio": law.f_k / law.f_s, "vk": law.v_k}[attr]
+        fs = getattr(law, "f_s", getattr(law, "f_c", None))
+        need = {"fs": fs, "ratio": getattr(law, "f_k", None), "vk": getattr(law, "v_k", None)}[attr]
+        if need is None or fs is None:
+            raise ParameterError(f"the friction law of {preset.source} ({type(law).__name__}) has no "
+                                 f"{'f_s' if attr == 'fs' else 'f_k' if attr == 'ratio' else 'v_k'}: free its own "
+                                 "fields as friction.FIELD (e.g. friction.sigma0)")
+        return {"fs": fs, "ratio": need / fs if attr == "ratio" and fs else need, "vk": need}[attr]
     return get
+
+
+EQ6_FIELDS = ("f_s", "f_c", "f_k", "v_k")
+"""Friction-law fields the Eq. (6) keys hold (freed as ``friction_fs``, ``friction_fk_ratio``, ``friction_vk``)."""
+FRICTION_PREFIX = "friction."
+"""``--free friction.FIELD`` frees any other numeric field of the file's friction law (SI, at full-scale pressure)."""
+
+
+def friction_parameter(spec: "ModelSpec", name: str) -> Parameter:
+    """The :class:`Parameter` of ``friction.FIELD``: a field of ``spec``'s friction law, under its own key of the
+    ``[friction]`` table, searched on a log scale from a hundredth to a hundred times its value."""
+    import dataclasses
+
+    field = name[len(FRICTION_PREFIX):]
+    law = spec.preset().friction_law
+    fields = [f.name for f in dataclasses.fields(law)] if dataclasses.is_dataclass(law) else []
+    other = [f for f in fields if f not in EQ6_FIELDS and isinstance(getattr(law, f), float)]
+    if field in EQ6_FIELDS:
+        raise ParameterError(f"`free` names {name!r}: free it as friction_fs, friction_fk_ratio or friction_vk")
+    if field not in other:
+        raise ParameterError(f"`free` names {name!r}, not a field of the friction law {type(law).__name__}; "
+                             f"allowed: {', '.join(FRICTION_PREFIX + f for f in other) or 'none'}")
+    v = float(getattr(law, field))
+    if not v > 0.0:
+        raise ParameterError(f"`free` names {name!r} = {v:g}: a log-scale search needs a positive start value; "
+                             "set one in the file's [friction] table")
+    return Parameter(name, "friction", field, "SI", v / 100.0, v * 100.0, True,
+                     lambda p, c, f=field: float(getattr(p.friction_law, f)), f"the friction law's {field}")
 
 
 def _common(kind: str) -> tuple[Parameter, ...]:
@@ -159,8 +190,9 @@ def parameter_names(kind: str) -> tuple[str, ...]:
     return tuple(PARAMETERS[kind])
 
 
-def check_free(kind: str, free) -> tuple[str, ...]:
-    """``free`` (names, or one comma-separated string) checked against :data:`PARAMETERS` of ``kind``."""
+def check_free(kind: str, free, spec: "ModelSpec | None" = None) -> tuple[str, ...]:
+    """``free`` (names, or one comma-separated string) checked against :data:`PARAMETERS` of ``kind`` (and, with
+    ``spec``, the ``friction.FIELD`` names of its friction law)."""
     names = parameter_names(kind)
     if isinstance(free, str):
         free = [f.strip() for f in free.split(",") if f.strip()]
@@ -168,8 +200,11 @@ def check_free(kind: str, free) -> tuple[str, ...]:
     if not free:
         raise ParameterError(f"`free` must name at least one parameter of a {kind}; allowed: {', '.join(names)}")
     for f in free:
-        if f not in names:
-            raise ParameterError(f"`free` names an unknown {kind} parameter {f!r}; allowed: {', '.join(names)}")
+        if spec is not None and f.startswith(FRICTION_PREFIX):
+            friction_parameter(spec, f)
+        elif f not in names:
+            raise ParameterError(f"`free` names an unknown {kind} parameter {f!r}; allowed: {', '.join(names)}"
+                                 f", {FRICTION_PREFIX}FIELD")
     if len(set(free)) != len(free):
         raise ParameterError(f"`free` names a parameter twice: {', '.join(free)}")
     return free
@@ -262,16 +297,23 @@ class ModelSpec:
         parse = parse_text if self.kind == "muscle" else parse_joint_text
         return parse(self.text, source=self.source)
 
+    def parameter(self, name: str) -> Parameter:
+        """The :class:`Parameter` called ``name`` on this model (:data:`PARAMETERS`, or ``friction.FIELD``)."""
+        if name.startswith(FRICTION_PREFIX):
+            return friction_parameter(self, name)
+        check_free(self.kind, [name])
+        return PARAMETERS[self.kind][name]
+
     def values(self, names) -> dict:
         """The current value of each named parameter, in its key's unit."""
         preset, cal = self.preset(), self.table()
-        return {n: float(PARAMETERS[self.kind][n].get(preset, cal)) for n in names}
+        return {n: float(self.parameter(n).get(preset, cal)) for n in names}
 
     def with_values(self, values: dict, comments: dict | None = None) -> "ModelSpec":
         """A copy with ``values`` (name -> value in the key's unit) written into its text."""
         text = self.text
         for n, v in values.items():
-            p = PARAMETERS[self.kind][n]
+            p = self.parameter(n)
             text = set_key(text, p.table, p.key, float(v), (comments or {}).get(n, ""))
         return ModelSpec(self.kind, text, self.source)
 
