@@ -40,7 +40,8 @@ from .logs import CalibrationLog, noise_level
 from .parameters import CALIBRATION_TABLE, DEFAULT_FREE, PARAMETERS, ModelSpec, check_free, set_key
 
 __all__ = ["Calibration", "calibrate", "simulate_logs", "initial_state_of", "commands_of", "PINNED_LOG_FACTOR",
-           "PINNED_LINEAR_SHARE", "PINNED_CORRELATION", "LOG_STEP", "LINEAR_STEP"]
+           "PINNED_LINEAR_SHARE", "PINNED_CORRELATION", "LOG_STEP", "LINEAR_STEP", "to_z", "from_z", "fd_steps",
+           "start_points", "pinning"]
 
 PINNED_LOG_FACTOR = 1.5
 """A log-scale parameter whose 95 % interval reaches beyond this factor either way is not pinned."""
@@ -169,12 +170,18 @@ class _Problem:
         return self.spec.with_values({p.name: _from_z(p, zi) for p, zi in zip(self.params, z)})
 
 
-def _to_z(p, v: float) -> float:
+def to_z(p, v: float) -> float:
+    """The search's scaled coordinate of value ``v`` (in ``p.unit``) of parameter ``p``: ``log v`` on a log
+    scale, else ``v`` over the search span ``p.hi - p.lo``."""
     return math.log(v) if p.log else v / (p.hi - p.lo)
 
 
-def _from_z(p, z: float) -> float:
+def from_z(p, z: float) -> float:
+    """The value (in ``p.unit``) of parameter ``p`` at scaled coordinate ``z`` (the inverse of :func:`to_z`)."""
     return math.exp(z) if p.log else z * (p.hi - p.lo)
+
+
+_to_z, _from_z = to_z, from_z
 
 
 def _sigmas(logs, use_pressures: bool, unit: str):
@@ -216,9 +223,15 @@ def _evaluate(prob: _Problem, zs, counter: _Counter) -> list[np.ndarray]:
     return [_residual(prob, s) for s in sims]
 
 
-def _steps(prob: _Problem, z: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    h = np.array([LOG_STEP if p.log else LINEAR_STEP for p in prob.params])
+def fd_steps(params, z: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Forward-difference steps in scaled coordinates (:data:`LOG_STEP`, :data:`LINEAR_STEP`) of ``params`` at
+    ``z``, backward where a forward step would pass the upper bound ``hi``."""
+    h = np.array([LOG_STEP if p.log else LINEAR_STEP for p in params])
     return np.where(z + h > hi, -h, h)
+
+
+def _steps(prob: _Problem, z: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    return fd_steps(prob.params, z, hi)
 
 
 def _search(prob: _Problem, z0, counter: _Counter, max_evaluations: int, progress):
@@ -250,12 +263,19 @@ def _search(prob: _Problem, z0, counter: _Counter, max_evaluations: int, progres
 
 def _starts(prob: _Problem, starts: int, seed: int) -> list[np.ndarray]:
     lo, hi = prob.bounds()
-    z0 = np.clip([_to_z(p, v) for p, v in zip(prob.params, prob.spec.values(prob.free).values())], lo, hi)
+    return start_points(prob.params, list(prob.spec.values(prob.free).values()), lo, hi, starts, seed)
+
+
+def start_points(params, values, lo: np.ndarray, hi: np.ndarray, starts: int, seed: int) -> list[np.ndarray]:
+    """``starts`` points of the search in scaled coordinates: the model's own ``values`` (in each parameter's
+    unit), then random points about them (a factor 2 either way on a log scale, else 10 % of the value or 2 %
+    of the span), each clipped to the bounds ``lo, hi``."""
+    z0 = np.clip([_to_z(p, v) for p, v in zip(params, values)], lo, hi)
     rng = np.random.default_rng(seed)
     out = [z0]
     for _ in range(starts - 1):
         spread = np.array([math.log(2.0) if p.log else max(0.1 * abs(_from_z(p, z)), 0.02 * (p.hi - p.lo))
-                           / (p.hi - p.lo) for p, z in zip(prob.params, z0)])
+                           / (p.hi - p.lo) for p, z in zip(params, z0)])
         out.append(np.clip(z0 + rng.uniform(-1.0, 1.0, z0.size) * spread, lo, hi))
     return out
 
@@ -296,9 +316,17 @@ def _intervals(prob: _Problem, res, level: float = 0.95):
 
 def _pinning(prob: _Problem, res, values, intervals, corr) -> tuple[dict, list[str]]:
     """``(pinned, notes)``: whether each parameter is pinned, and the warnings that name those that are not."""
-    lo, hi = prob.bounds()
+    return pinning(prob.params, res.x, *prob.bounds(), values, intervals, corr)
+
+
+def pinning(params, x, lo, hi, values, intervals, corr) -> tuple[dict, list[str]]:
+    """``(pinned, notes)`` of a fit of ``params`` ending at scaled coordinates ``x`` within ``lo, hi``:
+    whether each is pinned (its 95 % interval within :data:`PINNED_LOG_FACTOR` or :data:`PINNED_LINEAR_SHARE`,
+    off its bounds), and the warnings naming those that are not and the pairs correlated beyond
+    :data:`PINNED_CORRELATION`. ``values``, ``intervals``: by name, in each parameter's unit."""
+    free = [p.name for p in params]
     pinned, notes = {}, []
-    for i, p in enumerate(prob.params):
+    for i, p in enumerate(params):
         v, (a, b) = values[p.name], intervals[p.name]
         why = None
         if not (math.isfinite(a) and math.isfinite(b)):
@@ -307,15 +335,15 @@ def _pinning(prob: _Problem, res, values, intervals, corr) -> tuple[dict, list[s
             why = f"95 % interval {a:.4g} to {b:.4g} {p.unit}, wider than a factor {PINNED_LOG_FACTOR:g}"
         elif not p.log and 0.5 * (b - a) > PINNED_LINEAR_SHARE * max(abs(v), 0.02 * (p.hi - p.lo)):
             why = f"95 % interval {a:.4g} to {b:.4g} {p.unit}"
-        elif min(res.x[i] - lo[i], hi[i] - res.x[i]) < 1e-6 * max(1.0, abs(res.x[i])):
+        elif min(x[i] - lo[i], hi[i] - x[i]) < 1e-6 * max(1.0, abs(x[i])):
             why = f"it sits on a bound of its search ({p.lo:g} to {p.hi:g} {p.unit})"
         pinned[p.name] = why is None
         if why:
             notes.append(f"`{p.name}` is not pinned by the data: {why} (value {v:.4g} {p.unit})")
-    for i, a in enumerate(prob.free):
-        for j in range(i + 1, len(prob.free)):
+    for i, a in enumerate(free):
+        for j in range(i + 1, len(free)):
             if abs(corr[i, j]) > PINNED_CORRELATION:
-                b = prob.free[j]
+                b = free[j]
                 notes.append(f"`{a}` and `{b}` are strongly correlated ({corr[i, j]:+.3f}): the data pin their "
                              "combination, not each; fix one (leave it out of --free) and fit the rest")
     return pinned, notes
