@@ -1804,9 +1804,82 @@ def _print_calibration(cal, out, fig) -> None:
 
 
 def _calibrate_targets(args) -> int:
+    """``mckibben calibrate --targets paper``: the twin fitted to the paper's reported figures
+    (:func:`~mckibben.experiments.paper_targets.fit_targets`); the file, the targets' table, what changed."""
+    from pathlib import Path
+
+    from .experiments.paper_targets import fit_targets
+
+    preset, spec = _targets_start(args)
+    bar, progress = _compare_progress(not args.no_progress)
+    try:
+        fit = fit_targets(preset, free=args.free, spec=spec, starts=args.starts, seed=args.seed,
+                          max_evaluations=args.max_evaluations,
+                          progress=None if progress is None else (lambda n, c: progress(n, n, f"cost {c:.4g}")))
+    finally:
+        if bar is not None:
+            bar.close()
+    out = Path(args.out)
+    out.write_text(fit.spec.text, encoding="utf-8")
+    if args.json:
+        print(json.dumps(_finite(dict(fit.summary(), out=str(out))), allow_nan=False))
+    else:
+        _print_targets(fit, out)
+    for note in fit.notes:
+        print(f"mckibben: warning: {note}", file=sys.stderr)
+    return 0
+
+
+def _targets_start(args):
+    """``(prototype, start model)`` of ``calibrate --targets paper``; what only a log fit takes is refused."""
+    from ._validate import validate_choice
+    from .analysis.calibration import ModelSpec
     from .errors import ParameterError
 
-    raise ParameterError("`--targets paper` is not available yet")
+    given = [flag for flag, on in (("LOG", bool(args.logs)), ("--load-kg", args.load_kg is not None),
+                                   ("--no-pressures", args.no_pressures), ("--figure", args.figure is not None))
+             if on]
+    if given:
+        raise ParameterError(f"`{given[0]}` cannot be given with `--targets paper`: the paper's figures are the data "
+                             "(the loads are the paper's; no figure is drawn)")
+    if args.plant == "joint" or args.preset in _JOINT_PRESETS:
+        raise ParameterError(f"`--targets paper` fits a muscle (rayon, plastic, metal): the paper reports no figures "
+                             f"for a joint; got {'--plant joint' if args.plant == 'joint' else '--preset ' + args.preset}")
+    if args.file is None:
+        return validate_choice("--preset", args.preset or "rayon", _MUSCLE_PRESETS), None
+    spec = ModelSpec.from_file(args.file)
+    name = spec.preset().name if spec.kind == "muscle" else None
+    if name not in _MUSCLE_PRESETS:
+        raise ParameterError(f"`--file` {args.file} must be a model of one of the paper's muscles "
+                             f"({', '.join(_MUSCLE_PRESETS)}: its [muscle] name); got {name or 'a joint'!r}")
+    return name, spec
+
+
+def _target_text(value: float, unit: str) -> str:
+    if not math.isfinite(value):
+        return "not measured"
+    return f"{value * 100:.4g} cm" if unit == "m" else f"{value:.4g} {unit}".rstrip()
+
+
+def _print_targets(fit, out) -> None:
+    win0, win = fit.within(False), fit.within()
+    start = "preset model" if fit.start.source.startswith("preset:") else "start model"
+    print(f"{'target':22s} {'paper':>18s} {start:>14s} {'fitted':>14s}  within")
+    for t in fit.targets:
+        scale, unit = (100.0, "cm") if t.unit == "m" else (1.0, t.unit)
+        paper = f"{t.value * scale:.4g} +- {t.tolerance * scale:.3g} {unit}".rstrip()
+        print(f"{t.name:22s} {paper:>18s} {_target_text(fit.start_model[t.name], t.unit):>14s} "
+              f"{_target_text(fit.fitted_model[t.name], t.unit):>14s}  {'yes' if win[t.name] else 'no'}"
+              + ("" if win0[t.name] == win[t.name] else f" (start: {'yes' if win0[t.name] else 'no'})"))
+    from .experiments.paper_targets import CHANGED_FACTOR
+
+    print("changed assumptions, the most moved first:" if fit.changed
+          else f"no assumption moved beyond {(CHANGED_FACTOR - 1.0) * 100:g} %")
+    for c in fit.changed:
+        print(f"  {c['name']:22s} {c['start']:.4g} -> {c['fitted']:.4g} {c['unit']} (x{c['factor']:.3g}): {c['doc']}"
+              + ("" if fit.pinned[c['name']] else " (not pinned)"))
+    print(fit.sentence())
+    print(f"wrote {out} ({fit.simulations} simulations in {fit.batch_calls} batch calls, {fit.time_s:.1f} s)")
 
 
 def _validate_cmd(args) -> int:
