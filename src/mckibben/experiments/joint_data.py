@@ -33,7 +33,8 @@ from ..errors import DataError
 from ..models.joint_plant import JOINT_PARAMS, JOINT_STATE
 from ..models.mckibben import BAR
 
-__all__ = ["LOG_FILES", "DATA_ENV", "data_dir", "read_log", "settled_points", "all_settled_points",
+__all__ = ["LOG_FILES", "DATA_ENV", "data_dir", "read_log", "settled_points", "settled_points_of",
+           "all_settled_points",
            "StaticComparison", "compare_static", "model_paths", "FIT_LOGS", "VALIDATION_LOGS", "FIT_PARAMETERS",
            "friction_cap", "quasi_static_path", "fitted_joint", "predict_points", "StaticFit",
            "fit_static", "model_branches", "replay_plant", "replay_log", "pressure_steps", "step_ringing",
@@ -141,14 +142,29 @@ def settled_points(csv, *, settle_s: float = 1.0, tol_bar: float = 0.05, min_pla
         ``branch``: ``"up"`` when the plateau was reached by raising the driver or by pressurising
         from rest, ``"down"`` by lowering it, ``"vented"`` for both pressures under 0.05 bar.
     """
+    return settled_points_of(read_log(csv), name=Path(csv).name, settle_s=settle_s, tol_bar=tol_bar,
+                             min_plateau_s=min_plateau_s)
+
+
+def settled_points_of(log: dict, *, name: str = "<log>", settle_s: float = 1.0, tol_bar: float = 0.05,
+                      min_plateau_s: float = 2.0) -> dict:
+    """:func:`settled_points` of a log given as arrays: ``t_s`` (s), ``p1_bar``, ``p2_bar`` (bar), ``theta_rad``
+    (rad), e.g. :func:`read_log`'s dict, or the same pressures with a simulated angle in ``theta_rad`` (the
+    plateaus are cut on the pressures alone, so a model's trace gets the measured log's plateaus).
+
+    ``name`` fills the ``file`` column; the other arguments and the columns returned are
+    :func:`settled_points`'s.
+    """
     settle_s = validate_positive("settle_s", settle_s, "s")
     tol_bar = validate_positive("tol_bar", tol_bar, "bar")
     min_plateau_s = validate_nonnegative("min_plateau_s", min_plateau_s, "s")
-    log = read_log(csv)
-    t, th = log["t_s"], log["theta_rad"]
+    missing = [c for c in COLUMNS if c not in log]
+    if missing:
+        raise DataError(f"`log` {name!r} must have the columns {', '.join(COLUMNS)}; missing {', '.join(missing)}")
+    t, th = np.asarray(log["t_s"], float), np.asarray(log["theta_rad"], float)
     spans = _plateaus(log, tol_bar, max(min_plateau_s, settle_s))
     if not spans:
-        raise DataError(f"{csv}: no pressure plateau of at least {max(min_plateau_s, settle_s):g} s")
+        raise DataError(f"{name}: no pressure plateau of at least {max(min_plateau_s, settle_s):g} s")
     p1 = np.array([np.median(log["p1_bar"][a:b]) for a, b in spans])
     p2 = np.array([np.median(log["p2_bar"][a:b]) for a, b in spans])
     driver, x = _driver(p1, p2)
@@ -159,7 +175,7 @@ def settled_points(csv, *, settle_s: float = 1.0, tol_bar: float = 0.05, min_pla
         branch.append("vented" if vented[i] else ("up" if rising else "down"))
     tails = [(th[a:b][t[a:b] >= t[b - 1] - settle_s]) for a, b in spans]
     return {
-        "file": np.array([Path(csv).name] * len(spans)), "plateau": np.arange(len(spans)),
+        "file": np.array([name] * len(spans)), "plateau": np.arange(len(spans)),
         "t_start_s": t[[a for a, _ in spans]], "t_end_s": t[[b - 1 for _, b in spans]],
         "p1_bar": p1, "p2_bar": p2, "driver": np.array([driver] * len(spans)), "x_bar": x,
         "theta_rad": np.array([np.mean(s) for s in tails]), "theta_sd_rad": np.array([np.std(s) for s in tails]),
