@@ -86,7 +86,8 @@ def result():
 
 
 def test_split_and_the_calibration_lowers_the_fit_error(result):
-    assert result.found and result.quick
+    assert result.found and result.quick and result.search == laas_logs.QUICK
+    assert result.calibration.starts == laas_logs.QUICK["starts"]
     assert [r["log"] for r in result.held_out.logs] == list(jd.VALIDATION_LOGS)
     assert [r["log"] for r in result.fit.logs] == list(jd.FIT_LOGS) == list(result.calibration.logs)
     assert {result.set_of(f) for f in jd.VALIDATION_LOGS} == {"held-out"}

@@ -60,6 +60,8 @@ class LaasCalibration:
         Why there is no result (empty when ``found``).
     quick : bool
         The quick search (:data:`QUICK`) rather than the full one (:data:`FULL`).
+    search : dict
+        The search run: ``starts`` and ``max_evaluations`` (residual evaluations per start).
     fit_logs, validation_logs : tuple of str
         The logs fitted and the held-out ones.
     calibration : Calibration or None
@@ -81,6 +83,7 @@ class LaasCalibration:
     found: bool
     message: str = ""
     quick: bool = False
+    search: dict = field(default_factory=dict)
     fit_logs: tuple = jd.FIT_LOGS
     validation_logs: tuple = jd.VALIDATION_LOGS
     calibration: object = None
@@ -212,13 +215,14 @@ def calibrate_laas(path=None, *, quick: bool = False, fit_logs=jd.FIT_LOGS,
                                validation_logs=validation_logs)
     fit, held = logs[:len(fit_logs)], logs[len(fit_logs):]
     spec = cal.ModelSpec.from_preset("laas-elbow", "joint")
-    c = cal.calibrate(fit, spec, progress=progress, **(QUICK if quick else FULL))
+    search = dict(QUICK if quick else FULL)
+    c = cal.calibrate(fit, spec, progress=progress, **search)
     held_v, fit_v = cal.validate(c.spec, held, baseline=c.baseline), cal.validate(c.spec, fit, baseline=c.baseline)
     sets = {lg.name: ("fit" if lg.name in fit_logs else "held-out") for lg in logs}
     traces = _traces((fit_v, held_v))
     plateaus = plateau_table(logs, traces, sets)
-    return LaasCalibration(found=True, quick=quick, fit_logs=fit_logs, validation_logs=validation_logs,
-                           calibration=c, held_out=held_v, fit=fit_v,
+    return LaasCalibration(found=True, quick=quick, search=search, fit_logs=fit_logs,
+                           validation_logs=validation_logs, calibration=c, held_out=held_v, fit=fit_v,
                            preset_held_out=cal.validate(spec, held, baseline=None),
                            preset_fit=cal.validate(spec, fit, baseline=None), plateaus=plateaus,
                            pairs=pair_table(plateaus), ringing=ringing_table(logs, traces, sets),
