@@ -60,7 +60,9 @@ def test_argparse_rejects_non_numbers_with_exit_2(capsys):
 
 
 def test_reproduce_writes_figures_and_report(tmp_path, capsys):
-    assert main(["reproduce", "--out", str(tmp_path), "--no-progress", "--compare", "quick"]) == 0
+    # the calibration on the LAAS logs costs ~20 s even quick: its own tests cover the section
+    assert main(["reproduce", "--out", str(tmp_path), "--no-progress", "--compare", "quick",
+                 "--calibration", "none"]) == 0
     for name in ("fig1a", "fig1b", "fig1c", "fig1d"):
         assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
         assert (tmp_path / f"{name}.csv").stat().st_size > 100

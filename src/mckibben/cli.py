@@ -515,6 +515,9 @@ def _add_reproduce_parser(sub) -> None:
     rep.add_argument("--out", default="reproduce-out", help="output folder (reproduce-out)")
     rep.add_argument("--compare", choices=("full", "quick", "none"), default="full",
                      help="the controller comparison section: the whole study, the quick one, or none (full)")
+    rep.add_argument("--calibration", choices=("full", "quick", "none"), default="full",
+                     help="the section calibrated on the LAAS elbow's logs: the full calibration, the quick one, "
+                          "or none (full)")
     rep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
@@ -1654,7 +1657,7 @@ def _reproduce(args) -> int:
     from .report.reproduce import reproduce
 
     t0 = time.perf_counter()
-    report = reproduce(args.out, progress=not args.no_progress, compare=args.compare)
+    report = reproduce(args.out, progress=not args.no_progress, compare=args.compare, calibration=args.calibration)
     print(f"wrote {report} and {report.with_suffix('.html')} ({time.perf_counter() - t0:.1f} s)")
     return 0
 

@@ -47,6 +47,7 @@ def test_reproduce_bar_reaches_100_percent(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(rep, "experiments_section", experiments)
     monkeypatch.setattr(rep, "static_verdicts", lambda numbers, claims: [])
     monkeypatch.setattr(rep, "compare_section", lambda out, bar, **kw: (["## Controller comparison", ""], []))
+    monkeypatch.setattr(rep, "calibration_section", lambda out, **kw: (["## Calibrated on real data", ""], []))
     report = rep.reproduce(tmp_path, progress=True)
     assert report.read_text().startswith("# mckibben reproduction report")
     err = capsys.readouterr().err

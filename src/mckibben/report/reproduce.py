@@ -17,6 +17,7 @@ from ..experiments import stability as stab
 from ..experiments import twin as etwin
 from ..models.presets import load_preset
 from .figures import plot_near_bound, plot_panel, plot_stability_map, plot_twin_steps
+from .calibration import calibration_section
 from .compare import compare_section
 from .joint import joint_section
 from .joint_data import real_data_section
@@ -33,7 +34,7 @@ class _Progress:
     into the next section's share.
     """
 
-    SECTIONS = {"fig1": 4, "stability": 3, "twin": 2, "experiments": 4, "joint": 2, "compare": 2}
+    SECTIONS = {"fig1": 4, "stability": 3, "twin": 2, "experiments": 4, "joint": 2, "calibration": 2, "compare": 2}
 
     def __init__(self, *, enabled: bool) -> None:
         self.total = sum(self.SECTIONS.values())
@@ -377,17 +378,20 @@ def _write_verdicts_csv(verdicts, path: Path) -> None:
     write_csv({f.name: [getattr(v, f.name) for v in verdicts] for f in dataclasses.fields(verdicts[0])}, path)
 
 
-def reproduce(out_dir, *, progress: bool = True, compare: str = "full") -> Path:
+def reproduce(out_dir, *, progress: bool = True, compare: str = "full", calibration: str = "full") -> Path:
     """Compute every reproduced figure into ``out_dir``; returns the path of ``report.md``.
 
-    The antagonistic joint's section (:mod:`mckibben.report.joint`) comes after the paper's, then the
-    controller comparison (:mod:`mckibben.report.compare`, files in ``compare/``; ``compare``: ``"full"``
-    the whole study, ``"quick"`` its quick form, ``"none"`` left out). Beside the report: each
+    The antagonistic joint's section (:mod:`mckibben.report.joint`) comes after the paper's, then the joint
+    calibrated on the LAAS elbow's logs (:func:`mckibben.report.calibration.calibration_section`;
+    ``calibration``: ``"full"`` the full calibration, ``"quick"`` its quick search, ``"none"`` left out),
+    then the controller comparison (:mod:`mckibben.report.compare`, files in ``compare/``; ``compare``:
+    ``"full"`` the whole study, ``"quick"`` its quick form, ``"none"`` left out). Beside the report: each
     figure as PNG with its data as CSV, ``report.html``, and
     ``paper_vs_ours.csv`` (columns claim, figure, paper, ours, verdict, why),
     the table the documentation's "paper vs ours" page is rendered from.
     """
     validate_choice("compare", compare, ("full", "quick", "none"))
+    validate_choice("calibration", calibration, ("full", "quick", "none"))
     out = output_dir(out_dir)
     start = time.perf_counter()
     bar = _Progress(enabled=progress)
@@ -404,6 +408,10 @@ def reproduce(out_dir, *, progress: bool = True, compare: str = "full") -> Path:
     bar.set_postfix_str("LAAS elbow logs")
     data_lines, data_rows = real_data_section(out)
     joint_lines, joint_rows = joint_lines + data_lines, data_rows + joint_rows
+    bar.section("calibration")
+    cal_lines, cal_rows = (calibration_section(out, quick=calibration == "quick", bar=bar)
+                           if calibration != "none" else ([], []))
+    joint_lines, joint_rows = joint_lines + cal_lines, joint_rows + cal_rows
     bar.section("compare")
     compare_lines, compare_rows = (compare_section(out, bar, quick=compare == "quick") if compare != "none"
                                    else ([], []))
