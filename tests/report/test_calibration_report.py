@@ -134,8 +134,9 @@ def test_the_sentences_follow_the_numbers(result):
     loud = dict(r, model_overshoot_rad=r["measured_overshoot_rad"] + 0.1)
     quiet = dict(r, model_overshoot_rad=0.0 * r["measured_overshoot_rad"])
     assert "rings more than the real arm" in rc._ringing_sentence(loud)
-    assert "rings less than the real arm" in rc._ringing_sentence(quiet) and "does not ring on any" in \
+    assert "rings less than the real arm" in rc._ringing_sentence(quiet) and "the model on none" in \
         rc._ringing_sentence(quiet)
+    assert "the model at " in rc._ringing_sentence(loud)
     q = laas_logs.QUICK
     assert f"from {q['starts']} start(s) with at most {q['max_evaluations']} evaluations each" in text
     assert rc.DOCS_QUICK_NOTE in text  # a quick calibration says so

@@ -336,8 +336,8 @@ def _ringing_sentence(r: dict) -> str:
         return "No step between pressurised plateaus: no ringing to compare."
     m, s, b = (ringing_summary(r, k) for k in ("measured", "model", "baseline"))
     how = "less" if s["overshoot_rad"] < m["overshoot_rad"] else "more"
-    freq = (f"it rings at {s['frequency_hz']:.2f} Hz on {s['ringing']} of them" if s["ringing"]
-            else f"it does not ring on any (no first overshoot above {RING_MIN_RAD:g} rad)")
+    freq = (f"the model at {s['frequency_hz']:.2f} Hz on {s['ringing']}" if s["ringing"]
+            else f"the model on none (no first overshoot above {RING_MIN_RAD:g} rad)")
     return (f"The calibrated model rings {how} than the real arm: first overshoot {s['overshoot_rad']:.3f} rad "
             f"against the measured {m['overshoot_rad']:.3f} (the linear baseline {b['overshoot_rad']:.3f}), mean over "
             f"{m['steps']} steps; the real arm rings at {m['frequency_hz']:.2f} Hz on {m['ringing']} of them, "
