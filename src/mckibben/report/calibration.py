@@ -24,6 +24,7 @@ __all__ = ["figure_validation", "figure_hysteresis", "calibration_section", "cal
            "SECTION_TITLE", "DOCS_QUICK_NOTE"]
 
 SECTION_TITLE = "## Calibrated on real data (LAAS elbow)"
+"""The section's heading in ``report.md``."""
 VALIDATION_FIGURE = PaperFigure(
     "calibration_validation", "", "LAAS elbow, held-out logs: measured, calibrated model, linear baseline"
 )
