@@ -8,7 +8,7 @@ from .._lazy import lazy_attributes
 
 _LAZY = {
     "fig1": ".", "identification": ".", "section3": ".", "stability": ".", "sweep": ".", "twin": ".",
-    "joint": ".", "joint_data": ".", "compare": ".", "offline_tune": ".", "paper_targets": ".",
+    "joint": ".", "joint_data": ".", "compare": ".", "offline_tune": ".", "paper_targets": ".", "calibration_data": ".",
     "SECTION22": ".fig1", "Curve": ".fig1", "Figure1Panel": ".fig1", "fig1a": ".fig1", "fig1b": ".fig1",
     "fig1c": ".fig1", "fig1d": ".fig1", "figure1": ".fig1",
     "BoundRow": ".stability", "Section23Numbers": ".stability", "StabilityMap": ".stability",
@@ -36,6 +36,7 @@ __all__ = [
     "compare",
     "offline_tune",
     "paper_targets",
+    "calibration_data",
     "BoundRow",
     "Section23Numbers",
     "StabilityMap",
