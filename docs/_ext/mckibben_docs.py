@@ -241,7 +241,7 @@ def run_reproduce(app) -> None:
 
     logger.info("mckibben: running reproduce into %s", cache)
     stamp.unlink(missing_ok=True)
-    reproduce(cache, progress=False, calibration="quick")  # the full calibration costs minutes
+    reproduce(cache, progress=False)  # the full calibration: ~35 s on two cores since the starts are screened
     stamp.write_text(want)
 
 

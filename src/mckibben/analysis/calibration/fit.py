@@ -53,6 +53,9 @@ LOG_STEP = 1e-2
 """Forward-difference step in the log of a log-scale parameter (1 %)."""
 LINEAR_STEP = 2e-3
 """Forward-difference step of a linear parameter, as a share of its search span."""
+SCREEN_SHARE = 4
+"""With several starts, each runs ``max_evaluations // SCREEN_SHARE`` evaluations (at least 3) and only the best
+goes on to ``max_evaluations`` in all: most of a search's gain comes in its first few steps."""
 INITIAL_SAMPLES = 10
 """The replay's start is the mean of at most this many first samples (while the commands hold)."""
 NOISE_FLOOR = {"m": 1e-6, "rad": 1e-5, "Pa": 10.0}
@@ -454,7 +457,8 @@ def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 
     free : sequence of str or str, optional
         Names of :data:`PARAMETERS` (default :data:`DEFAULT_FREE` of the kind).
     starts : int
-        Starts of the search (the model's own values, then random points about them).
+        Starts of the search (the model's own values, then random points about them); with more than one,
+        each is screened with a quarter of ``max_evaluations`` (:data:`SCREEN_SHARE`) and the best goes on.
     seed : int
         Seed of the random starts.
     max_evaluations : int
@@ -484,11 +488,12 @@ def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 
     unit = "rad" if spec.kind == "joint" else "m"
     s_out, s_p = _sigmas(logs, use_pressures, unit)
     prob = _Problem(spec, logs, free, s_out, s_p, use_pressures)
-    counter, best = _Counter(), None
-    for z0 in _starts(prob, int(starts), seed):
-        res = _search(prob, z0, counter, int(max_evaluations), progress)
-        if best is None or res.cost < best.cost:
-            best = res
+    counter, n = _Counter(), int(max_evaluations)
+    screen = max(3, n // SCREEN_SHARE) if starts > 1 else n
+    best = min((_search(prob, z0, counter, screen, progress) for z0 in _starts(prob, int(starts), seed)),
+               key=lambda r: r.cost)
+    if n > screen:  # the best screened start goes on to the whole budget
+        best = _search(prob, best.x, counter, n - screen, progress)
     return _result(prob, best, counter, int(starts), t0, baseline)
 
 
