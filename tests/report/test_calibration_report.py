@@ -161,3 +161,19 @@ def test_reproduce_and_its_cli_refuse_an_unknown_calibration(tmp_path, capsys):
     assert main(["reproduce", "--out", str(tmp_path / "cli"), "--calibration", "fast"]) != 0
     assert "argument --calibration: invalid choice: 'fast'" in capsys.readouterr().err
     assert not (tmp_path / "cli").exists()
+
+
+def test_static_map_of_the_held_out_logs(result, tmp_path):
+    from mckibben.analysis.calibration import read_csv_log
+
+    logs = [read_csv_log(laas_logs.logs_folder() / f) for f in result.validation_logs]
+    png = rc.figure_static_map(logs, result.held_out, tmp_path / "static.png")
+    rows = _rows(png.with_suffix(".csv"))
+    expect = sum(jd.settled_points_of(ecd.log_arrays(lg), name=lg.name)["file"].size for lg in logs)
+    assert png.is_file() and len(rows) == expect
+    for lg in logs:  # the model's settled angles are those of its own trace, cut on the log's plateaus
+        model = jd.settled_points_of(ecd.log_arrays(lg, result.held_out.traces[lg.name]["model"]), name=lg.name)
+        got = [float(r["model_rad"]) for r in rows if r["file"] == lg.name]
+        assert got == pytest.approx(model["theta_rad"], abs=1e-8)  # as written to the CSV
+    muscle = dataclasses.replace(logs[0], kind="muscle")
+    assert rc.figure_static_map([muscle], result.held_out, tmp_path / "none.png") is None

@@ -375,3 +375,66 @@ def _verdict(res) -> Verdict:
     return Verdict("Calibrated twin predicts held-out logs better than a linear black box", "Section 4 (LAAS logs)",
                    "no paper data: calibrated on the LAAS logs", ours, NO_DATA,
                    "the paper has no joint data; the LAAS-CNRS elbow's open-loop logs stand in")
+
+
+def figure_static_map(logs, validation, path, *, title: str = "") -> Path | None:
+    """The static map of a joint's logs: the settled angle at the end of every pressure plateau against
+    ``P1 - P2``, measured, simulated by the calibrated model and (where known) by the linear baseline, the
+    way up and the way down marked apart; PNG at ``path`` and the plateaus as CSV beside it. None (nothing
+    written) where no log is a joint's with a plateau of at least 2 s.
+
+    Parameters
+    ----------
+    logs : sequence of CalibrationLog
+        The logs ``validation`` simulated.
+    validation : Validation
+        Their traces (:func:`mckibben.analysis.calibration.validate`).
+    path : path
+        The PNG to write.
+    title : str
+        The figure's title.
+
+    References
+    ----------
+    Tondu 2014, Eq. (6) and Section 4 (the sleeves' friction holds the joint short of its equilibrium).
+    """
+    from ..errors import DataError
+    from ..experiments.calibration_data import log_arrays
+    from ..experiments.joint_data import settled_points_of
+
+    parts = []
+    for lg in logs:
+        tr = validation.traces.get(lg.name)
+        if lg.kind != "joint" or tr is None:
+            continue
+        try:
+            base = settled_points_of(log_arrays(lg), name=lg.name)
+        except DataError:  # no plateau long enough in this log
+            continue
+        row = dict(base, dp_bar=base["p1_bar"] - base["p2_bar"])
+        for s in ("model", "baseline"):
+            row[f"{s}_rad"] = (settled_points_of(log_arrays(lg, tr[s]), name=lg.name)["theta_rad"] if s in tr
+                               else np.full(base["file"].size, np.nan))
+        parts.append(row)
+    if not parts:
+        return None
+    tab = _stack(parts)
+    fig = Figure(figsize=(7.5, 5.0))
+    ax = fig.subplots()
+    for branch, marker in (("up", "^"), ("down", "v"), ("vented", "o")):
+        sel = tab["branch"] == branch
+        if not np.any(sel):
+            continue
+        ax.scatter(tab["dp_bar"][sel], tab["theta_rad"][sel], marker=marker, color="0.2", s=28,
+                   label=f"measured ({branch})")
+        ax.scatter(tab["dp_bar"][sel], tab["model_rad"][sel], marker=marker, facecolors="none", edgecolors="C0",
+                   s=46, label=f"calibrated model ({branch})")
+        if np.any(np.isfinite(tab["baseline_rad"][sel])):
+            ax.scatter(tab["dp_bar"][sel], tab["baseline_rad"][sel], marker="x", color="C1", s=24,
+                       label=f"linear baseline ({branch})")
+    ax.set_xlabel("P1 - P2 (bar)")
+    ax.set_ylabel("settled angle (rad)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title(title or "static map: settled angle at the end of each pressure plateau", fontsize=10)
+    return _save_with_data(fig, tab, path)
