@@ -18,7 +18,8 @@ apart (it loads the compiled replay kernels from numba's cache, or compiles them
 Per setting: wall time, simulations (replays: parameter sets times logs), compiled batch calls, evaluations
 (residual evaluations and Jacobians; a residual costs one batch call of one set, a Jacobian one of six, so both
 follow from the two counts), the final cost (half the sum of squared noise-weighted residuals), the output's rms,
-and the parameters with their 95 % intervals.
+the seconds spent inside ``replay_batch`` (the rest: the search, building each candidate's plant from the model
+file's text, packing the runs), and the parameters with their 95 % intervals.
 
 The replay engine itself, on a Jacobian's worth of runs (the start model and its six forward-difference
 neighbours, each replaying the 60 s log of (a) or (b); the same runs and output grid for every contender, in
@@ -133,13 +134,36 @@ def evaluations(simulations: int, calls: int, n_logs: int, k: int) -> tuple[int,
 
 
 def time_fit(logs, spec, repeats: int, **kw) -> dict:
-    """Fit ``logs`` from ``spec`` once apart and ``repeats`` times; the fits and their wall times (s)."""
+    """Fit ``logs`` from ``spec`` once apart and ``repeats`` times; the fits, their wall times (s) and the
+    seconds each spent inside ``replay_batch`` (the compiled replays; the rest is the search, building the
+    plants from the model text and packing the runs)."""
+    import mckibben.sim.replay as replay
     from mckibben.analysis.calibration import calibrate
 
-    fits = []
-    t = C.timed(lambda: fits.append(calibrate(logs, spec, baseline=False, **kw)) or fits[-1], repeats)
+    fits, inside, plain = [], [0.0], replay.replay_batch
+
+    def clocked(*a, **k):
+        t0 = time.perf_counter()
+        try:
+            return plain(*a, **k)
+        finally:
+            inside[0] += time.perf_counter() - t0
+
+    def one():
+        inside[0] = 0.0
+        fits.append(calibrate(logs, spec, baseline=False, **kw))
+        shares.append(inside[0])
+        return fits[-1]
+
+    shares = []
+    replay.replay_batch = clocked  # simulate_logs imports it from the module at each call
+    try:
+        t = C.timed(one, repeats)
+    finally:
+        replay.replay_batch = plain
     counts = {(f.simulations, f.batch_calls, round(f.cost, 6)) for f in fits}
-    return {"timing": t, "fit": fits[-1], "same": len(counts) == 1, "load": C.load_text()}
+    return {"timing": t, "fit": fits[-1], "same": len(counts) == 1, "load": C.load_text(),
+            "replay_s": statistics.median(shares[1:])}
 
 
 def summary_lines(label: str, logs, res: dict, before_rms: float) -> list[str]:
@@ -152,12 +176,13 @@ def summary_lines(label: str, logs, res: dict, before_rms: float) -> list[str]:
     pooled = math.sqrt(sum(fit.rms[lg.name] ** 2 * lg.t.size for lg in logs) / samples)
     same = "every repeat the same counts and cost" if res["same"] else "THE REPEATS DIFFERED"
     return [f"| setting | logs, samples | free | starts | first call | median | min | simulations | batch calls "
-            f"| residuals + Jacobians | final cost | rms ({unit}) | rms of the start ({unit}) |",
-            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+            f"| residuals + Jacobians | in replay_batch | final cost | rms ({unit}) | rms of the start ({unit}) |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
             f"| {label} | {len(logs)}, {samples} | {k} | {fit.starts} | {t.first:.2f} s | {t.median:.2f} s "
-            f"| {t.minimum:.2f} s | {fit.simulations} | {fit.batch_calls} | {n_res} + {n_jac} | {fit.cost:.6g} "
-            f"| {pooled:.4g} | {before_rms:.4g} |", "",
-            f"{len(t.times)} repeats ({same}); load average (1, 5, 15 min) after them {res['load']}.", ""]
+            f"| {t.minimum:.2f} s | {fit.simulations} | {fit.batch_calls} | {n_res} + {n_jac} "
+            f"| {res['replay_s']:.2f} s | {fit.cost:.6g} | {pooled:.4g} | {before_rms:.4g} |", "",
+            f"{len(t.times)} repeats ({same}); \"in replay_batch\": the median of the repeats' seconds inside the "
+            f"compiled replays. Load average (1, 5, 15 min) after them {res['load']}.", ""]
 
 
 def parameter_lines(fit, truth: dict | None) -> list[str]:
