@@ -84,7 +84,7 @@ __all__ = [
 CONTROLLERS = ("integral", "pi", "pid")
 """The laws tuned here (their gain boxes: :func:`mckibben.experiments.compare.search_space`)."""
 OBJECTIVES = ("iae", "t95")
-"""``iae``: sum of IAE / |step| over the step segments, s; ``t95``: the slowest segment's t95, s."""
+"""``iae``: the sum of ``IAE / |step|`` over the step segments, s; ``t95``: the slowest segment's t95, s."""
 DEFAULT_BUDGET = 48
 """Simulations of a tuning by default (two per candidate: its run and its margin run)."""
 HOLD_S = 4.0
