@@ -278,3 +278,26 @@ def test_a_lag_joint_frees_its_pressure_lag():
     lag = cal.ModelSpec("joint", set_key(base.text, "pressure", "model", "lag"), "lag")
     assert "converter_lag" in _default_free(base) and "pressure_lag" not in _default_free(base)
     assert "pressure_lag" in _default_free(lag) and "converter_lag" not in _default_free(lag)
+
+
+# -- the reviewer's findings (issue 15) --------------------------------------------------------------------------
+
+
+def _problem(spec, logs, free, use_pressures=False):
+    from mckibben.analysis.calibration.fit import _Problem, _sigmas
+
+    s_out, s_p = _sigmas(logs, use_pressures, "rad" if spec.kind == "joint" else "m")
+    return _Problem(spec, tuple(logs), tuple(free), s_out, s_p, use_pressures)
+
+
+@pytest.mark.parametrize("header", ["[ muscle ]", '["muscle"]', "['muscle']"])
+def test_set_key_finds_spaced_and_quoted_tables_and_keys_and_keeps_the_old_comment(header):
+    text = (f"# head\n{header}  # m\n\"radius_m\" = 0.008   # [T1] initial radius\nk = 1.0\n\n"
+            "[friction]\nfs_5bar_N = 1.0\n")
+    out = set_key(text, "muscle", "radius_m", 0.009, "[CAL] fitted")
+    doc = tomllib.loads(out)
+    assert doc["muscle"] == {"radius_m": 0.009, "k": 1.0} and out.count("radius_m") == 1
+    assert "radius_m = 0.009  # [CAL] fitted  # [T1] initial radius" in out
+    again = set_key(out, "muscle", "radius_m", 0.01, "[CAL] refitted")
+    assert "# [CAL] refitted  # [T1] initial radius" in again and "[CAL] fitted" not in again
+    assert set_key(text, "muscle", "k", 1.2).splitlines()[3] == "k = 1.2"

@@ -28,7 +28,7 @@ from ...models.mckibben import BAR
 from ...models.presets import parse_text, preset_text, read_toml_text
 
 __all__ = ["Parameter", "PARAMETERS", "DEFAULT_FREE", "ModelSpec", "parameter_names", "check_free",
-           "CALIBRATION_TABLE", "friction_parameter", "FRICTION_PREFIX", "EQ6_FIELDS"]
+           "CALIBRATION_TABLE", "friction_parameter", "FRICTION_PREFIX", "EQ6_FIELDS", "set_key", "drop_key"]
 
 CALIBRATION_TABLE = "calibration"
 """The table of a calibrated file that holds what a preset has no key for, and the calibration's record."""
@@ -210,7 +210,12 @@ def check_free(kind: str, free, spec: "ModelSpec | None" = None) -> tuple[str, .
     return free
 
 
-_TABLE = re.compile(r"^\s*\[([A-Za-z0-9_-]+)\]\s*(#.*)?$")
+_TABLE = re.compile(r"""^\s*\[\s*(?:"(?P<dq>[^"]*)"|'(?P<sq>[^']*)'|(?P<bare>[A-Za-z0-9_-]+))\s*\]\s*(?:#.*)?$""")
+"""A table header ``[name]``, ``[ name ]``, ``["name"]`` or ``['name']`` (a trailing comment allowed)."""
+_ANY_HEADER = re.compile(r"^\s*\[\[?[^\]=,]*\]\]?\s*(?:#.*)?$")
+"""Any table or array-of-tables header (dotted names included): where a table's lines end."""
+_SEPARATOR = "  # "
+"""Between a new comment and the replaced line's old one."""
 
 
 def _format(value) -> str:
@@ -228,23 +233,106 @@ def _format(value) -> str:
     return repr(v)
 
 
-def set_key(text: str, table: str, key: str, value, comment: str = "") -> str:
-    """``text`` (TOML) with ``[table] key = value`` (replacing the key's line, else added to the table, else a
-    new table at the end); ``comment`` is appended to the line."""
-    line = f"{key} = {_format(value)}" + (f"  # {comment}" if comment else "")
-    lines = text.splitlines()
-    start = next((i for i, s in enumerate(lines) if (m := _TABLE.match(s)) and m.group(1) == table), None)
+def _table_name(line: str) -> str | None:
+    m = _TABLE.match(line)
+    if m is None:
+        return None
+    return next(g for g in (m.group("dq"), m.group("sq"), m.group("bare")) if g is not None)
+
+
+def _split_comment(line: str) -> tuple[str, str]:
+    """``(code, comment)`` of a TOML line: the comment is what follows the first ``#`` outside a string."""
+    quote, i = None, 0
+    while i < len(line):
+        c = line[i]
+        if quote is not None:
+            if c == "\\" and quote == '"':
+                i += 2
+                continue
+            if c == quote:
+                quote = None
+        elif c in "\"'":
+            quote = c
+        elif c == "#":
+            return line[:i].rstrip(), line[i + 1:].strip()
+        i += 1
+    return line.rstrip(), ""
+
+
+def _value_end(lines: list[str], i: int) -> int:
+    """The last line of the key/value pair that starts on line ``i`` (a multi-line array spans several)."""
+    depth, j = 0, i
+    while True:
+        code = _split_comment(lines[j])[0]
+        code = re.sub(r'"(?:\\.|[^"\\])*"|\'[^\']*\'', "", code)
+        depth += code.count("[") - code.count("]")
+        if depth <= 0 or j + 1 >= len(lines):
+            return j
+        j += 1
+
+
+def _merged_comment(new: str, old: str) -> str:
+    """The comment of a replaced line: the new one, then the old one's parts (a preset's source tags such as
+    ``[F]`` or ``[P7R]``) but those with the new one's leading ``[TAG]`` (a previous fit's)."""
+    if not new:
+        return old
+    tag = re.match(r"\[[^\]]*\]", new)
+    kept = [c.strip() for c in old.split(_SEPARATOR.strip()) if c.strip()] if old else []
+    if tag:
+        kept = [c for c in kept if not c.startswith(tag.group(0))]
+    return _SEPARATOR.join([new, *kept])
+
+
+def _key_lines(lines: list[str], table: str, key: str):
+    """``(start, end, first, last)``: the table's header line and end (exclusive; None, None if absent) and the
+    key's first and last lines (None, None if absent). A key may be bare or quoted."""
+    start = next((i for i, s in enumerate(lines) if _table_name(s) == table), None)
     if start is None:
-        return text.rstrip("\n") + f"\n\n[{table}]\n{line}\n"
-    end = next((i for i in range(start + 1, len(lines)) if _TABLE.match(lines[i])), len(lines))
-    pat = re.compile(rf"^\s*{re.escape(key)}\s*=")
+        return None, None, None, None
+    end = next((i for i in range(start + 1, len(lines)) if _ANY_HEADER.match(lines[i])), len(lines))
+    q = re.escape(key)
+    pat = re.compile(rf"""^\s*(?:{q}|"{q}"|'{q}')\s*=""")
     for i in range(start + 1, end):
         if pat.match(lines[i]):
-            lines[i] = line
-            return "\n".join(lines) + "\n"
-    last = max((i for i in range(start, end) if lines[i].strip()), default=start)
-    lines.insert(last + 1, line)
+            return start, end, i, _value_end(lines, i)
+    return start, end, None, None
+
+
+def set_key(text: str, table: str, key: str, value, comment: str = "") -> str:
+    """``text`` (TOML) with ``[table] key = value`` (replacing the key's line, else added to the table, else a
+    new table at the end); ``comment`` is appended to the line.
+
+    A table header may be spaced or quoted (``[ muscle ]``, ``["muscle"]``), a key quoted (``"k" = 1.0``). A
+    replaced line keeps its old comment after the new one (the preset's source tags), less a previous comment
+    with the new one's leading ``[TAG]``.
+    """
+    lines = text.splitlines()
+    start, end, first, last = _key_lines(lines, table, key)
+    if start is None:
+        line = f"{key} = {_format(value)}" + (f"  # {comment}" if comment else "")
+        return text.rstrip("\n") + f"\n\n[{table}]\n{line}\n"
+    if first is not None:
+        old = _split_comment(lines[first])[1] if first == last else ""
+        merged = _merged_comment(comment, old)
+        lines[first:last + 1] = [f"{key} = {_format(value)}" + (f"  # {merged}" if merged else "")]
+        return "\n".join(lines) + "\n"
+    line = f"{key} = {_format(value)}" + (f"  # {comment}" if comment else "")
+    last_line = max((i for i in range(start, end) if lines[i].strip()), default=start)
+    lines.insert(last_line + 1, line)
     return "\n".join(lines) + "\n"
+
+
+def drop_key(text: str, table: str, key: str, why: str) -> str:
+    """``text`` with ``[table] key``'s line(s) commented out, ``why`` after them (unchanged if absent)."""
+    lines = text.splitlines()
+    _start, _end, first, last = _key_lines(lines, table, key)
+    if first is None:
+        return text
+    old = " ".join(ln.strip() for ln in lines[first:last + 1])
+    lines[first:last + 1] = [f"# {old}{_SEPARATOR}{why}"]
+    return "\n".join(lines) + "\n"
+
+
 
 
 @dataclass(frozen=True)
