@@ -5,6 +5,7 @@ Real data: tests/data/laas_elbow_steps_excerpt.csv (42 s at 100 Hz of shared/dat
 simwithinitpres6step1.csv, its source named in its header).
 """
 
+import re
 import tomllib
 from pathlib import Path
 
@@ -288,6 +289,28 @@ def _problem(spec, logs, free, use_pressures=False):
 
     s_out, s_p = _sigmas(logs, use_pressures, "rad" if spec.kind == "joint" else "m")
     return _Problem(spec, tuple(logs), tuple(free), s_out, s_p, use_pressures)
+
+
+@pytest.mark.parametrize("line, match", [
+    ('command_gain = "high"', "`[calibration] command_gain` must be a finite number > 0; got 'high'"),
+    ("command_gain = [1]", "`[calibration] command_gain` must be a finite number > 0; got [1]"),
+    ("command_gain = -1", "`[calibration] command_gain` must be a finite number > 0; got -1"),
+    ("command_gain = nan", "`[calibration] command_gain` must be a finite number > 0; got nan"),
+    ('offset_m = "x"', "`[calibration] offset_m` must be a finite number (m)"),
+    ("load_kg = -2.0", "`[calibration] load_kg` must be a finite number >= 0 (kg); got -2.0"),
+])
+def test_the_calibration_table_is_checked_when_the_file_is_read(tmp_path, line, match):
+    from mckibben.errors import PresetError
+
+    path = tmp_path / "m.toml"
+    text = cal.ModelSpec.from_preset("rayon", "muscle").text + f"\n[calibration]\n{line}\n"
+    path.write_text(text)
+    with pytest.raises(PresetError, match=re.escape(f"{path}: {match}")):
+        cal.ModelSpec.from_file(path)
+    spec = cal.ModelSpec("muscle", text, "built")
+    for get in (lambda: spec.command_gain, lambda: spec.offset, spec.plant):
+        with pytest.raises(PresetError, match=re.escape(f"built: {match}")):
+            get()
 
 
 @pytest.mark.parametrize("header", ["[ muscle ]", '["muscle"]', "['muscle']"])

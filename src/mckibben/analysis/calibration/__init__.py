@@ -13,9 +13,10 @@ Tondu 2014, Eq. (1)-(6), Sections 3-4.
 
 from .fit import Calibration, calibrate, commands_of, simulate_logs
 from .logs import LAYOUTS, CalibrationLog, log_from_columns, noise_level, read_csv_log
-from .parameters import DEFAULT_FREE, PARAMETERS, ModelSpec, Parameter, check_free, parameter_names
+from .parameters import (DEFAULT_FREE, PARAMETERS, ModelSpec, Parameter, check_calibration, check_free,
+                         parameter_names)
 from .validate import Validation, baseline_of, validate
 
 __all__ = ["Calibration", "calibrate", "commands_of", "simulate_logs", "LAYOUTS", "CalibrationLog",
            "log_from_columns", "noise_level", "read_csv_log", "DEFAULT_FREE", "PARAMETERS", "ModelSpec",
-           "Parameter", "check_free", "parameter_names", "Validation", "baseline_of", "validate"]
+           "Parameter", "check_calibration", "check_free", "parameter_names", "Validation", "baseline_of", "validate"]

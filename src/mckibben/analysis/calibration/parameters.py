@@ -28,7 +28,8 @@ from ...models.mckibben import BAR
 from ...models.presets import parse_text, preset_text, read_toml_text
 
 __all__ = ["Parameter", "PARAMETERS", "DEFAULT_FREE", "ModelSpec", "parameter_names", "check_free",
-           "CALIBRATION_TABLE", "friction_parameter", "FRICTION_PREFIX", "EQ6_FIELDS", "set_key", "drop_key"]
+           "CALIBRATION_TABLE", "CALIBRATION_KEYS", "check_calibration", "friction_parameter", "FRICTION_PREFIX",
+           "EQ6_FIELDS", "set_key", "drop_key"]
 
 CALIBRATION_TABLE = "calibration"
 """The table of a calibrated file that holds what a preset has no key for, and the calibration's record."""
@@ -333,6 +334,36 @@ def drop_key(text: str, table: str, key: str, why: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+CALIBRATION_KEYS = {"command_gain": ("a finite number > 0", 1.0), "offset_m": ("a finite number (m)", 0.0),
+                    "load_kg": ("a finite number >= 0 (kg)", 0.0)}
+"""The ``[calibration]`` keys the model reads (what each must be, and its default); the rest is the fit's record."""
+
+
+def check_calibration(table, source: str) -> dict:
+    """``command_gain``, ``offset_m`` and ``load_kg`` of a ``[calibration]`` table, checked, as floats (their
+    defaults where absent).
+
+    Raises
+    ------
+    PresetError
+        One line naming ``source`` and the key: a value that is not a finite number, a gain <= 0, a load < 0.
+    """
+    if not isinstance(table, dict):
+        raise PresetError(f"{source}: `calibration` must be a table ([calibration]); got {table!r}")
+    out = {}
+    for key, (what, default) in CALIBRATION_KEYS.items():
+        v = table.get(key, default)
+        ok = not isinstance(v, bool) and isinstance(v, (int, float)) and np.isfinite(v)
+        if ok and key == "command_gain":
+            ok = v > 0.0
+        elif ok and key == "load_kg":
+            ok = v >= 0.0
+        if not ok:
+            raise PresetError(f"{source}: `[calibration] {key}` must be {what}; got {v!r}")
+        out[key] = float(v)
+    return out
+
+
 
 
 @dataclass(frozen=True)
@@ -362,7 +393,8 @@ class ModelSpec:
 
     @classmethod
     def from_file(cls, path) -> "ModelSpec":
-        """A model file; its kind is "joint" where it has a ``[joint]`` table, else "muscle"."""
+        """A model file; its kind is "joint" where it has a ``[joint]`` table, else "muscle". Its preset and its
+        ``[calibration]`` keys (:func:`check_calibration`) are checked."""
         text, source = read_toml_text(path, "model file")
         try:
             doc = tomllib.loads(text)
@@ -370,6 +402,7 @@ class ModelSpec:
             raise PresetError(f"{source}: not valid TOML: {exc}") from None
         spec = cls("joint" if "joint" in doc else "muscle", text, source)
         spec.preset()
+        spec.calibration()
         return spec
 
     def document(self) -> dict:
@@ -379,6 +412,12 @@ class ModelSpec:
     def table(self, name: str = CALIBRATION_TABLE) -> dict:
         """One table of the file (empty if absent)."""
         return dict(self.document().get(name, {}))
+
+    def calibration(self) -> dict:
+        """The ``[calibration]`` table with its model keys checked (:func:`check_calibration`: floats, defaults
+        filled in)."""
+        table = self.document().get(CALIBRATION_TABLE, {})
+        return {**table, **check_calibration(table, self.source)}
 
     def preset(self):
         """The parsed preset (``RigPreset`` or ``JointPreset``)."""
@@ -394,7 +433,7 @@ class ModelSpec:
 
     def values(self, names) -> dict:
         """The current value of each named parameter, in its key's unit."""
-        preset, cal = self.preset(), self.table()
+        preset, cal = self.preset(), self.calibration()
         return {n: float(self.parameter(n).get(preset, cal)) for n in names}
 
     def with_values(self, values: dict, comments: dict | None = None) -> "ModelSpec":
@@ -409,15 +448,15 @@ class ModelSpec:
         """The plant of the file (a muscle: the twin at the ``[calibration] load_kg``, 0 by default)."""
         preset = self.preset() if preset is None else preset
         if self.kind == "muscle":
-            return preset.plant(float(self.table().get("load_kg", 0.0)))
+            return preset.plant(self.calibration()["load_kg"])
         return preset.plant()
 
     @property
     def command_gain(self) -> float:
         """Delivered over commanded pressure (``[calibration] command_gain``, 1 by default)."""
-        return float(self.table().get("command_gain", 1.0))
+        return self.calibration()["command_gain"]
 
     @property
     def offset(self) -> float:
         """Measured minus model position of a muscle, m (``[calibration] offset_m``; 0 on a joint)."""
-        return float(self.table().get("offset_m", 0.0)) if self.kind == "muscle" else 0.0
+        return self.calibration()["offset_m"] if self.kind == "muscle" else 0.0
