@@ -313,6 +313,23 @@ def test_the_calibration_table_is_checked_when_the_file_is_read(tmp_path, line, 
             get()
 
 
+def test_friction_keys_of_a_file_that_gives_fk_in_newtons():
+    """A file with fk_5bar_N: freeing the ratio writes fk_5bar_N = ratio * fs (no fk_over_fs beside it); moving
+    F_s keeps F_k / F_s (fk_5bar_N scaled too)."""
+    base = cal.ModelSpec.from_preset("rayon", "muscle")
+    text = base.text.replace("fk_over_fs = 3.7", "fk_5bar_N = 111.0  # [S31] kinetic")
+    spec = cal.ModelSpec("muscle", text, "fk")
+    assert spec.values(["friction_fs", "friction_fk_ratio"]) == pytest.approx({"friction_fs": 30.0,
+                                                                               "friction_fk_ratio": 3.7})
+    for values, expect in (({"friction_fk_ratio": 2.0}, (30.0, 60.0)), ({"friction_fs": 60.0}, (60.0, 222.0)),
+                           ({"friction_fs": 10.0, "friction_fk_ratio": 5.0}, (10.0, 50.0))):
+        new = spec.with_values(values, {n: "[CAL] fitted" for n in values})
+        fr = new.preset().friction
+        assert (fr.f_s, fr.f_k) == pytest.approx(expect)
+        assert "fk_over_fs" not in tomllib.loads(new.text)["friction"]
+        assert "[S31] kinetic" in new.text
+
+
 @pytest.mark.parametrize("header", ["[ muscle ]", '["muscle"]', "['muscle']"])
 def test_set_key_finds_spaced_and_quoted_tables_and_keys_and_keeps_the_old_comment(header):
     text = (f"# head\n{header}  # m\n\"radius_m\" = 0.008   # [T1] initial radius\nk = 1.0\n\n"

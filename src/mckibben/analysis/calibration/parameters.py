@@ -377,6 +377,11 @@ class ModelSpec:
         The TOML text.
     source : str
         Where it came from (``preset:NAME`` or a path).
+
+    Notes
+    -----
+    ``friction_fs`` moves F_s and keeps F_k/F_s; on a file that gives ``fk_5bar_N`` (not ``fk_over_fs``) that key
+    is written too: ``fk_5bar_N = ratio * fs_5bar_N``, with the ratio freed (``friction_fk_ratio``) or kept.
     """
 
     kind: str
@@ -437,12 +442,30 @@ class ModelSpec:
         return {n: float(self.parameter(n).get(preset, cal)) for n in names}
 
     def with_values(self, values: dict, comments: dict | None = None) -> "ModelSpec":
-        """A copy with ``values`` (name -> value in the key's unit) written into its text."""
-        text = self.text
+        """A copy with ``values`` (name -> value in the key's unit) written into its text (see the class notes
+        for the friction's keys)."""
+        values, comments = dict(values), dict(comments or {})
+        text = self._friction_kinetic(values, comments)
         for n, v in values.items():
             p = self.parameter(n)
-            text = set_key(text, p.table, p.key, float(v), (comments or {}).get(n, ""))
+            text = set_key(text, p.table, p.key, float(v), comments.get(n, ""))
         return ModelSpec(self.kind, text, self.source)
+
+    def _friction_kinetic(self, values: dict, comments: dict) -> str:
+        """The text with ``fk_5bar_N = ratio * fs_5bar_N`` where the file gives ``fk_5bar_N`` and ``values`` moves
+        F_s or the ratio (which it then loses from ``values``: ``fk_over_fs`` may not sit beside ``fk_5bar_N``)."""
+        fric = self.table("friction")
+        moved = {"friction_fs", "friction_fk_ratio"} & set(values)
+        if "fk_5bar_N" not in fric or not moved:
+            return self.text
+        fs, fk = float(fric.get("fs_5bar_N", 0.0)), float(fric["fk_5bar_N"])
+        new_fs = float(values.get("friction_fs", fs))
+        if "friction_fk_ratio" in values:
+            fk_new = float(values.pop("friction_fk_ratio")) * new_fs
+            note = comments.pop("friction_fk_ratio", "")
+        else:
+            fk_new, note = (fk * new_fs / fs if fs > 0.0 else fk), ""
+        return set_key(self.text, "friction", "fk_5bar_N", fk_new, note)
 
     def plant(self, preset=None):
         """The plant of the file (a muscle: the twin at the ``[calibration] load_kg``, 0 by default)."""
