@@ -155,3 +155,59 @@ def test_the_gains_file_round_trips_to_the_tuned_controller(rayon5, tuned, tmp_p
     empty = T.OfflineTuning(**{**t.__dict__, "gains": None, "note": "no admissible gains within the budget"})
     with pytest.raises(ParameterError, match="no gains to write"):
         T.gains_toml(empty)
+
+
+def _calibrated_file(tmp_path, preset: str, table: str):
+    from mckibben.analysis.calibration import ModelSpec
+
+    kind = "joint" if preset in ("laas-elbow", "rayon-joint") else "muscle"
+    path = tmp_path / f"{preset}-cal.toml"
+    path.write_text(ModelSpec.from_preset(preset, kind).text + f"\n[calibration]\n{table}\n")
+    return path
+
+
+def test_a_calibrated_muscle_file_is_tuned_on_the_plant_its_calibration_describes(tmp_path):
+    """command_gain folded into the twin: a command delivers g times the commanded pressure, as the calibration's
+    replay says (the same trace, open loop); the [calibration] load is the default load; the offset is ignored."""
+    from mckibben.analysis.calibration import ModelSpec, simulate_logs
+    from mckibben.analysis.calibration.logs import CalibrationLog
+    from mckibben.sim.replay import ReplayRun, replay_batch
+
+    path = _calibrated_file(tmp_path, "rayon", "command_gain = 0.8\nload_kg = 3.0\noffset_m = 0.002")
+    spec = T.load_spec(file=path)
+    assert isinstance(spec, RigPreset) and spec.calibration == T.FileCalibration(0.8, 3.0, 0.002)
+    tp = T.tune_plant(spec)
+    base = T.load_spec(preset="rayon").plant(3.0)
+    assert tp.load_kg == 3.0 and tp.plant.load_mass == 3.0
+    assert tp.plant.p_max == pytest.approx(0.8 * base.p_max) and tp.plant.friction == base.friction
+    assert "command_gain 0.8 folded in" in tp.calibration and "[calibration] load_kg" in tp.calibration
+    assert "offset_m 0.002 m ignored" in tp.calibration
+    assert T.tune_plant(spec, 1.0).load_kg == 1.0 and "load_kg" not in T.tune_plant(spec, 1.0).calibration
+    t = np.arange(300) * 0.01
+    u = np.where(t < 0.5, 0.2, 0.6)  # the controller's command: commanded pressure u p_max (nominal)
+    log = CalibrationLog("u", "muscle", t, (u * base.p_max)[:, None], np.zeros(t.size), None, "muscle-log")
+    model = simulate_logs(ModelSpec.from_file(path), [log], pressures=False)[0][0]["output"] - 0.002
+    folded = replay_batch([ReplayRun(plant=tp.plant, t=t, commands=u[:, None], x0=0.0,
+                                     pressures0=np.array([0.8 * 0.2 * base.p_max]))]).outputs["x"][0]
+    # the same plant up to the integration (the smaller full scale may take fewer RK4 substeps: fastest_rate)
+    assert folded == pytest.approx(model, abs=1e-6) and np.ptp(model) > 0.05
+    assert T.tune_plant(T.load_spec(file=_calibrated_file(tmp_path, "metal", "command_gain = 1.0"))).calibration == ""
+
+
+def test_a_calibrated_joint_file_scales_its_two_pressure_commands(tmp_path, tuned):
+    from mckibben.models.mckibben import BAR
+
+    spec = T.load_spec(file=_calibrated_file(tmp_path, "laas-elbow", "command_gain = 0.9"))
+    assert isinstance(spec, JointPreset)
+    tp, base = T.tune_plant(spec), T.load_spec(preset="laas-elbow").plant()
+    assert tp.plant.p0 == pytest.approx(0.9 * base.p0) and tp.plant.dp_span == pytest.approx(0.9 * base.dp_span)
+    assert tp.plant.pressures(0.7) == pytest.approx(tuple(0.9 * p for p in base.pressures(0.7)))
+    assert tp.start == pytest.approx(tp.plant.joint.equilibrium(0.9 * base.p0, 0.9 * base.p0))
+    assert "P0 2.1 -> 1.89 bar" in tp.calibration and base.p0 == pytest.approx(2.1 * BAR)
+    with pytest.raises(PresetError, match=r"command_gain` 2.5 delivers P0 = 5.25 bar, beyond max_bar 5 bar"):
+        T.tune_plant(T.load_spec(file=_calibrated_file(tmp_path, "laas-elbow", "command_gain = 2.5")))
+    with pytest.raises(PresetError, match=r"`\[calibration\] command_gain` must be a finite number > 0"):
+        T.load_spec(file=_calibrated_file(tmp_path, "laas-elbow", "command_gain = -1"))
+    said = T.OfflineTuning(**{**tuned["iae"].__dict__, "calibration": tp.calibration})
+    assert f"# The file's calibration: {tp.calibration}." in T.gains_toml(said, date="2024-01-01")
+    assert said.as_dict()["calibration"] == tp.calibration

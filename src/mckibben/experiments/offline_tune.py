@@ -35,6 +35,22 @@ of the muscle's maximum contraction, else (joint) :data:`JOINT_LEVELS_RAD`, as u
 rest to ``from`` (:data:`HOLD_S`), up to ``to``, back down to ``from`` (:data:`STEP_S` each). Any step
 reference can replace it.
 
+A file that ``mckibben calibrate`` wrote carries a ``[calibration]`` table (:func:`load_spec` reads it into a
+:class:`FileCalibration`), and the tuning runs on the plant it describes:
+
+* ``command_gain`` ``g`` (delivered over commanded pressure) is folded into the plant, so that a command
+  delivers what the calibrated model says it does. The rig twin: its converter's full scale ``p_max`` times
+  ``g`` (the twin's set pressure is ``u p_max``, and its sleeve friction keeps its own reference pressure: the
+  same plant as the calibration's replay of ``g`` times the commanded pressure, exactly). The joint: its two
+  pressure commands ``P0 +- dP`` times ``g`` (``P0`` and the span times ``g``); exact while no command
+  saturates: the model still clips the delivered pressures at ``max_bar`` (the rig would clip the commanded
+  ones there), so a saturated command delivers ``max_bar`` rather than ``g max_bar``;
+* ``load_kg`` (a muscle's) is the default load where none is given;
+* ``offset_m`` is the encoder's zero (measured minus model position): a sensor offset, not a part of the
+  loop's dynamics; the tuning runs in the model's frame and ignores it.
+
+What was used is said in :attr:`OfflineTuning.calibration` (and in the gains file).
+
 References
 ----------
 Tondu 2014, Eq. (7), Section 2.3, Section 3.2.
@@ -67,6 +83,7 @@ __all__ = [
     "MUSCLE_LEVELS",
     "JOINT_STROKE_RAD",
     "TunePlant",
+    "FileCalibration",
     "OfflineTuning",
     "GainsFile",
     "load_spec",
@@ -124,6 +141,9 @@ class TunePlant:
         Levels of the default up and down steps, m or rad.
     start : float
         Position at rest at t = 0, m (0) or rad (the joint's rest angle).
+    calibration : str
+        What of the file's ``[calibration]`` the plant takes (the command gain folded in, the load), in words;
+        '' if nothing.
     """
 
     source: str
@@ -134,13 +154,65 @@ class TunePlant:
     study: object = field(repr=False)
     levels: tuple[float, float]
     start: float
+    calibration: str = ""
+
+
+@dataclass(frozen=True)
+class FileCalibration:
+    """The ``[calibration]`` keys of a model file that the tuning's plant takes (see the module docstring).
+
+    Attributes
+    ----------
+    command_gain : float
+        Delivered over commanded pressure (> 0).
+    load_kg : float or None
+        A muscle's load during the fit logs, kg (None: the file has none).
+    offset_m : float
+        Measured minus model position, m (ignored by the tuning: a sensor zero).
+    """
+
+    command_gain: float = 1.0
+    load_kg: float | None = None
+    offset_m: float = 0.0
+
+
+_CALIBRATED: dict = {}
+"""The preset classes with a ``calibration`` field (a :class:`FileCalibration`), by base class (made on first use:
+this module does not import the models at import time)."""
+
+
+def _with_calibration(preset, cal: FileCalibration):
+    """``preset`` (a RigPreset or JointPreset, still an instance of its class) carrying ``cal``."""
+    base = type(preset)
+    cls = _CALIBRATED.get(base)
+    if cls is None:
+        cls = dataclasses.make_dataclass(f"Calibrated{base.__name__}",
+                                         [("calibration", FileCalibration, field(default=FileCalibration()))],
+                                         bases=(base,), frozen=True, namespace={"__module__": __name__})
+        cls.__doc__ = f"A {base.__name__} read from a file with a [calibration] table (its ``calibration``)."
+        _CALIBRATED[base] = cls
+    return cls(**{f.name: getattr(preset, f.name) for f in dataclasses.fields(preset)}, calibration=cal)
+
+
+def _file_calibration(doc: dict, source: str) -> FileCalibration | None:
+    """The checked ``[calibration]`` of a file's TOML ``doc`` (None without the table)."""
+    from ..analysis.calibration import check_calibration
+
+    if "calibration" not in doc:
+        return None
+    table = doc["calibration"]
+    cal = check_calibration(table, source)
+    return FileCalibration(cal["command_gain"], cal["load_kg"] if "load_kg" in table else None, cal["offset_m"])
 
 
 def load_spec(*, preset: str | None = None, file=None):
     """A muscle (:class:`~mckibben.models.presets.RigPreset`) or joint
     (:class:`~mckibben.models.joint_presets.JointPreset`) from a preset name or a TOML file.
 
-    A file is a joint file if it has a ``[joint]`` table, else a muscle or rig file.
+    A file is a joint file if it has a ``[joint]`` table, else a muscle or rig file. A file with a
+    ``[calibration]`` table (checked: see :func:`~mckibben.analysis.calibration.parameters.check_calibration`)
+    gives the preset with a ``calibration`` field (a :class:`FileCalibration`; still an instance of its class),
+    which :func:`tune_plant` folds in.
     """
     from ..models.joint_presets import JOINT_PRESET_NAMES, load_joint_file, load_joint_preset
     from ..models.presets import PRESET_NAMES, load_file, load_preset, read_toml_text
@@ -155,30 +227,74 @@ def load_spec(*, preset: str | None = None, file=None):
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise PresetError(f"{source}: not valid TOML ({exc})") from None
-    return load_joint_file(file) if "joint" in doc else load_file(file)
+    preset = load_joint_file(file) if "joint" in doc else load_file(file)
+    cal = _file_calibration(doc, source)
+    return preset if cal is None else _with_calibration(preset, cal)
 
 
 def tune_plant(spec, load_kg: float | None = None) -> TunePlant:
     """The :class:`TunePlant` of a loaded preset (``spec``: from :func:`load_spec`) at ``load_kg``.
 
-    Muscle: ``load_kg`` on the chain (None: the file's tuning load, else 1 kg); joint: a mass at the link's
-    load arm (None: the file's).
+    Muscle: ``load_kg`` on the chain (None: the file's ``[calibration] load_kg``, else its tuning load, else
+    1 kg); joint: a mass at the link's load arm (None: the file's). A file's ``[calibration] command_gain`` is
+    folded into the plant (see the module docstring).
     """
     from ..models.joint_presets import JointPreset
     from ..models.presets import RigPreset
 
+    cal = getattr(spec, "calibration", None) or FileCalibration()
+    said = [f"[calibration] offset_m {cal.offset_m:g} m ignored (a sensor zero)"] if cal.offset_m else []
     if isinstance(spec, JointPreset):
-        plant = spec.plant(load_kg=load_kg)
+        plant, folded = _fold_joint(spec, spec.plant(load_kg=load_kg), cal.command_gain)
         study = _study(spec.name, "joint", "rad", JOINT_STROKE_RAD, plant)
         return TunePlant(spec.source, "joint", "rad", load_kg, plant, study, JOINT_LEVELS_RAD,
-                         float(plant.rest_position))
+                         float(plant.rest_position), "; ".join([*folded, *said]))
     if not isinstance(spec, RigPreset):
         raise ParameterError(f"`spec` must be a RigPreset or a JointPreset (see load_spec); got {type(spec).__name__}")
+    if load_kg is None and cal.load_kg is not None:
+        load_kg = cal.load_kg
+        said.insert(0, f"load {load_kg:g} kg: the file's [calibration] load_kg (no load_kg given)")
     load = (spec.tuning_load_kg if spec.tuning_load_kg is not None else 1.0) if load_kg is None else load_kg
     plant = spec.plant(validate_interval("load_kg", load, 0.0, math.inf, unit="kg", open_hi=True))
+    plant, folded = _fold_twin(plant, cal.command_gain)
     levels = spec.tuning_step or tuple(f * plant.x_max for f in MUSCLE_LEVELS)
     study = _study(spec.name, "twin", "m", plant.x_max, plant)
-    return TunePlant(spec.source, "muscle", "m", float(load), plant, study, tuple(levels), 0.0)
+    return TunePlant(spec.source, "muscle", "m", float(load), plant, study, tuple(levels), 0.0,
+                     "; ".join([*folded, *said]))
+
+
+def _fold_twin(plant, gain: float):
+    """``(plant, said)``: the rig twin whose converter delivers ``gain`` times the commanded pressure (its full
+    scale times ``gain``; the sleeve friction keeps its reference pressure)."""
+    if gain == 1.0:
+        return plant, []
+    conv = plant.pneumatics.converter
+    new = dataclasses.replace(conv, p_max_bar=gain * conv.p_max_bar)
+    plant = dataclasses.replace(plant, pneumatics=dataclasses.replace(plant.pneumatics, converter=new))
+    return plant, [f"[calibration] command_gain {gain:g} folded in: the converter's full scale "
+                   f"{conv.p_max_bar:g} -> {new.p_max_bar:.4g} bar delivered"]
+
+
+def _fold_joint(spec, plant, gain: float):
+    """``(plant, said)``: the joint whose two pressure commands are ``gain`` times the file's (``P0`` and the span
+    scaled; the delivered pressures still clip at ``max_bar``)."""
+    if gain == 1.0:
+        return plant, []
+    p0, span = gain * plant.p0, gain * plant.dp_span
+    if p0 > plant.p_max:
+        raise PresetError(f"{spec.source}: `[calibration] command_gain` {gain:g} delivers P0 = "
+                          f"{p0 / _bar():.4g} bar, beyond max_bar {plant.p_max / _bar():g} bar: the joint cannot "
+                          "be tuned at this gain")
+    plant = dataclasses.replace(plant, p0=p0, span=span)
+    return plant, [f"[calibration] command_gain {gain:g} folded in: P0 {p0 / gain / _bar():g} -> {p0 / _bar():.4g} "
+                   f"bar and the span {span / gain / _bar():g} -> {span / _bar():.4g} bar delivered (still clipped "
+                   f"at max_bar {plant.p_max / _bar():g} bar)"]
+
+
+def _bar() -> float:
+    from ..models.mckibben import BAR
+
+    return BAR
 
 
 def _study(name: str, kind: str, unit: str, stroke: float, plant):
@@ -377,6 +493,8 @@ class OfflineTuning:
         Which bound and margin were used, in words.
     source, kind, unit, load_kg, reference, t_end, max_overshoot, budget, seed, note
         The settings (``reference``: its one-line spec; ``t_end`` s; ``max_overshoot`` a fraction).
+    calibration : str
+        What of the file's ``[calibration]`` the plant took (:attr:`TunePlant.calibration`); '' if nothing.
     """
 
     controller: str
@@ -401,6 +519,7 @@ class OfflineTuning:
     budget: int
     seed: int
     note: str = ""
+    calibration: str = ""
     tried: tuple = field(default=(), repr=False, compare=False)
 
     def as_dict(self) -> dict:
@@ -439,7 +558,8 @@ def tune_offline(spec, *, controller: str = "integral", objective: str = "iae", 
     max_overshoot : float
         Largest overshoot on any step segment, a fraction of the step (0.01: 1 %).
     load_kg : float, optional
-        Muscle: load on the chain, kg (the file's tuning load, else 1); joint: a mass at the load arm, kg.
+        Muscle: load on the chain, kg (the file's ``[calibration] load_kg``, else its tuning load, else 1);
+        joint: a mass at the load arm, kg.
     reference : reference object or str, optional
         A step or steps (``simulate``'s ``--reference`` syntax, m or rad); default: :func:`default_reference`.
     t_end : float, optional
@@ -483,7 +603,8 @@ def tune_offline(spec, *, controller: str = "integral", objective: str = "iae", 
         simulations=found.simulations, admissible=found.admissible, candidates=len(rows), margin=margin,
         bound=bound, bound_note=bound_note, source=tp.source, kind=tp.kind, unit=tp.unit, load_kg=tp.load_kg,
         reference=ref.spec, t_end=t_end, max_overshoot=max_overshoot, budget=budget, seed=seed,
-        note="" if best else "no admissible gains within the budget", tried=tuple(rows))
+        note="" if best else "no admissible gains within the budget", calibration=tp.calibration,
+        tried=tuple(rows))
 
 
 def _fixed(ctl) -> dict:
@@ -551,6 +672,8 @@ def _comment_lines(t: OfflineTuning, date: str) -> list[str]:
              f"# Objective: {t.objective} = {t.objective_value:.6g} s ({what}); overshoot <= "
              f"{100 * t.max_overshoot:g} % on every step segment.",
              f"# Bound and margin: {t.bound_note}."]
+    if t.calibration:
+        lines.append(f"# The file's calibration: {t.calibration}.")
     if t.bound is not None:
         lines.append(f"# Linear bound of k_i: {t.bound['value']:.6g} {t.bound['unit']} (tuned k_i = "
                      f"{t.bound['ratio']:.3g} of it).")
