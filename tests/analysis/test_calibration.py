@@ -313,6 +313,40 @@ def test_the_calibration_table_is_checked_when_the_file_is_read(tmp_path, line, 
             get()
 
 
+def _write(path, text, encoding="utf-8"):
+    path.write_text(text, encoding=encoding)
+    return path
+
+
+def test_csv_header_faults_and_bom(tmp_path):
+    rows = [f"{0.01 * k:.2f},{2.0 if k < 50 else 3.0},2.0,{0.001 * k:.4f}" for k in range(100)]
+    ok = "t_s,p1_bar,p2_bar,theta_rad\n" + "\n".join(rows) + "\n"
+    lg = cal.read_csv_log(_write(tmp_path / "bom.csv", ok, "utf-8-sig"))
+    assert lg.kind == "joint" and lg.t.size == 100
+    with pytest.raises(DataError, match="names column `theta_rad` twice"):
+        cal.read_csv_log(_write(tmp_path / "dup.csv", ok.replace("theta_rad\n", "theta_rad,theta_rad\n", 1)
+                                .replace("\n0.", ",0\n0.")))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(DataError, match="a header and no data rows"):
+            cal.read_csv_log(_write(tmp_path / "head.csv", "t_s,p1_bar,p2_bar,theta_rad\n"))
+    run = ["t_s,unix_s,x_ref_m,x_m,p_cmd_bar,p_meas_bar,lateness_s,overruns,fault"]
+    run += [f"{0.01 * k:.2f},{1e9 + k},0.05,{0.0002 * k:.5f},{1.0 if k < 50 else 2.0},{1.0 if k < 50 else 1.9},"
+            f"{'' if k % 7 else 'None'},0," for k in range(100)]
+    lg = cal.read_csv_log(_write(tmp_path / "run.csv", "\n".join(run) + "\n"))
+    assert lg.kind == "muscle" and lg.pressures[-1, 0] == pytest.approx(1.9 * BAR)
+    run[60] = run[60] + "jump: x"
+    with pytest.raises(DataError, match=r"faulted \(jump: x\)"):
+        cal.read_csv_log(_write(tmp_path / "fault.csv", "\n".join(run) + "\n"))
+
+
+def test_pressures_in_pa_are_refused_as_a_wrong_unit():
+    with pytest.raises(DataError, match=r"`p1_bar` holds 300000 at row 101.*wrong unit\?"):
+        cal.log_from_columns(_columns(p1_bar=np.where(np.arange(200) > 100, 3e5, 2.0)), name="pa.csv")
+
+
 def test_friction_keys_of_a_file_that_gives_fk_in_newtons():
     """A file with fk_5bar_N: freeing the ratio writes fk_5bar_N = ratio * fs (no fk_over_fs beside it); moving
     F_s keeps F_k / F_s (fk_5bar_N scaled too)."""

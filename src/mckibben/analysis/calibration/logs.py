@@ -17,6 +17,7 @@ Tondu 2014, Sections 3-4 (the rig's signals).
 
 from __future__ import annotations
 
+import csv
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,7 +27,7 @@ from ...errors import DataError
 from ...models.mckibben import BAR
 
 __all__ = ["CalibrationLog", "LAYOUTS", "log_from_columns", "read_csv_log", "noise_level", "GAP_FACTOR",
-           "MIN_COMMAND_SPAN_BAR", "MIN_SAMPLES", "NOISE_WINDOW"]
+           "MIN_COMMAND_SPAN_BAR", "MIN_SAMPLES", "NOISE_WINDOW", "PRESSURE_RANGE_BAR", "MISSING_CELLS"]
 
 LAYOUTS = {
     "joint-csv": {"kind": "joint", "t": "t_s", "commands": ("p1_bar", "p2_bar"), "output": "theta_rad",
@@ -47,6 +48,10 @@ MIN_COMMAND_SPAN_BAR = 0.05
 MIN_SAMPLES = 20
 """Fewest samples of a usable log."""
 NOISE_WINDOW = 5
+PRESSURE_RANGE_BAR = (-1.0, 20.0)
+"""Gauge pressures (bar) a ``*_bar`` column may hold: beyond, the column is in another unit (Pa given as bar)."""
+MISSING_CELLS = ("", "nan", "none")
+"""CSV cells (any case) read as a missing value (NaN): what ``mckibben run``'s logs leave where nothing was measured."""
 """Samples of the moving average :func:`noise_level` subtracts."""
 TRIMMED_RMS_90 = 0.7889
 """rms of the 90 % smallest absolute values of a standard normal sample (its standard deviation is 1)."""
@@ -117,10 +122,26 @@ def _layout_of(columns: dict, name: str) -> str:
 
 def _numeric(columns: dict, key: str, name: str) -> np.ndarray:
     try:
-        a = np.asarray(columns[key], dtype=float)
+        return np.asarray(columns[key], dtype=float)
     except (TypeError, ValueError):
-        raise DataError(f"{name}: column `{key}` must be numeric") from None
-    return a
+        pass
+    for k, cell in enumerate(columns[key]):
+        try:
+            float(cell)
+        except (TypeError, ValueError):
+            raise DataError(f"{name}: column `{key}` must be numeric; row {k} holds {cell!r}") from None
+    raise DataError(f"{name}: column `{key}` must be a sequence of numbers")
+
+
+def _check_bar(a: np.ndarray, keys, name: str) -> None:
+    """Refuse a finite pressure outside :data:`PRESSURE_RANGE_BAR` in the columns ``keys`` of ``a`` (n, m)."""
+    lo, hi = PRESSURE_RANGE_BAR
+    with np.errstate(invalid="ignore"):
+        bad = np.isfinite(a) & ((a < lo) | (a > hi))
+    if np.any(bad):
+        k, j = (int(i[0]) for i in np.nonzero(bad))
+        raise DataError(f"{name}: `{keys[j]}` holds {a[k, j]:g} at row {k}, outside {lo:g} to {hi:g} bar: wrong "
+                        "unit? (the *_bar columns are gauge pressures in bar, not Pa)")
 
 
 def _check_time(t: np.ndarray, name: str) -> None:
@@ -155,7 +176,8 @@ def log_from_columns(columns: dict, *, name: str = "<log>", faults=()) -> Calibr
     ----------
     columns : dict
         Column name -> values; units as in :data:`LAYOUTS` (s, bar, rad or m). A ``fault`` column with any
-        non-empty cell, like a non-empty ``faults``, refuses the log.
+        non-empty cell, like a non-empty ``faults``, refuses the log. A pressure (bar) outside
+        :data:`PRESSURE_RANGE_BAR` refuses it too (a column in Pa, most likely).
     name : str
         The log's label, in every message.
     faults : sequence
@@ -165,7 +187,8 @@ def log_from_columns(columns: dict, *, name: str = "<log>", faults=()) -> Calibr
     ------
     DataError
         Columns that map onto no layout, unsorted or repeated time, a gap, a fault, a non-finite value, too
-        few samples or too little excitation (every command within :data:`MIN_COMMAND_SPAN_BAR`).
+        few samples, too little excitation (every command within :data:`MIN_COMMAND_SPAN_BAR`) or a pressure
+        in the wrong unit.
     """
     if not isinstance(columns, dict):
         raise DataError(f"{name}: `columns` must be a dict of column name -> values; got {type(columns).__name__}")
@@ -181,6 +204,7 @@ def log_from_columns(columns: dict, *, name: str = "<log>", faults=()) -> Calibr
     out = _numeric(columns, spec["output"], name)
     _check_finite(cmd, "/".join(spec["commands"]), name)
     _check_finite(out, spec["output"], name)
+    _check_bar(cmd, spec["commands"], name)
     span = float(np.max(np.ptp(cmd, axis=0)))
     if span < MIN_COMMAND_SPAN_BAR:
         raise DataError(f"{name}: too little excitation to fit anything: the commands span {span:.3g} bar "
@@ -188,6 +212,7 @@ def log_from_columns(columns: dict, *, name: str = "<log>", faults=()) -> Calibr
     pressures = None
     if spec["pressures"] and all(c in columns for c in spec["pressures"]):
         pr = np.column_stack([_numeric(columns, c, name) for c in spec["pressures"]])
+        _check_bar(pr, spec["pressures"], name)
         pressures = pr * BAR if np.all(np.isfinite(pr)) else None
     return CalibrationLog(name=name, kind=spec["kind"], t=t - t[0], commands=cmd * BAR, output=out,
                           pressures=pressures, layout=lay)
@@ -197,26 +222,59 @@ def read_csv_log(path) -> CalibrationLog:
     """Read a plain CSV with a header (see :data:`LAYOUTS`) as a :class:`CalibrationLog`; lines before the
     header that start with ``#`` are comments.
 
+    The file is UTF-8 (a byte-order mark is skipped) and read with the :mod:`csv` module: a cell in
+    :data:`MISSING_CELLS` is a missing value (NaN), a column that is not all numbers (``mckibben run``'s
+    ``fault``) is kept as text, and blank lines are skipped.
+
     Raises
     ------
     DataError
-        The file cannot be read, or :func:`log_from_columns` refuses it.
+        The file cannot be read, has no header or no data row, names a column twice or not at all, has a
+        row of another length than the header, or :func:`log_from_columns` refuses it.
     """
     p = Path(path)
     try:
-        with p.open(encoding="utf-8") as fh:
-            line = fh.readline()
-            while line.startswith("#"):
-                line = fh.readline()
-            header = line.strip().split(",")
-            data = np.loadtxt(fh, delimiter=",", ndmin=2) if header != [""] else None
+        with p.open(encoding="utf-8-sig", newline="") as fh:
+            lines = fh.read().splitlines()
     except OSError as exc:
         raise DataError(f"{p}: cannot be read ({exc.strerror or exc})") from None
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise DataError(f"{p}: not a numeric CSV with a header ({str(exc).splitlines()[0]})") from None
-    if data is None or data.shape[1] != len(header):
-        raise DataError(f"{p}: expected a header line and {len(header)} numeric columns per row")
-    return log_from_columns({h.strip(): data[:, i] for i, h in enumerate(header)}, name=p.name)
+    except UnicodeDecodeError as exc:
+        raise DataError(f"{p}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); expected a CSV") from None
+    k = next((i for i, ln in enumerate(lines) if not ln.startswith("#")), len(lines))
+    rows = [r for r in csv.reader(lines[k:]) if any(c.strip() for c in r)]
+    if not rows:
+        raise DataError(f"{p}: no header line; expected a CSV with a header (see LAYOUTS)")
+    header, data = [h.strip() for h in rows[0]], rows[1:]
+    _check_header(header, p)
+    if not data:
+        raise DataError(f"{p}: a header and no data rows")
+    for i, r in enumerate(data):
+        if len(r) != len(header):
+            raise DataError(f"{p}: data row {i} has {len(r)} cells; the header names {len(header)} columns")
+    return log_from_columns({h: _column([r[j] for r in data]) for j, h in enumerate(header)}, name=p.name)
+
+
+def _check_header(header: list[str], p: Path) -> None:
+    if "" in header:
+        raise DataError(f"{p}: column {header.index('') + 1} of the header has no name")
+    twice = [h for i, h in enumerate(header) if h in header[:i]]
+    if twice:
+        raise DataError(f"{p}: the header names column `{twice[0]}` twice; each column must be named once")
+
+
+def _column(cells: list[str]):
+    """A CSV column: floats (NaN for a missing cell) if every cell is a number or missing, else its text."""
+    out = np.empty(len(cells))
+    for i, c in enumerate(cells):
+        c = c.strip()
+        if c.lower() in MISSING_CELLS:
+            out[i] = np.nan
+            continue
+        try:
+            out[i] = float(c)
+        except ValueError:
+            return [x.strip() for x in cells]
+    return out
 
 
 def noise_level(y: np.ndarray) -> float:
