@@ -110,3 +110,53 @@ def test_bad_input_is_one_line(tmp_path, capsys, argv, match):
     assert main([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 2
     err = capsys.readouterr().err
     assert match in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def _short_csv(tmp_path, seconds=8.0):
+    """The excerpt's first ``seconds`` as a CSV (a fast fit)."""
+    lines = [ln for ln in EXCERPT.read_text().splitlines() if not ln.startswith("#")]
+    t0 = float(lines[1].split(",")[0])
+    keep = [ln for ln in lines[1:] if float(ln.split(",")[0]) - t0 <= seconds]
+    path = tmp_path / "short.csv"
+    path.write_text(lines[0] + "\n" + "\n".join(keep) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--out", "{tmp}/o.csv"], "`--out` '{tmp}/o.csv' would be overwritten by the figure's files"),
+    (["--out", "{tmp}/o.png"], "`--out` '{tmp}/o.png' would be overwritten"),
+    (["--out", "{tmp}/o.toml", "--figure", "{tmp}/f.svg"], "`--figure` must end in .png"),
+    (["--out", "{tmp}/o.toml", "--figure", "{tmp}/short.png"], "would overwrite '{tmp}/short.csv'"),
+    (["--out", "{tmp}/short.csv"], "is one of the logs"),
+    (["--out", "{tmp}/afile/o.toml"], "`--out` cannot be written: folder '{tmp}/afile' cannot be created"),
+    (["--out", "{tmp}/o.toml", "--seed", "-1"], "`seed` must be a whole number >= 0; got -1"),
+])
+def test_output_paths_and_seed_are_refused_before_the_fit(tmp_path, capsys, monkeypatch, args, match):
+    real = cal.calibrate
+
+    def no_fit(*a, **k):  # seed: checked by calibrate itself, before any replay
+        if k.get("seed", 0) < 0:
+            return real(*a, **k)
+        raise AssertionError("the fit ran before the paths were checked")
+
+    monkeypatch.setattr(cal, "calibrate", no_fit)
+    log = _short_csv(tmp_path)
+    (tmp_path / "afile").write_text("x")
+    argv = ["calibrate", str(log), *[a.replace("{tmp}", str(tmp_path)) for a in args], "--no-progress"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert match.replace("{tmp}", str(tmp_path)) in err and err.count("\n") == 1
+    assert not (tmp_path / "short.png").exists() and log.read_text().startswith("t_s")
+
+
+def test_validate_refuses_a_bad_calibration_table_and_figure(tmp_path, capsys):
+    log = _short_csv(tmp_path)
+    model = tmp_path / "m.toml"
+    model.write_text(cal.ModelSpec.from_preset("laas-elbow", "joint").text + '\n[calibration]\ncommand_gain = "high"\n')
+    assert main(["validate", str(model), str(log)]) == 2
+    err = capsys.readouterr().err
+    assert f"{model}: `[calibration] command_gain` must be a finite number > 0; got 'high'" in err
+    assert err.count("\n") == 1
+    model.write_text(cal.ModelSpec.from_preset("laas-elbow", "joint").text)
+    assert main(["validate", str(model), str(log), "--figure", str(tmp_path / "short.png")]) == 2
+    assert "would overwrite" in capsys.readouterr().err

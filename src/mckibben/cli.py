@@ -1843,6 +1843,46 @@ def _start_spec(args, kind: str):
     return spec
 
 
+def _figure_path(figure, inputs, name: str = "--figure"):
+    """The PNG path of ``--figure``, checked before any work: it must end in .png, and neither it nor the CSV of
+    its data (same stem) may be one of ``inputs`` (paths the command reads or writes)."""
+    from pathlib import Path
+
+    from ._io import output_file
+    from .errors import ParameterError
+
+    if Path(figure).suffix.lower() != ".png":
+        raise ParameterError(f"`{name}` must end in .png (the figure is a PNG, its data a CSV of the same stem); "
+                             f"got {str(figure)!r}")
+    fig = output_file(figure, name=name)
+    for other in inputs:
+        clash = next((f for f in (fig, fig.with_suffix(".csv")) if Path(other).resolve() == f.resolve()), None)
+        if clash is not None:
+            raise ParameterError(f"`{name}` {str(figure)!r} would overwrite {str(other)!r} (its files are "
+                                 f"{fig.name} and {fig.with_suffix('.csv').name}): give another name")
+    return fig
+
+
+def _calibration_outputs(out, figure, logs):
+    """``(out, figure)`` paths of ``calibrate``, checked before the fit: --out a writable file path that no log
+    and neither of the figure's files (its PNG and CSV) is; --figure (default: --out's stem, .png) as
+    :func:`_figure_path`."""
+    from pathlib import Path
+
+    from ._io import output_file
+    from .errors import OutputError, ParameterError
+
+    out = output_file(out, name="--out")
+    if not os.access(out.parent, os.W_OK):
+        raise OutputError(f"`--out` cannot be written: no permission in folder {str(out.parent)!r}")
+    if any(Path(lg).resolve() == out.resolve() for lg in logs):
+        raise ParameterError(f"`--out` {str(out)!r} is one of the logs: give the model file another name")
+    if figure is None and out.suffix.lower() in (".png", ".csv"):
+        raise ParameterError(f"`--out` {str(out)!r} would be overwritten by the figure's files beside it "
+                             f"({out.with_suffix('.png').name}, {out.with_suffix('.csv').name}): name it .toml")
+    return out, _figure_path(figure if figure else out.with_suffix(".png"), [*logs, out])
+
+
 def _calibrate(args) -> int:
     """``mckibben calibrate``: :func:`~mckibben.analysis.calibration.calibrate`, the fitted file and its figure."""
     from .analysis.calibration import calibrate, validate
@@ -1853,6 +1893,7 @@ def _calibrate(args) -> int:
         return _calibrate_targets(args)
     if not args.logs:
         raise ParameterError("`LOG` is required: name the logs to fit (or give --targets paper)")
+    out, fig = _calibration_outputs(args.out, args.figure, args.logs)
     logs = _calibration_logs(args.logs, args.plant)
     kind = logs[0].kind
     spec = _start_spec(args, kind)
@@ -1863,11 +1904,7 @@ def _calibrate(args) -> int:
                         progress=bar.progress)
     finally:
         bar.close()
-    from pathlib import Path
-
-    out = Path(args.out)
     out.write_text(cal.spec.text, encoding="utf-8")
-    fig = Path(args.figure) if args.figure else out.with_suffix(".png")
     figure_validation(validate(cal.spec, logs), fig, title=f"calibration on {len(logs)} log(s)")
     summary = dict(cal.summary(), out=str(out), figure=str(fig))
     if args.json:
@@ -1976,14 +2013,13 @@ def _validate_cmd(args) -> int:
     from .analysis.calibration import ModelSpec, validate
 
     spec = ModelSpec.from_file(args.model)
+    fig = _figure_path(args.figure, [args.model, *args.logs]) if args.figure else None
     logs = _calibration_logs(args.logs, spec.kind)
     res = validate(spec, logs)
-    if args.figure:
-        from pathlib import Path
-
+    if fig is not None:
         from .report.calibration import figure_validation
 
-        figure_validation(res, Path(args.figure), title=f"validation on {len(logs)} held-out log(s)")
+        figure_validation(res, fig, title=f"validation on {len(logs)} held-out log(s)")
     if args.json:
         print(json.dumps(_finite(res.to_dict()), allow_nan=False))
         return 0

@@ -375,3 +375,11 @@ def test_set_key_finds_spaced_and_quoted_tables_and_keys_and_keeps_the_old_comme
     again = set_key(out, "muscle", "radius_m", 0.01, "[CAL] refitted")
     assert "# [CAL] refitted  # [T1] initial radius" in again and "[CAL] fitted" not in again
     assert set_key(text, "muscle", "k", 1.2).splitlines()[3] == "k = 1.2"
+
+
+def test_calibrate_refuses_a_negative_seed():
+    lg = cal.log_from_columns(_columns())
+    joint = cal.ModelSpec.from_preset("laas-elbow", "joint")
+    for seed in (-1, 1.5, True):
+        with pytest.raises(ParameterError, match="`seed` must be a whole number >= 0"):
+            cal.calibrate([lg], joint, seed=seed)

@@ -460,7 +460,7 @@ def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 
         Starts of the search (the model's own values, then random points about them); with more than one,
         each is screened with a quarter of ``max_evaluations`` (:data:`SCREEN_SHARE`) and the best goes on.
     seed : int
-        Seed of the random starts.
+        Seed of the random starts (a whole number >= 0).
     max_evaluations : int
         Residual evaluations per start (each Jacobian costs one batch replay of ``len(free)`` sets).
     use_pressures : bool
@@ -481,20 +481,25 @@ def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 
     t0 = time.perf_counter()
     logs = _check_logs(logs, spec.kind)
     free = check_free(spec.kind, _default_free(spec) if free is None else free, spec)
-    if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 1:
-        raise ParameterError(f"`starts` must be a whole number >= 1; got {starts!r}")
-    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, (int, np.integer)) or max_evaluations < 2:
-        raise ParameterError(f"`max_evaluations` must be a whole number >= 2; got {max_evaluations!r}")
+    starts, seed, n = _check_settings(starts, seed, max_evaluations)
     unit = "rad" if spec.kind == "joint" else "m"
     s_out, s_p = _sigmas(logs, use_pressures, unit)
     prob = _Problem(spec, logs, free, s_out, s_p, use_pressures)
-    counter, n = _Counter(), int(max_evaluations)
+    counter = _Counter()
     screen = max(3, n // SCREEN_SHARE) if starts > 1 else n
     best = min((_search(prob, z0, counter, screen, progress) for z0 in _starts(prob, int(starts), seed)),
                key=lambda r: r.cost)
     if n > screen:  # the best screened start goes on to the whole budget
         best = _search(prob, best.x, counter, n - screen, progress)
-    return _result(prob, best, counter, int(starts), t0, baseline)
+    return _result(prob, best, counter, starts, t0, baseline)
+
+
+def _check_settings(starts, seed, max_evaluations) -> tuple[int, int, int]:
+    """``(starts, seed, max_evaluations)`` checked: whole numbers >= 1, >= 0 and >= 2."""
+    for name, value, least in (("starts", starts, 1), ("seed", seed, 0), ("max_evaluations", max_evaluations, 2)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+            raise ParameterError(f"`{name}` must be a whole number >= {least}; got {value!r}")
+    return int(starts), int(seed), int(max_evaluations)
 
 
 def _default_free(spec: ModelSpec) -> tuple[str, ...]:
