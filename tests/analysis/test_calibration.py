@@ -291,6 +291,41 @@ def _problem(spec, logs, free, use_pressures=False):
     return _Problem(spec, tuple(logs), tuple(free), s_out, s_p, use_pressures)
 
 
+def test_a_candidate_the_file_refuses_gets_the_penalty_not_a_crash(real_fit):
+    """A mounting at -1 rad puts the symmetric angle outside the stops: the preset parser refuses it. In a batch
+    it gets the diverged replay's residual (finite, large) and the other candidates are replayed as usual."""
+    from mckibben.analysis.calibration.fit import PENALTY, _Counter, _evaluate, to_z
+    from mckibben.errors import PresetError
+
+    spec, fit_part, _held, _fit = real_fit
+    short = fit_part.excerpt(0.0, 5.0)
+    prob = _problem(spec, [short], ["mounting_offset"])
+    with pytest.raises(PresetError, match="symmetric angle"):
+        prob.spec_at([to_z(prob.params[0], -1.0)]).plant()
+    good, bad = [to_z(prob.params[0], 1.808)], [to_z(prob.params[0], -1.0)]
+    built = []
+    r_good, r_bad = _evaluate(prob, [good, bad], _Counter(), built)
+    assert built == [True, False] and r_good.shape == r_bad.shape == (short.t.size,)
+    assert np.all(r_bad == PENALTY) and np.all(np.abs(r_good) < PENALTY)
+    direct = cal.simulate_logs(prob.spec_at(good), [short], pressures=False)[0][0]["output"]
+    assert r_good == pytest.approx((direct - short.output) / prob.sigma_out[0])
+
+
+def test_the_tuning_step_does_not_stop_a_stiffer_muscle_and_leaves_a_fitted_file_it_no_longer_fits():
+    """k = 1.6 shortens the rayon muscle's stroke below its [control] tuning_step_m (9 cm): the plant is still built
+    (a tuning setting is not physics), and the fitted file comments the step out, with a note, so that it parses."""
+    spec = cal.ModelSpec.from_preset("rayon", "muscle").with_values({"k": 1.6})
+    with pytest.raises(ParameterError, match="tuning_step_m"):
+        spec.preset()
+    assert spec.plant().muscle.k == 1.6 and spec.values(["k"]) == {"k": 1.6}
+    held, note = spec.with_tuning_step_held()
+    assert note and "tuning_step_m" in note and f"{spec.plant().muscle.x_max:.4g}" in note
+    assert held.preset().tuning_step is None and held.preset().muscle.k == 1.6
+    assert "# tuning_step_m = [0.02, 0.09]" in held.text
+    same, none = cal.ModelSpec.from_preset("rayon", "muscle").with_tuning_step_held()
+    assert none is None and same.preset().tuning_step == (0.02, 0.09)
+
+
 @pytest.mark.parametrize("line, match", [
     ('command_gain = "high"', "`[calibration] command_gain` must be a finite number > 0; got 'high'"),
     ("command_gain = [1]", "`[calibration] command_gain` must be a finite number > 0; got [1]"),

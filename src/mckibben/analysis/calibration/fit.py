@@ -10,6 +10,10 @@ The search runs in scaled coordinates (the log of a positive parameter that
 spans decades, else the value over its search span) with bounded trust-region
 least squares from several starts; the Jacobian is by forward differences.
 
+A candidate whose plant cannot be built (its model file refuses it: a stroke that no longer holds a stop, a
+mounting beyond a stop) costs what a diverged replay costs (:data:`PENALTY` on every sample), and a
+forward-difference step onto one is taken backward; the start must build, so the fit never ends on one.
+
 Intervals: the residuals of a model on real data are not white (the model's
 own error is smooth in time), so the covariance ``s^2 (J^T J)^-1`` is
 inflated by ``(1 + rho) / (1 - rho)``, ``rho`` the residuals' lag-one
@@ -34,14 +38,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..._validate import validate_positive
-from ...errors import DataError, ParameterError
+from ...errors import DataError, MckibbenError, ParameterError
 from ...models.mckibben import BAR
 from .logs import CalibrationLog, noise_level
 from .parameters import CALIBRATION_TABLE, DEFAULT_FREE, PARAMETERS, ModelSpec, check_free, set_key
 
 __all__ = ["Calibration", "calibrate", "simulate_logs", "initial_state_of", "commands_of", "PINNED_LOG_FACTOR",
            "PINNED_LINEAR_SHARE", "PINNED_CORRELATION", "LOG_STEP", "LINEAR_STEP", "to_z", "from_z", "fd_steps",
-           "start_points", "pinning"]
+           "start_points", "pinning", "PENALTY"]
 
 PINNED_LOG_FACTOR = 1.5
 """A log-scale parameter whose 95 % interval reaches beyond this factor either way is not pinned."""
@@ -60,6 +64,9 @@ INITIAL_SAMPLES = 10
 """The replay's start is the mean of at most this many first samples (while the commands hold)."""
 NOISE_FLOOR = {"m": 1e-6, "rad": 1e-5, "Pa": 10.0}
 """The smallest noise level a signal is weighted with (an exact or quantised signal estimates ~0)."""
+PENALTY = 1e6
+"""The weighted residual of every sample of a diverged replay, or of a candidate whose plant cannot be built: large
+and finite, so that the search moves away from it."""
 
 
 def _check_logs(logs, kind: str) -> tuple[CalibrationLog, ...]:
@@ -127,19 +134,24 @@ def simulate_logs(specs, logs, *, pressures: bool = True) -> list[list[dict]]:
     ----------
     Tondu 2014, Eq. (1)-(6).
     """
+    specs = [specs] if isinstance(specs, ModelSpec) else list(specs)
+    models = [(spec.plant(), spec.command_gain, spec.offset) for spec in specs]
+    return _replay(models, logs, specs[0].kind, pressures)
+
+
+def _replay(models, logs, kind: str, pressures: bool) -> list[list[dict]]:
+    """:func:`simulate_logs` of built models ``(plant, command gain, offset)``, in one batch call."""
     from ...sim.replay import replay_batch
 
-    specs = [specs] if isinstance(specs, ModelSpec) else list(specs)
     runs, extra = [], []
-    for spec in specs:
-        plant, gain, offset = spec.plant(), spec.command_gain, spec.offset
+    for plant, gain, offset in models:
         for lg in logs:
-            runs.append(_run_of(spec, lg, plant, gain, offset))
+            runs.append(_run_of(None, lg, plant, gain, offset))
             extra.append(offset)
-    names = ("x", *_pressure_names(specs[0].kind)) if pressures else ("x",)
+    names = ("x", *_pressure_names(kind)) if pressures else ("x",)
     res = replay_batch(runs, outputs=names)
     out, k = [], 0
-    for _spec in specs:
+    for _model in models:
         row = []
         for _lg in logs:
             pr = np.column_stack([res.outputs[n][k] for n in names[1:]]) if pressures else None
@@ -207,7 +219,7 @@ def _residual(prob: _Problem, sims: list[dict]) -> np.ndarray:
     r = np.concatenate(parts)
     bad = ~np.isfinite(r)
     if np.any(bad):  # a diverged replay: a large, finite residual the search moves away from
-        r[bad] = 1e6
+        r[bad] = PENALTY
     return r
 
 
@@ -217,13 +229,30 @@ class _Counter:
         self.calls = 0
 
 
-def _evaluate(prob: _Problem, zs, counter: _Counter) -> list[np.ndarray]:
-    """Residual vectors of the parameter sets ``zs``, from one batch replay of every log on every set."""
-    specs = [prob.spec_at(z) for z in zs]
-    sims = simulate_logs(specs, prob.logs, pressures=prob.use_pressures)
-    counter.simulations += len(specs) * len(prob.logs)
-    counter.calls += 1
-    return [_residual(prob, s) for s in sims]
+def _built(spec: ModelSpec):
+    """``(plant, command gain, offset)`` of a candidate, or the one-line reason its file refuses it."""
+    try:
+        return spec.plant(), spec.command_gain, spec.offset
+    except MckibbenError as exc:
+        return str(exc)
+
+
+def _evaluate(prob: _Problem, zs, counter: _Counter, built: list | None = None) -> list[np.ndarray]:
+    """Residual vectors of the parameter sets ``zs``, from one batch replay of every log on every set. A set whose
+    plant cannot be built (the model file refuses it: a stroke that no longer holds a stop, a mounting beyond a
+    stop) gets the diverged replay's residual, :data:`PENALTY` everywhere; ``built`` (a list) receives whether
+    each could be."""
+    models = [_built(prob.spec_at(z)) for z in zs]
+    ok = [not isinstance(m, str) for m in models]
+    if built is not None:
+        built[:] = ok
+    good = [m for m in models if not isinstance(m, str)]
+    sims = iter(_replay(good, prob.logs, prob.spec.kind, prob.use_pressures)) if good else iter(())
+    counter.simulations += len(good) * len(prob.logs)
+    counter.calls += 1 if good else 0
+    size = sum(lg.t.size * (1 + (lg.pressures.shape[1] if sp is not None else 0))
+               for lg, sp in zip(prob.logs, prob.sigma_p))
+    return [_residual(prob, next(sims)) if k else np.full(size, PENALTY) for k in ok]
 
 
 def fd_steps(params, z: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -255,9 +284,13 @@ def _search(prob: _Problem, z0, counter: _Counter, max_evaluations: int, progres
 
     def jac(z):
         h = _steps(prob, z, hi)
-        zs = [z + np.eye(z.size)[i] * h[i] for i in range(z.size)]
-        r0 = fun(z)
-        cols = _evaluate(prob, zs, counter)
+        r0, built = fun(z), []
+        cols = _evaluate(prob, [z + np.eye(z.size)[i] * h[i] for i in range(z.size)], counter, built)
+        back = [i for i, b in enumerate(built) if not b and z[i] - h[i] >= lo[i]]
+        if back:  # a step to a candidate the file refuses: the other way
+            h[back] = -h[back]
+            for i, c in zip(back, _evaluate(prob, [z + np.eye(z.size)[i] * h[i] for i in back], counter)):
+                cols[i] = c
         return np.column_stack([(c - r0) / hi_ for c, hi_ in zip(cols, h)])
 
     return least_squares(fun, np.clip(z0, lo, hi), jac=jac, bounds=(lo, hi), method="trf", x_scale=1.0,
@@ -485,10 +518,13 @@ def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 
     unit = "rad" if spec.kind == "joint" else "m"
     s_out, s_p = _sigmas(logs, use_pressures, unit)
     prob = _Problem(spec, logs, free, s_out, s_p, use_pressures)
+    points = _starts(prob, starts, seed)
+    why = _built(prob.spec_at(points[0]))
+    if isinstance(why, str):
+        raise ParameterError(f"the start model cannot be built at its values within the search bounds: {why}")
     counter = _Counter()
     screen = max(3, n // SCREEN_SHARE) if starts > 1 else n
-    best = min((_search(prob, z0, counter, screen, progress) for z0 in _starts(prob, int(starts), seed)),
-               key=lambda r: r.cost)
+    best = min((_search(prob, z0, counter, screen, progress) for z0 in points), key=lambda r: r.cost)
     if n > screen:  # the best screened start goes on to the whole budget
         best = _search(prob, best.x, counter, n - screen, progress)
     return _result(prob, best, counter, starts, t0, baseline)
@@ -506,7 +542,7 @@ def _default_free(spec: ModelSpec) -> tuple[str, ...]:
     """:data:`DEFAULT_FREE` of the kind; a joint with the ``"lag"`` pressure model frees ``pressure_lag`` instead
     of ``converter_lag``."""
     free = DEFAULT_FREE[spec.kind]
-    if spec.kind == "joint" and spec.preset().pressure_model == "lag":
+    if spec.kind == "joint" and spec.physics().pressure_model == "lag":
         free = tuple("pressure_lag" if n == "converter_lag" else n for n in free)
     return free
 
@@ -517,8 +553,13 @@ def _result(prob: _Problem, best, counter: _Counter, starts: int, t0: float, bas
     comments = {n: f"[CAL] fitted by mckibben calibrate: 95 % {intervals[n][0]:.4g} to {intervals[n][1]:.4g}"
                    + ("" if pinned[n] else " (not pinned)") for n in prob.free}
     fitted = prob.spec.with_values(values, comments)
+    why = _built(fitted)
+    if isinstance(why, str):  # cannot happen from a start that builds (a refused candidate costs PENALTY)
+        raise ParameterError(f"the fit ended at a candidate its model file refuses: {why}")
+    fitted, step_note = fitted.with_tuning_step_held()
     sims = simulate_logs(fitted, prob.logs, pressures=False)[0]
     rms = {lg.name: float(np.sqrt(np.nanmean((s["output"] - lg.output) ** 2))) for lg, s in zip(prob.logs, sims)}
+    notes = [*notes, *([step_note] if step_note else [])]
     bl = _fit_baseline(prob.logs) if baseline else None
     record = {"kind": prob.spec.kind, "started_from": prob.spec.source, "logs": [lg.name for lg in prob.logs],
               "free": list(prob.free), "rms_fit": [rms[lg.name] for lg in prob.logs],

@@ -94,7 +94,7 @@ def friction_parameter(spec: "ModelSpec", name: str) -> Parameter:
     import dataclasses
 
     field = name[len(FRICTION_PREFIX):]
-    law = spec.preset().friction_law
+    law = spec.physics().friction_law
     fields = [f.name for f in dataclasses.fields(law)] if dataclasses.is_dataclass(law) else []
     other = [f for f in fields if f not in EQ6_FIELDS and isinstance(getattr(law, f), float)]
     if field in EQ6_FIELDS:
@@ -364,6 +364,8 @@ def check_calibration(table, source: str) -> dict:
     return out
 
 
+def _step_held(step, x_max: float) -> bool:
+    return all(not isinstance(s, bool) and isinstance(s, (int, float)) and 0.0 <= s <= x_max for s in step)
 
 
 @dataclass(frozen=True)
@@ -380,8 +382,12 @@ class ModelSpec:
 
     Notes
     -----
-    ``friction_fs`` moves F_s and keeps F_k/F_s; on a file that gives ``fk_5bar_N`` (not ``fk_over_fs``) that key
-    is written too: ``fk_5bar_N = ratio * fs_5bar_N``, with the ratio freed (``friction_fk_ratio``) or kept.
+    ``[control] tuning_step_m`` (a tuning setting, not physics) does not stop a candidate's plant from being
+    built: :meth:`plant` parses the text without it, and :meth:`with_tuning_step_held` comments it out of a
+    fitted file whose muscle no longer reaches it (``mckibben tune`` then steps between 15 % and 65 % of the
+    stroke). ``friction_fs`` moves F_s and keeps F_k/F_s; on a file that gives ``fk_5bar_N`` (not
+    ``fk_over_fs``) that key is written too: ``fk_5bar_N = ratio * fs_5bar_N``, with the ratio freed
+    (``friction_fk_ratio``) or kept.
     """
 
     kind: str
@@ -429,6 +435,33 @@ class ModelSpec:
         parse = parse_text if self.kind == "muscle" else parse_joint_text
         return parse(self.text, source=self.source)
 
+    def _physics_text(self) -> str:
+        """The text without ``[control] tuning_step_m`` (a tuning setting the parser checks against the stroke)."""
+        if self.kind != "muscle":
+            return self.text
+        return drop_key(self.text, "control", "tuning_step_m", "left out to build the plant")
+
+    def physics(self):
+        """The parsed preset whatever its ``[control] tuning_step_m`` (see the class notes): what the plant and the
+        parameters' values are read from."""
+        parse = parse_text if self.kind == "muscle" else parse_joint_text
+        return parse(self._physics_text(), source=self.source)
+
+    def with_tuning_step_held(self) -> tuple["ModelSpec", str | None]:
+        """``(spec, note)``: this file, with a ``[control] tuning_step_m`` that its muscle's stroke no longer holds
+        commented out (and a note saying so; None if nothing changed)."""
+        step = self.document().get("control", {}).get("tuning_step_m") if self.kind == "muscle" else None
+        if not isinstance(step, list):
+            return self, None
+        x_max = self.physics().muscle.x_max
+        if _step_held(step, x_max):
+            return self, None
+        why = f"dropped by mckibben calibrate: the fitted stroke x_max = {x_max:.4g} m does not hold it"
+        text = drop_key(self.text, "control", "tuning_step_m", why)
+        return (ModelSpec(self.kind, text, self.source),
+                f"`[control] tuning_step_m` = {step} m is commented out of the fitted file: the fitted muscle's "
+                f"stroke x_max = {x_max:.4g} m does not hold it (mckibben tune steps between 15 % and 65 % of it)")
+
     def parameter(self, name: str) -> Parameter:
         """The :class:`Parameter` called ``name`` on this model (:data:`PARAMETERS`, or ``friction.FIELD``)."""
         if name.startswith(FRICTION_PREFIX):
@@ -438,7 +471,7 @@ class ModelSpec:
 
     def values(self, names) -> dict:
         """The current value of each named parameter, in its key's unit."""
-        preset, cal = self.preset(), self.calibration()
+        preset, cal = self.physics(), self.calibration()
         return {n: float(self.parameter(n).get(preset, cal)) for n in names}
 
     def with_values(self, values: dict, comments: dict | None = None) -> "ModelSpec":
@@ -468,8 +501,9 @@ class ModelSpec:
         return set_key(self.text, "friction", "fk_5bar_N", fk_new, note)
 
     def plant(self, preset=None):
-        """The plant of the file (a muscle: the twin at the ``[calibration] load_kg``, 0 by default)."""
-        preset = self.preset() if preset is None else preset
+        """The plant of the file (a muscle: the twin at the ``[calibration] load_kg``, 0 by default), built
+        whatever its ``[control] tuning_step_m`` (see the class notes)."""
+        preset = self.physics() if preset is None else preset
         if self.kind == "muscle":
             return preset.plant(self.calibration()["load_kg"])
         return preset.plant()
