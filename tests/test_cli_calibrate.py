@@ -122,6 +122,22 @@ def _short_csv(tmp_path, seconds=8.0):
     return path
 
 
+def test_a_log_scale_parameter_at_zero_starts_at_its_bound(tmp_path, capsys):
+    """viscous = 0 in the file: the log-scale search starts at its lower bound, and says so (no traceback)."""
+    log = _short_csv(tmp_path)
+    text = cal.ModelSpec.from_preset("laas-elbow", "joint").text.replace("viscous_Nms_per_rad = 0.537",
+                                                                        "viscous_Nms_per_rad = 0.0")
+    (tmp_path / "v0.toml").write_text(text)
+    p = cal.PARAMETERS["joint"]["viscous"]
+    assert main(["calibrate", str(log), "--file", str(tmp_path / "v0.toml"), "--free", "viscous", "--starts", "1",
+                 "--max-evaluations", "2", "--out", str(tmp_path / "o.toml"), "--json", "--no-progress"]) == 0
+    out, err = capsys.readouterr()
+    summary = json.loads(out)
+    assert summary["parameters"]["viscous"]["start"] == 0.0 and summary["parameters"]["viscous"]["value"] >= p.lo
+    assert f"`viscous` is 0 N m s/rad in the file: a log-scale search cannot start there; it starts at its lower " \
+           f"bound {p.lo:g}" in err and "Traceback" not in err
+
+
 @pytest.mark.parametrize("args, match", [
     (["--out", "{tmp}/o.csv"], "`--out` '{tmp}/o.csv' would be overwritten by the figure's files"),
     (["--out", "{tmp}/o.png"], "`--out` '{tmp}/o.png' would be overwritten"),

@@ -5,6 +5,7 @@ Real data: tests/data/laas_elbow_steps_excerpt.csv (42 s at 100 Hz of shared/dat
 simwithinitpres6step1.csv, its source named in its header).
 """
 
+import math
 import re
 import tomllib
 from pathlib import Path
@@ -324,6 +325,18 @@ def test_the_tuning_step_does_not_stop_a_stiffer_muscle_and_leaves_a_fitted_file
     assert "# tuning_step_m = [0.02, 0.09]" in held.text
     same, none = cal.ModelSpec.from_preset("rayon", "muscle").with_tuning_step_held()
     assert none is None and same.preset().tuning_step == (0.02, 0.09)
+
+
+def test_a_log_scale_parameter_at_zero_starts_at_its_lower_bound_with_a_note():
+    from mckibben.analysis.calibration.fit import start_notes, start_points, to_z
+
+    spec = cal.ModelSpec.from_preset("rayon", "muscle").with_values({"bladder_stiffness": 0.0})
+    assert spec.values(["bladder_stiffness"]) == {"bladder_stiffness": 0.0}  # the file's 0, not a floor
+    p = spec.parameter("bladder_stiffness")
+    z = start_points([p], [0.0], np.array([to_z(p, p.lo)]), np.array([to_z(p, p.hi)]), 1, 0)
+    assert z[0][0] == pytest.approx(math.log(p.lo))
+    (note,) = start_notes([p], [0.0])
+    assert "`bladder_stiffness` is 0 N/m" in note and f"lower bound {p.lo:g}" in note
 
 
 @pytest.mark.parametrize("line, match", [

@@ -45,7 +45,7 @@ from .parameters import CALIBRATION_TABLE, DEFAULT_FREE, PARAMETERS, ModelSpec, 
 
 __all__ = ["Calibration", "calibrate", "simulate_logs", "initial_state_of", "commands_of", "PINNED_LOG_FACTOR",
            "PINNED_LINEAR_SHARE", "PINNED_CORRELATION", "LOG_STEP", "LINEAR_STEP", "to_z", "from_z", "fd_steps",
-           "start_points", "pinning", "PENALTY"]
+           "start_points", "start_notes", "pinning", "PENALTY"]
 
 PINNED_LOG_FACTOR = 1.5
 """A log-scale parameter whose 95 % interval reaches beyond this factor either way is not pinned."""
@@ -302,11 +302,19 @@ def _starts(prob: _Problem, starts: int, seed: int) -> list[np.ndarray]:
     return start_points(prob.params, list(prob.spec.values(prob.free).values()), lo, hi, starts, seed)
 
 
+def start_notes(params, values) -> list[str]:
+    """The notes of the starts :func:`start_points` moves: a log-scale parameter at 0 (or below) starts at its
+    lower bound."""
+    return [f"`{p.name}` is {v:g}{' ' + p.unit if p.unit else ''} in the file: a log-scale search cannot start "
+            f"there; it starts at its lower bound {p.lo:g}" for p, v in zip(params, values) if p.log and not v > 0.0]
+
+
 def start_points(params, values, lo: np.ndarray, hi: np.ndarray, starts: int, seed: int) -> list[np.ndarray]:
     """``starts`` points of the search in scaled coordinates: the model's own ``values`` (in each parameter's
-    unit), then random points about them (a factor 2 either way on a log scale, else 10 % of the value or 2 %
-    of the span), each clipped to the bounds ``lo, hi``."""
-    z0 = np.clip([_to_z(p, v) for p, v in zip(params, values)], lo, hi)
+    unit; a log-scale one at 0 or below taken at its lower bound ``p.lo``: :func:`start_notes`), then random
+    points about them (a factor 2 either way on a log scale, else 10 % of the value or 2 % of the span), each
+    clipped to the bounds ``lo, hi``."""
+    z0 = np.clip([_to_z(p, v if v > 0.0 or not p.log else p.lo) for p, v in zip(params, values)], lo, hi)
     rng = np.random.default_rng(seed)
     out = [z0]
     for _ in range(starts - 1):
@@ -527,7 +535,8 @@ def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 
     best = min((_search(prob, z0, counter, screen, progress) for z0 in points), key=lambda r: r.cost)
     if n > screen:  # the best screened start goes on to the whole budget
         best = _search(prob, best.x, counter, n - screen, progress)
-    return _result(prob, best, counter, starts, t0, baseline)
+    notes = start_notes(prob.params, list(spec.values(free).values()))
+    return _result(prob, best, counter, starts, t0, baseline, notes)
 
 
 def _check_settings(starts, seed, max_evaluations) -> tuple[int, int, int]:
@@ -547,9 +556,10 @@ def _default_free(spec: ModelSpec) -> tuple[str, ...]:
     return free
 
 
-def _result(prob: _Problem, best, counter: _Counter, starts: int, t0: float, baseline: bool) -> Calibration:
+def _result(prob: _Problem, best, counter: _Counter, starts: int, t0: float, baseline: bool,
+            notes: list) -> Calibration:
     values, intervals, _se, corr, _tq, n_eff = _intervals(prob, best)
-    pinned, notes = _pinning(prob, best, values, intervals, corr)
+    pinned, pin_notes = _pinning(prob, best, values, intervals, corr)
     comments = {n: f"[CAL] fitted by mckibben calibrate: 95 % {intervals[n][0]:.4g} to {intervals[n][1]:.4g}"
                    + ("" if pinned[n] else " (not pinned)") for n in prob.free}
     fitted = prob.spec.with_values(values, comments)
@@ -559,7 +569,7 @@ def _result(prob: _Problem, best, counter: _Counter, starts: int, t0: float, bas
     fitted, step_note = fitted.with_tuning_step_held()
     sims = simulate_logs(fitted, prob.logs, pressures=False)[0]
     rms = {lg.name: float(np.sqrt(np.nanmean((s["output"] - lg.output) ** 2))) for lg, s in zip(prob.logs, sims)}
-    notes = [*notes, *([step_note] if step_note else [])]
+    notes = [*notes, *pin_notes, *([step_note] if step_note else [])]
     bl = _fit_baseline(prob.logs) if baseline else None
     record = {"kind": prob.spec.kind, "started_from": prob.spec.source, "logs": [lg.name for lg in prob.logs],
               "free": list(prob.free), "rms_fit": [rms[lg.name] for lg in prob.logs],

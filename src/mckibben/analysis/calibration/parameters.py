@@ -142,7 +142,7 @@ def _muscle_of(preset):
 
 _MUSCLE_ONLY = (
     Parameter("bladder_stiffness", "muscle", "bladder_stiffness_N_per_m", "N/m", 1.0, 1e4, True,
-              lambda p, c: max(p.bladder_stiffness, 1.0), "the rubber bladder's elastic return"),
+              lambda p, c: p.bladder_stiffness, "the rubber bladder's elastic return"),
     Parameter("mounting_offset", CALIBRATION_TABLE, "offset_m", "m", -0.02, 0.02, False,
               lambda p, c: float(c.get("offset_m", 0.0)), "measured minus model position (the encoder's zero)"),
     Parameter("load", CALIBRATION_TABLE, "load_kg", "kg", 0.0, 30.0, False,
