@@ -361,6 +361,46 @@ def test_the_calibration_table_is_checked_when_the_file_is_read(tmp_path, line, 
             get()
 
 
+def test_a_pressure_model_parameter_of_the_other_model_is_refused():
+    base = cal.ModelSpec.from_preset("laas-elbow", "joint")
+    lag = cal.ModelSpec("joint", set_key(base.text, "pressure", "model", "lag"), "lag")
+    with pytest.raises(ParameterError, match="'pressure_lag', which acts in the joint's pressure model 'lag' only"):
+        cal.check_free("joint", "inertia,pressure_lag", base)
+    for name in ("converter_lag", "orifice_conductance"):
+        with pytest.raises(ParameterError, match=f"'{name}', which acts in the joint's pressure model 'twin'"):
+            cal.check_free("joint", ["inertia", name], lag)
+    assert cal.check_free("joint", "pressure_lag", lag) == ("pressure_lag",)
+    assert cal.check_free("joint", "pressure_lag") == ("pressure_lag",)  # no model given: names only
+
+
+def test_a_zero_jacobian_column_is_dropped_from_the_covariance():
+    """A parameter without effect is not determined (inf); the others keep the covariance of the problem without
+    it; two identical columns fall back to the pseudo-inverse (finite, flagged singular)."""
+    from mckibben.analysis.calibration.fit import _covariance
+
+    rng = np.random.default_rng(0)
+    a = rng.standard_normal((50, 2))
+    jac = np.column_stack([a[:, 0], np.zeros(50), a[:, 1]])
+    cov, determined, singular = _covariance(jac, 2.0)
+    assert list(determined) == [True, False, True] and not singular
+    assert np.isinf(cov[1, 1])
+    assert cov[np.ix_([0, 2], [0, 2])] == pytest.approx(2.0 * np.linalg.inv(a.T @ a))
+    cov, determined, singular = _covariance(np.column_stack([a[:, 0], a[:, 0]]), 1.0)
+    assert singular and determined.all() and np.all(np.isfinite(cov))
+
+
+def test_a_free_parameter_without_effect_leaves_the_others_their_intervals(real_fit):
+    """gravity_zero does nothing without a link mass: its column is zero; before, every interval became inf."""
+    spec, fit_part, _held, _fit = real_fit
+    massless = cal.ModelSpec("joint", set_key(spec.text, "joint", "link_mass_kg", 0.0), "massless")
+    fit = cal.calibrate([fit_part.excerpt(0.0, 8.0)], massless, free=["viscous", "gravity_zero"], starts=1,
+                        max_evaluations=3, baseline=False)
+    assert np.isinf(fit.intervals["gravity_zero"][1] - fit.intervals["gravity_zero"][0])
+    lo, hi = fit.intervals["viscous"]
+    assert 0.0 < lo < fit.values["viscous"] < hi < np.inf
+    assert not fit.pinned["gravity_zero"] and any("`gravity_zero` has no effect" in n for n in fit.notes)
+
+
 def _write(path, text, encoding="utf-8"):
     path.write_text(text, encoding=encoding)
     return path

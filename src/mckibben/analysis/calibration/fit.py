@@ -332,30 +332,55 @@ def _autocorrelation(r: np.ndarray) -> float:
     return min(max(c, 0.0), 0.999)
 
 
+def _covariance(jac: np.ndarray, s2: float) -> tuple[np.ndarray, np.ndarray, bool]:
+    """``(cov, determined, singular)``: ``s2 (J^T J)^-1`` over the columns of ``J`` that are not all zero (a free
+    parameter without effect: inf variance, ``determined`` False), its pseudo-inverse where still singular."""
+    k = jac.shape[1]
+    determined = np.any(jac != 0.0, axis=0)
+    cov = np.full((k, k), np.nan)
+    cov[~determined, ~determined] = np.inf
+    sub = jac[:, determined]
+    singular = False
+    if sub.shape[1]:
+        a = sub.T @ sub
+        try:
+            inv = np.linalg.inv(a)
+            singular = not np.all(np.isfinite(inv)) or np.linalg.cond(a) > 1e15
+        except np.linalg.LinAlgError:
+            singular = True
+        if singular:
+            inv = np.linalg.pinv(a)
+        cov[np.ix_(determined, determined)] = inv * s2
+    return cov, determined, singular
+
+
 def _intervals(prob: _Problem, res, level: float = 0.95):
-    """``(values, intervals, stderr_z, correlation, t_quantile, n_effective)`` at the solution."""
+    """``(values, intervals, stderr_z, correlation, t_quantile, n_effective, notes)`` at the solution."""
     from scipy.special import stdtrit
 
     r, jac, n, k = res.fun, res.jac, res.fun.size, res.x.size
     rho = _autocorrelation(r)
     n_eff = max(k + 1.0, n * (1.0 - rho) / (1.0 + rho))
     s2 = float(r @ r) / max(n - k, 1) * (1.0 + rho) / (1.0 - rho)
-    try:
-        cov = np.linalg.inv(jac.T @ jac) * s2
-    except np.linalg.LinAlgError:
-        cov = np.full((k, k), np.inf)
+    cov, determined, singular = _covariance(jac, s2)
     se = np.sqrt(np.abs(np.diag(cov)))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
+    notes = [f"`{name}` has no effect on the residuals (a zero Jacobian column): the data do not determine it"
+             for name, d in zip(prob.free, determined) if not d]
+    if singular:
+        notes.append("the Jacobian is singular: the intervals come from the pseudo-inverse of J^T J (a combination "
+                     "of parameters is not determined; see the correlations)")
     tq = float(stdtrit(n_eff - k, 0.5 + level / 2.0))
     values, intervals = {}, {}
     for p, z, s in zip(prob.params, res.x, se):
         v = _from_z(p, z)
         values[p.name] = v
         w = tq * s
-        intervals[p.name] = ((v * math.exp(-w), v * math.exp(w)) if p.log else (v - w * (p.hi - p.lo),
-                                                                                v + w * (p.hi - p.lo)))
-    return values, intervals, se, corr, tq, n_eff
+        with np.errstate(over="ignore"):
+            intervals[p.name] = ((v * float(np.exp(-w)), v * float(np.exp(w))) if p.log
+                                 else (v - w * (p.hi - p.lo), v + w * (p.hi - p.lo)))
+    return values, intervals, se, corr, tq, n_eff, notes
 
 
 def _pinning(prob: _Problem, res, values, intervals, corr) -> tuple[dict, list[str]]:
@@ -558,7 +583,7 @@ def _default_free(spec: ModelSpec) -> tuple[str, ...]:
 
 def _result(prob: _Problem, best, counter: _Counter, starts: int, t0: float, baseline: bool,
             notes: list) -> Calibration:
-    values, intervals, _se, corr, _tq, n_eff = _intervals(prob, best)
+    values, intervals, _se, corr, _tq, n_eff, cov_notes = _intervals(prob, best)
     pinned, pin_notes = _pinning(prob, best, values, intervals, corr)
     comments = {n: f"[CAL] fitted by mckibben calibrate: 95 % {intervals[n][0]:.4g} to {intervals[n][1]:.4g}"
                    + ("" if pinned[n] else " (not pinned)") for n in prob.free}
@@ -569,7 +594,7 @@ def _result(prob: _Problem, best, counter: _Counter, starts: int, t0: float, bas
     fitted, step_note = fitted.with_tuning_step_held()
     sims = simulate_logs(fitted, prob.logs, pressures=False)[0]
     rms = {lg.name: float(np.sqrt(np.nanmean((s["output"] - lg.output) ** 2))) for lg, s in zip(prob.logs, sims)}
-    notes = [*notes, *pin_notes, *([step_note] if step_note else [])]
+    notes = [*notes, *cov_notes, *pin_notes, *([step_note] if step_note else [])]
     bl = _fit_baseline(prob.logs) if baseline else None
     record = {"kind": prob.spec.kind, "started_from": prob.spec.source, "logs": [lg.name for lg in prob.logs],
               "free": list(prob.free), "rms_fit": [rms[lg.name] for lg in prob.logs],

@@ -29,7 +29,7 @@ from ...models.presets import parse_text, preset_text, read_toml_text
 
 __all__ = ["Parameter", "PARAMETERS", "DEFAULT_FREE", "ModelSpec", "parameter_names", "check_free",
            "CALIBRATION_TABLE", "CALIBRATION_KEYS", "check_calibration", "friction_parameter", "FRICTION_PREFIX",
-           "EQ6_FIELDS", "set_key", "drop_key"]
+           "EQ6_FIELDS", "set_key", "drop_key", "PRESSURE_MODEL_OF"]
 
 CALIBRATION_TABLE = "calibration"
 """The table of a calibrated file that holds what a preset has no key for, and the calibration's record."""
@@ -193,7 +193,8 @@ def parameter_names(kind: str) -> tuple[str, ...]:
 
 def check_free(kind: str, free, spec: "ModelSpec | None" = None) -> tuple[str, ...]:
     """``free`` (names, or one comma-separated string) checked against :data:`PARAMETERS` of ``kind`` (and, with
-    ``spec``, the ``friction.FIELD`` names of its friction law)."""
+    ``spec``, the ``friction.FIELD`` names of its friction law, and on a joint its pressure model: a parameter
+    of the other model (:data:`PRESSURE_MODEL_OF`) has no effect and is refused)."""
     names = parameter_names(kind)
     if isinstance(free, str):
         free = [f.strip() for f in free.split(",") if f.strip()]
@@ -208,7 +209,22 @@ def check_free(kind: str, free, spec: "ModelSpec | None" = None) -> tuple[str, .
                                  f", {FRICTION_PREFIX}FIELD")
     if len(set(free)) != len(free):
         raise ParameterError(f"`free` names a parameter twice: {', '.join(free)}")
+    if spec is not None and kind == "joint":
+        _check_pressure_model(free, spec.physics().pressure_model)
     return free
+
+
+PRESSURE_MODEL_OF = {"pressure_lag": "lag", "converter_lag": "twin", "orifice_conductance": "twin"}
+"""The joint's pressure model (``[pressure] model``) a parameter acts in: on the other, it has no effect."""
+
+
+def _check_pressure_model(free, model: str) -> None:
+    for f in free:
+        need = PRESSURE_MODEL_OF.get(f)
+        if need is not None and need != model:
+            alt = ", ".join(n for n, m in PRESSURE_MODEL_OF.items() if m == model)
+            raise ParameterError(f"`free` names {f!r}, which acts in the joint's pressure model {need!r} only; the "
+                                 f"file's [pressure] model is {model!r} (free {alt} instead)")
 
 
 _TABLE = re.compile(r"""^\s*\[\s*(?:"(?P<dq>[^"]*)"|'(?P<sq>[^']*)'|(?P<bare>[A-Za-z0-9_-]+))\s*\]\s*(?:#.*)?$""")
