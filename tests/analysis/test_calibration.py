@@ -401,6 +401,31 @@ def test_a_free_parameter_without_effect_leaves_the_others_their_intervals(real_
     assert not fit.pinned["gravity_zero"] and any("`gravity_zero` has no effect" in n for n in fit.notes)
 
 
+def test_the_autocorrelation_is_taken_per_signal_and_pooled():
+    """Each pressure channel is one contiguous series of the residual vector (not interleaved with the other), and
+    the effective sample size sums each series' n (1 - rho) / (1 + rho)."""
+    from mckibben.analysis.calibration.fit import _residual, _series, effective_samples
+
+    n = 200
+    t = np.arange(n) * 0.01
+    cmd = np.column_stack([np.where(t > 1.0, 3.0, 2.0), np.full(n, 2.0)]) * BAR
+    lg = cal.CalibrationLog("j", "joint", t, cmd, np.zeros(n), np.full((n, 2), 2.0 * BAR), "joint-log")
+    prob = _problem(cal.ModelSpec.from_preset("laas-elbow", "joint"), [lg], ["inertia"], use_pressures=True)
+    assert _series(prob) == [n, n, n]
+    sim = {"output": np.zeros(n), "pressures": np.column_stack([np.full(n, 2.1), np.full(n, 1.9)]) * BAR}
+    r = _residual(prob, [sim])
+    assert np.all(r[n:2 * n] > 0) and np.all(r[2 * n:] < 0)
+    rng = np.random.default_rng(1)
+    m, rho = 40000, 0.8
+    ar = np.zeros(m)
+    e = rng.standard_normal(m)
+    for k in range(1, m):
+        ar[k] = rho * ar[k - 1] + e[k]
+    white = rng.standard_normal(m)
+    expected = m * (1 - rho) / (1 + rho) + m
+    assert effective_samples(np.concatenate([ar, white]), [m, m]) == pytest.approx(expected, rel=0.03)
+
+
 def _write(path, text, encoding="utf-8"):
     path.write_text(text, encoding=encoding)
     return path

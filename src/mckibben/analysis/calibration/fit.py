@@ -45,7 +45,7 @@ from .parameters import CALIBRATION_TABLE, DEFAULT_FREE, PARAMETERS, ModelSpec, 
 
 __all__ = ["Calibration", "calibrate", "simulate_logs", "initial_state_of", "commands_of", "PINNED_LOG_FACTOR",
            "PINNED_LINEAR_SHARE", "PINNED_CORRELATION", "LOG_STEP", "LINEAR_STEP", "to_z", "from_z", "fd_steps",
-           "start_points", "start_notes", "pinning", "PENALTY"]
+           "start_points", "start_notes", "pinning", "effective_samples", "PENALTY"]
 
 PINNED_LOG_FACTOR = 1.5
 """A log-scale parameter whose 95 % interval reaches beyond this factor either way is not pinned."""
@@ -210,12 +210,24 @@ def _sigmas(logs, use_pressures: bool, unit: str):
             tuple(s_p if (use_pressures and lg.pressures is not None) else None for lg in logs))
 
 
+def _series(prob: _Problem) -> list[int]:
+    """The lengths of the residual vector's contiguous series, in its order: per log, the output, then each
+    measured pressure (one channel after the other)."""
+    out = []
+    for lg, sp in zip(prob.logs, prob.sigma_p):
+        out.append(lg.t.size)
+        if sp is not None:
+            out.extend([lg.t.size] * lg.pressures.shape[1])
+    return out
+
+
 def _residual(prob: _Problem, sims: list[dict]) -> np.ndarray:
+    """The weighted residuals: per log, the output's, then each pressure channel's (see :func:`_series`)."""
     parts = []
     for lg, sim, so, sp in zip(prob.logs, sims, prob.sigma_out, prob.sigma_p):
         parts.append((sim["output"] - lg.output) / so)
         if sp is not None:
-            parts.append(((sim["pressures"] - lg.pressures) / sp).ravel())
+            parts.append(((sim["pressures"] - lg.pressures) / sp).T.ravel())
     r = np.concatenate(parts)
     bad = ~np.isfinite(r)
     if np.any(bad):  # a diverged replay: a large, finite residual the search moves away from
@@ -250,8 +262,7 @@ def _evaluate(prob: _Problem, zs, counter: _Counter, built: list | None = None) 
     sims = iter(_replay(good, prob.logs, prob.spec.kind, prob.use_pressures)) if good else iter(())
     counter.simulations += len(good) * len(prob.logs)
     counter.calls += 1 if good else 0
-    size = sum(lg.t.size * (1 + (lg.pressures.shape[1] if sp is not None else 0))
-               for lg, sp in zip(prob.logs, prob.sigma_p))
+    size = sum(_series(prob))
     return [_residual(prob, next(sims)) if k else np.full(size, PENALTY) for k in ok]
 
 
@@ -332,6 +343,18 @@ def _autocorrelation(r: np.ndarray) -> float:
     return min(max(c, 0.0), 0.999)
 
 
+def effective_samples(r: np.ndarray, series) -> float:
+    """The AR(1) effective sample size of residuals ``r`` made of contiguous ``series`` (their lengths, in order):
+    ``sum n_i (1 - rho_i) / (1 + rho_i)``, ``rho_i`` each series' own lag-one autocorrelation (a log's output
+    and each of its pressures are separate signals: one series' end is not the next one's neighbour)."""
+    n_eff, k0 = 0.0, 0
+    for n in series:
+        rho = _autocorrelation(r[k0:k0 + n])
+        n_eff += n * (1.0 - rho) / (1.0 + rho)
+        k0 += n
+    return n_eff
+
+
 def _covariance(jac: np.ndarray, s2: float) -> tuple[np.ndarray, np.ndarray, bool]:
     """``(cov, determined, singular)``: ``s2 (J^T J)^-1`` over the columns of ``J`` that are not all zero (a free
     parameter without effect: inf variance, ``determined`` False), its pseudo-inverse where still singular."""
@@ -359,9 +382,8 @@ def _intervals(prob: _Problem, res, level: float = 0.95):
     from scipy.special import stdtrit
 
     r, jac, n, k = res.fun, res.jac, res.fun.size, res.x.size
-    rho = _autocorrelation(r)
-    n_eff = max(k + 1.0, n * (1.0 - rho) / (1.0 + rho))
-    s2 = float(r @ r) / max(n - k, 1) * (1.0 + rho) / (1.0 - rho)
+    n_eff = max(k + 1.0, effective_samples(r, _series(prob)))
+    s2 = float(r @ r) / max(n - k, 1) * n / n_eff
     cov, determined, singular = _covariance(jac, s2)
     se = np.sqrt(np.abs(np.diag(cov)))
     with np.errstate(invalid="ignore", divide="ignore"):
