@@ -426,6 +426,26 @@ def test_the_autocorrelation_is_taken_per_signal_and_pooled():
     assert effective_samples(np.concatenate([ar, white]), [m, m]) == pytest.approx(expected, rel=0.03)
 
 
+def test_a_linear_parameter_is_pinned_by_its_own_absolute_tolerance():
+    """mounting_offset 1.79 rad +- 0.3 rad was 'pinned' against 25 % of its value; against 0.02 rad it is not.
+    An interval crossing the search's bound is said (not clipped)."""
+    from mckibben.analysis.calibration.fit import pinning, to_z
+
+    params = [cal.PARAMETERS["joint"]["mounting_offset"], cal.PARAMETERS["joint"]["pressure_threshold"]]
+    assert params[0].pin_tol == 0.02 and params[1].pin_tol == 0.05
+    values = {"mounting_offset": 1.79, "pressure_threshold": 0.02}
+    intervals = {"mounting_offset": (1.49, 2.09), "pressure_threshold": (-0.01, 0.05)}
+    x = np.array([to_z(p, values[p.name]) for p in params])
+    lo = np.array([to_z(p, p.lo) for p in params])
+    hi = np.array([to_z(p, p.hi) for p in params])
+    pinned, notes = pinning(params, x, lo, hi, values, intervals, np.eye(2))
+    assert pinned == {"mounting_offset": False, "pressure_threshold": True}
+    assert any("`mounting_offset` is not pinned" in n and "+-0.02 rad" in n for n in notes)
+    assert any("`pressure_threshold`: its 95 % interval -0.01 to 0.05 bar crosses" in n for n in notes)
+    for kind in ("muscle", "joint"):
+        assert all(p.pin_tol is not None and p.pin_tol > 0 for p in cal.PARAMETERS[kind].values() if not p.log)
+
+
 def _write(path, text, encoding="utf-8"):
     path.write_text(text, encoding=encoding)
     return path

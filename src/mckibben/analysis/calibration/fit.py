@@ -16,11 +16,15 @@ forward-difference step onto one is taken backward; the start must build, so the
 
 Intervals: the residuals of a model on real data are not white (the model's
 own error is smooth in time), so the covariance ``s^2 (J^T J)^-1`` is
-inflated by ``(1 + rho) / (1 - rho)``, ``rho`` the residuals' lag-one
-autocorrelation (an AR(1) effective sample size), with Student's t on the
-effective degrees of freedom. A parameter whose 95 % interval is wider than
-:data:`PINNED_LOG_FACTOR` (log scale) or :data:`PINNED_LINEAR_SHARE` of its
-value, that sits on a bound, or whose correlation with another exceeds
+inflated by ``n / n_eff``, the AR(1) effective sample size ``n_eff`` summed
+over the residuals' signals (:func:`effective_samples`: each log's output and
+each of its pressures, with its own lag-one autocorrelation), with Student's t
+on the effective degrees of freedom. A free parameter without effect (a zero
+Jacobian column) is left out of the inverse and not determined; a still
+singular ``J^T J`` takes its pseudo-inverse, with a note. A parameter whose 95 %
+interval is wider than :data:`PINNED_LOG_FACTOR` (log scale) or its absolute
+tolerance (:attr:`~mckibben.analysis.calibration.parameters.Parameter.pin_tol`,
+linear), that sits on a bound, or whose correlation with another exceeds
 :data:`PINNED_CORRELATION`, is named in a warning: the data do not pin it.
 
 References
@@ -50,7 +54,8 @@ __all__ = ["Calibration", "calibrate", "simulate_logs", "initial_state_of", "com
 PINNED_LOG_FACTOR = 1.5
 """A log-scale parameter whose 95 % interval reaches beyond this factor either way is not pinned."""
 PINNED_LINEAR_SHARE = 0.25
-"""A linear parameter whose 95 % half-width exceeds this share of max(|value|, 2 % of its search span) is not pinned."""
+"""A linear parameter without a ``pin_tol`` whose 95 % half-width exceeds this share of max(|value|, 2 % of its search
+span) is not pinned."""
 PINNED_CORRELATION = 0.95
 """Parameters correlated beyond this are pinned as a combination, not each."""
 LOG_STEP = 1e-2
@@ -410,27 +415,46 @@ def _pinning(prob: _Problem, res, values, intervals, corr) -> tuple[dict, list[s
     return pinning(prob.params, res.x, *prob.bounds(), values, intervals, corr)
 
 
+def _why_not_pinned(p, v: float, a: float, b: float, x: float, lo: float, hi: float) -> str | None:
+    """Why parameter ``p`` at value ``v`` with 95 % interval ``a..b`` (its unit) is not pinned, or None."""
+    u = f" {p.unit}" if p.unit else ""
+    if not (math.isfinite(a) and math.isfinite(b)):
+        return "the data do not determine it"
+    if p.log and (b / v > PINNED_LOG_FACTOR or v / a > PINNED_LOG_FACTOR):
+        return f"95 % interval {a:.4g} to {b:.4g}{u}, wider than a factor {PINNED_LOG_FACTOR:g}"
+    if not p.log:
+        tol = getattr(p, "pin_tol", None)
+        wide = (0.5 * (b - a) > tol if tol is not None
+                else 0.5 * (b - a) > PINNED_LINEAR_SHARE * max(abs(v), 0.02 * (p.hi - p.lo)))
+        if wide:
+            return f"95 % interval {a:.4g} to {b:.4g}{u}" + (f", wider than +-{tol:g}{u}" if tol is not None else "")
+    if min(x - lo, hi - x) < 1e-6 * max(1.0, abs(x)):
+        return f"it sits on a bound of its search ({p.lo:g} to {p.hi:g}{u})"
+    return None
+
+
 def pinning(params, x, lo, hi, values, intervals, corr) -> tuple[dict, list[str]]:
-    """``(pinned, notes)`` of a fit of ``params`` ending at scaled coordinates ``x`` within ``lo, hi``:
-    whether each is pinned (its 95 % interval within :data:`PINNED_LOG_FACTOR` or :data:`PINNED_LINEAR_SHARE`,
-    off its bounds), and the warnings naming those that are not and the pairs correlated beyond
-    :data:`PINNED_CORRELATION`. ``values``, ``intervals``: by name, in each parameter's unit."""
+    """``(pinned, notes)`` of a fit of ``params`` ending at scaled coordinates ``x`` within ``lo, hi``.
+
+    A parameter is pinned where its 95 % interval is finite, within :data:`PINNED_LOG_FACTOR` either way (log
+    scale), within +- its ``pin_tol`` (a linear parameter's absolute tolerance, in its unit; without one, a
+    half-width within :data:`PINNED_LINEAR_SHARE` of max(|value|, 2 % of its span)), and it is off its
+    search's bounds. The notes name those that are not, the intervals that cross a search bound (kept as
+    computed: the bounds are the search's, not the statistics'), and the pairs correlated beyond
+    :data:`PINNED_CORRELATION`. ``values``, ``intervals``: by name, in each parameter's unit.
+    """
     free = [p.name for p in params]
     pinned, notes = {}, []
     for i, p in enumerate(params):
         v, (a, b) = values[p.name], intervals[p.name]
-        why, u = None, (f" {p.unit}" if p.unit else "")
-        if not (math.isfinite(a) and math.isfinite(b)):
-            why = "the data do not determine it (singular Jacobian)"
-        elif p.log and (b / v > PINNED_LOG_FACTOR or v / a > PINNED_LOG_FACTOR):
-            why = f"95 % interval {a:.4g} to {b:.4g}{u}, wider than a factor {PINNED_LOG_FACTOR:g}"
-        elif not p.log and 0.5 * (b - a) > PINNED_LINEAR_SHARE * max(abs(v), 0.02 * (p.hi - p.lo)):
-            why = f"95 % interval {a:.4g} to {b:.4g}{u}"
-        elif min(x[i] - lo[i], hi[i] - x[i]) < 1e-6 * max(1.0, abs(x[i])):
-            why = f"it sits on a bound of its search ({p.lo:g} to {p.hi:g}{u})"
+        u = f" {p.unit}" if p.unit else ""
+        why = _why_not_pinned(p, v, a, b, x[i], lo[i], hi[i])
         pinned[p.name] = why is None
         if why:
             notes.append(f"`{p.name}` is not pinned by the data: {why} (value {v:.4g}{u})")
+        if math.isfinite(a) and math.isfinite(b) and (a < p.lo or b > p.hi):
+            notes.append(f"`{p.name}`: its 95 % interval {a:.4g} to {b:.4g}{u} crosses the search's bounds "
+                         f"({p.lo:g} to {p.hi:g}{u}); the interval is the statistics', not clipped")
     for i, a in enumerate(free):
         for j in range(i + 1, len(free)):
             if abs(corr[i, j]) > PINNED_CORRELATION:

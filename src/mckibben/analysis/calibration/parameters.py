@@ -56,6 +56,13 @@ class Parameter:
         ``[calibration]`` table (a dict).
     doc : str
         What it is.
+    pin_tol : float or None
+        A linear parameter: the largest 95 % half-width, in ``unit``, at which the data pin it (an absolute
+        tolerance: an angle's or an offset's value says nothing of how well it is known). The shipped ones:
+        0.02 rad for the joint's angles (mounting, gravity's zero), 1 mm for a muscle's position offset, 1 deg
+        for alpha0, 0.05 for k and for the command gain, 0.02 for the pre-contraction, 0.05 bar for the pressure
+        threshold, 0.5 kg for a load. None (and every log-scale parameter): the relative rules of
+        :func:`~mckibben.analysis.calibration.fit.pinning`.
     """
 
     name: str
@@ -67,6 +74,7 @@ class Parameter:
     log: bool
     get: Callable
     doc: str
+    pin_tol: float | None = None
 
 
 def _friction(attr: str) -> Callable:
@@ -118,7 +126,7 @@ def _common(kind: str) -> tuple[Parameter, ...]:
                   lambda p, c: p.pneumatics.converter.time_constant, "the I/P converter's time constant"),
         Parameter("converter_gain", CALIBRATION_TABLE, "command_gain", "", 0.5, 1.5, False,
                   lambda p, c: float(c.get("command_gain", 1.0)),
-                  "the delivered pressure over the commanded one (the converter's gain)"),
+                  "the delivered pressure over the commanded one (the converter's gain)", 0.05),
         Parameter("orifice_conductance", pn, "sonic_conductance_m3_per_s_Pa", "m^3/(s Pa)", 1e-10, 1e-7, True,
                   lambda p, c: p.pneumatics.orifice.sonic_conductance, "the supply's ISO 6358 sonic conductance"),
         Parameter("friction_fs", "friction", "fs_5bar_N", "N", 0.1, 300.0, True, _friction("fs"),
@@ -130,9 +138,9 @@ def _common(kind: str) -> tuple[Parameter, ...]:
         Parameter("r0", "muscle", "radius_m", "m", 1e-3, 0.05, True,
                   lambda p, c: _muscle_of(p).radius, "the muscle's initial radius, Eq. (1)"),
         Parameter("alpha0", "muscle", "braid_angle_deg", "deg", 5.0, 50.0, False,
-                  lambda p, c: _muscle_of(p).braid_angle_deg, "the initial braid angle, Eq. (1)"),
+                  lambda p, c: _muscle_of(p).braid_angle_deg, "the initial braid angle, Eq. (1)", 1.0),
         Parameter("k", "muscle", "k", "", 1.0, 3.0, False, lambda p, c: _muscle_of(p).k,
-                  "the end-effect correction of the Tondu-Lopez muscle"),
+                  "the end-effect correction of the Tondu-Lopez muscle", 0.05),
     )
 
 
@@ -144,17 +152,18 @@ _MUSCLE_ONLY = (
     Parameter("bladder_stiffness", "muscle", "bladder_stiffness_N_per_m", "N/m", 1.0, 1e4, True,
               lambda p, c: p.bladder_stiffness, "the rubber bladder's elastic return"),
     Parameter("mounting_offset", CALIBRATION_TABLE, "offset_m", "m", -0.02, 0.02, False,
-              lambda p, c: float(c.get("offset_m", 0.0)), "measured minus model position (the encoder's zero)"),
+              lambda p, c: float(c.get("offset_m", 0.0)), "measured minus model position (the encoder's zero)",
+              1e-3),
     Parameter("load", CALIBRATION_TABLE, "load_kg", "kg", 0.0, 30.0, False,
-              lambda p, c: float(c.get("load_kg", 0.0)), "the load the muscle lifts"),
+              lambda p, c: float(c.get("load_kg", 0.0)), "the load the muscle lifts", 0.5),
     Parameter("inertia", "mechanics", "mobile_mass_kg", "kg", 1e-3, 10.0, True,
               lambda p, c: p.mechanics.mobile_mass, "the moving mass besides the load"),
 )
 _JOINT_ONLY = (
     Parameter("mounting_offset", "joint", "symmetric_angle_rad", "rad", -3.5, 3.5, False,
-              lambda p, c: p.joint.symmetric_angle, "the angle where both muscles are at eps0 (the mounting)"),
+              lambda p, c: p.joint.symmetric_angle, "the angle where both muscles are at eps0 (the mounting)", 0.02),
     Parameter("pre_contraction", "joint", "pre_contraction", "", 0.0, 0.3, False,
-              lambda p, c: p.joint.pre_contraction, "both muscles' contraction at the symmetric angle"),
+              lambda p, c: p.joint.pre_contraction, "both muscles' contraction at the symmetric angle", 0.02),
     Parameter("inertia", "joint", "inertia_kg_m2", "kg m^2", 1e-4, 10.0, True,
               lambda p, c: p.joint.inertia, "the link's moment of inertia about the joint"),
     Parameter("viscous", "joint", "viscous_Nms_per_rad", "N m s/rad", 1e-3, 20.0, True,
@@ -162,11 +171,11 @@ _JOINT_ONLY = (
     Parameter("link_mass", "joint", "link_mass_kg", "kg", 0.01, 50.0, True,
               lambda p, c: p.joint.link_mass, "the link's mass at link_com_m (its gravity torque)"),
     Parameter("gravity_zero", "joint", "gravity_zero_rad", "rad", -3.5, 3.5, False,
-              lambda p, c: p.joint.gravity_zero, "the angle where the link hangs straight down"),
+              lambda p, c: p.joint.gravity_zero, "the angle where the link hangs straight down", 0.02),
     Parameter("pressure_threshold", "joint", "pressure_threshold_bar", "bar", 0.0, 2.0, False,
-              lambda p, c: p.joint.pressure_threshold / BAR, "the pressure a muscle needs before it pulls"),
+              lambda p, c: p.joint.pressure_threshold / BAR, "the pressure a muscle needs before it pulls", 0.05),
     Parameter("load", "joint", "load_mass_kg", "kg", 0.0, 30.0, False,
-              lambda p, c: p.joint.load_mass, "a load at load_arm_m"),
+              lambda p, c: p.joint.load_mass, "a load at load_arm_m", 0.5),
     Parameter("pressure_lag", "pressure", "lag_s", "s", 0.002, 1.0, True,
               lambda p, c: p.lag, "the pressures' first-order lag (pressure model \"lag\" only)"),
 )
