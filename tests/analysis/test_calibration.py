@@ -516,3 +516,32 @@ def test_calibrate_refuses_a_negative_seed():
     for seed in (-1, 1.5, True):
         with pytest.raises(ParameterError, match="`seed` must be a whole number >= 0"):
             cal.calibrate([lg], joint, seed=seed)
+
+
+def test_a_diverged_replay_of_the_fitted_model_has_an_infinite_rms(real_fit, monkeypatch):
+    from mckibben.analysis.calibration import fit as F
+
+    spec, fit_part, _held, _fit = real_fit
+    prob = _problem(spec, [fit_part], ["inertia"])
+    real = F.simulate_logs(spec, [fit_part], pressures=False)
+    broken = [[dict(real[0][0], output=np.where(fit_part.t > 20.0, np.nan, real[0][0]["output"]))]]
+    monkeypatch.setattr(F, "simulate_logs", lambda *a, **k: broken)
+    rms, notes = F._fitted_rms(prob, spec)
+    assert rms[fit_part.name] == np.inf and "diverged" in notes[0]
+
+
+def test_the_baseline_starts_where_the_model_does(real_fit):
+    """Both from the mean of the first samples while the commands hold, not from a single noisy sample."""
+    from mckibben.analysis.baseline import LinearBaseline
+    from mckibben.analysis.calibration.fit import initial_state_of
+
+    spec, _fit_part, held, _fit = real_fit
+    bl = LinearBaseline(den=(10.73, 84.23, 366.0), num=((0.0, 0.0, 207.1e-5), (0.0, 0.0, -207.1e-5)), delay_s=0.0,
+                        input_offsets=(2e5, 2e5), output_offset=0.5, input_names=("p1_Pa", "p2_Pa"),
+                        output_name="theta_rad")
+    noisy = cal.CalibrationLog(held.name, "joint", held.t, held.commands,
+                               held.output + np.where(np.arange(held.t.size) == 0, 0.05, 0.0), None, held.layout)
+    v = cal.validate(spec, [noisy], baseline=bl)
+    x0, _p0 = initial_state_of(spec.plant(), noisy, 1.0, 0.0)
+    assert x0 != pytest.approx(noisy.output[0], abs=1e-3)
+    assert v.traces[noisy.name]["baseline"][0] == pytest.approx(x0, abs=1e-12)

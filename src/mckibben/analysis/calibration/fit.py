@@ -49,7 +49,7 @@ from .parameters import CALIBRATION_TABLE, DEFAULT_FREE, PARAMETERS, ModelSpec, 
 
 __all__ = ["Calibration", "calibrate", "simulate_logs", "initial_state_of", "commands_of", "PINNED_LOG_FACTOR",
            "PINNED_LINEAR_SHARE", "PINNED_CORRELATION", "LOG_STEP", "LINEAR_STEP", "to_z", "from_z", "fd_steps",
-           "start_points", "start_notes", "pinning", "effective_samples", "PENALTY"]
+           "start_points", "start_notes", "pinning", "initial_output_of", "effective_samples", "PENALTY"]
 
 PINNED_LOG_FACTOR = 1.5
 """A log-scale parameter whose 95 % interval reaches beyond this factor either way is not pinned."""
@@ -91,11 +91,23 @@ def initial_state_of(plant, log: CalibrationLog, gain: float, offset: float):
     measured pressures (else the commands times ``gain``, Pa), each the mean over the log's first samples while
     its commands hold their first value (at most :data:`INITIAL_SAMPLES`): a single noisy sample would start
     every replay off the log's state."""
+    k = _initial_samples(log)
+    p0 = log.pressures[:k].mean(axis=0) if log.pressures is not None else gain * log.commands[0]
+    return initial_output_of(log) - offset, np.asarray(p0, dtype=float)
+
+
+def _initial_samples(log: CalibrationLog) -> int:
+    """How many first samples hold the first commands (at least 1, at most :data:`INITIAL_SAMPLES`)."""
     same = np.all(log.commands[:INITIAL_SAMPLES] == log.commands[0], axis=1)
     k = int(np.argmin(same)) if not np.all(same) else same.size
-    k = max(k, 1)
-    p0 = log.pressures[:k].mean(axis=0) if log.pressures is not None else gain * log.commands[0]
-    return float(np.mean(log.output[:k]) - offset), np.asarray(p0, dtype=float)
+    return max(k, 1)
+
+
+def initial_output_of(log: CalibrationLog) -> float:
+    """The measured output a replay of ``log`` starts from (m or rad): the mean over its first samples while the
+    commands hold (:func:`initial_state_of`); the linear baseline starts there too
+    (:func:`~mckibben.analysis.calibration.validate.validate`)."""
+    return float(np.mean(log.output[:_initial_samples(log)]))
 
 
 def commands_of(plant, pressures: np.ndarray) -> np.ndarray:
@@ -486,7 +498,7 @@ class Calibration:
     notes : list of str
         The warnings (parameters the data do not pin, strong correlations).
     rms : dict
-        ``log name -> rms`` of simulated minus measured output (m or rad), at the fit.
+        ``log name -> rms`` of simulated minus measured output (m or rad), at the fit (inf where it diverged).
     noise : dict
         ``log name -> noise level`` of the output used as its weight (m or rad).
     cost : float
@@ -579,6 +591,12 @@ def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 
         Fit the measured pressures too, where the logs have them.
     baseline : bool
         Also fit the linear baseline (:func:`~mckibben.analysis.baseline.fit_baseline`) on the same logs.
+
+    Notes
+    -----
+    A log-scale parameter at 0 in the file starts at its lower bound (:func:`start_notes`); the notes also say
+    which parameters the data do not pin or determine, the intervals crossing a search bound, a diverged replay
+    of the fitted model (its rms inf) and a ``[control] tuning_step_m`` dropped from the fitted file.
     progress : callable, optional
         ``progress(simulations, cost)`` after each residual evaluation.
 
@@ -627,6 +645,18 @@ def _default_free(spec: ModelSpec) -> tuple[str, ...]:
     return free
 
 
+def _fitted_rms(prob: _Problem, fitted: ModelSpec) -> tuple[dict, list[str]]:
+    """``(rms per log, notes)`` of the fitted model's output (m or rad): inf, and a note, where its replay diverged."""
+    sims = simulate_logs(fitted, prob.logs, pressures=False)[0]
+    rms, notes = {}, []
+    for lg, sim in zip(prob.logs, sims):
+        e = sim["output"] - lg.output
+        rms[lg.name] = float(np.sqrt(np.mean(e ** 2))) if np.all(np.isfinite(e)) else math.inf
+        if not math.isfinite(rms[lg.name]):
+            notes.append(f"the fitted model's replay of {lg.name} diverged (rms inf): the fit is not usable on it")
+    return rms, notes
+
+
 def _result(prob: _Problem, best, counter: _Counter, starts: int, t0: float, baseline: bool,
             notes: list) -> Calibration:
     values, intervals, _se, corr, _tq, n_eff, cov_notes = _intervals(prob, best)
@@ -638,9 +668,8 @@ def _result(prob: _Problem, best, counter: _Counter, starts: int, t0: float, bas
     if isinstance(why, str):  # cannot happen from a start that builds (a refused candidate costs PENALTY)
         raise ParameterError(f"the fit ended at a candidate its model file refuses: {why}")
     fitted, step_note = fitted.with_tuning_step_held()
-    sims = simulate_logs(fitted, prob.logs, pressures=False)[0]
-    rms = {lg.name: float(np.sqrt(np.nanmean((s["output"] - lg.output) ** 2))) for lg, s in zip(prob.logs, sims)}
-    notes = [*notes, *cov_notes, *pin_notes, *([step_note] if step_note else [])]
+    rms, rms_notes = _fitted_rms(prob, fitted)
+    notes = [*notes, *cov_notes, *pin_notes, *rms_notes, *([step_note] if step_note else [])]
     bl = _fit_baseline(prob.logs) if baseline else None
     record = {"kind": prob.spec.kind, "started_from": prob.spec.source, "logs": [lg.name for lg in prob.logs],
               "free": list(prob.free), "rms_fit": [rms[lg.name] for lg in prob.logs],

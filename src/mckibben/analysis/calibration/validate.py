@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fit import simulate_logs
+from .fit import initial_output_of, simulate_logs
 from .logs import CalibrationLog
 from .parameters import ModelSpec
 
@@ -92,7 +92,7 @@ def validate(spec: ModelSpec, logs, *, baseline="stored") -> Validation:
         traces[lg.name] = {"t_s": lg.t, "measured": lg.output, "model": sim["output"]}
         e_all.append(err)
         if bl is not None:
-            yb = bl.simulate(lg.t, lg.commands, y0=lg.output[0])
+            yb = bl.simulate(lg.t, lg.commands, y0=initial_output_of(lg))  # the model's start too
             row["baseline"] = errors_of(yb - lg.output, unit)
             traces[lg.name]["baseline"] = yb
             b_all.append(yb - lg.output)
