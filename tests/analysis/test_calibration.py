@@ -5,6 +5,8 @@ Real data: tests/data/laas_elbow_steps_excerpt.csv (42 s at 100 Hz of shared/dat
 simwithinitpres6step1.csv, its source named in its header).
 """
 
+import math
+import re
 import tomllib
 from pathlib import Path
 
@@ -278,3 +280,268 @@ def test_a_lag_joint_frees_its_pressure_lag():
     lag = cal.ModelSpec("joint", set_key(base.text, "pressure", "model", "lag"), "lag")
     assert "converter_lag" in _default_free(base) and "pressure_lag" not in _default_free(base)
     assert "pressure_lag" in _default_free(lag) and "converter_lag" not in _default_free(lag)
+
+
+# -- the reviewer's findings (issue 15) --------------------------------------------------------------------------
+
+
+def _problem(spec, logs, free, use_pressures=False):
+    from mckibben.analysis.calibration.fit import _Problem, _sigmas
+
+    s_out, s_p = _sigmas(logs, use_pressures, "rad" if spec.kind == "joint" else "m")
+    return _Problem(spec, tuple(logs), tuple(free), s_out, s_p, use_pressures)
+
+
+def test_a_candidate_the_file_refuses_gets_the_penalty_not_a_crash(real_fit):
+    """A mounting at -1 rad puts the symmetric angle outside the stops: the preset parser refuses it. In a batch
+    it gets the diverged replay's residual (finite, large) and the other candidates are replayed as usual."""
+    from mckibben.analysis.calibration.fit import PENALTY, _Counter, _evaluate, to_z
+    from mckibben.errors import PresetError
+
+    spec, fit_part, _held, _fit = real_fit
+    short = fit_part.excerpt(0.0, 5.0)
+    prob = _problem(spec, [short], ["mounting_offset"])
+    with pytest.raises(PresetError, match="symmetric angle"):
+        prob.spec_at([to_z(prob.params[0], -1.0)]).plant()
+    good, bad = [to_z(prob.params[0], 1.808)], [to_z(prob.params[0], -1.0)]
+    built = []
+    r_good, r_bad = _evaluate(prob, [good, bad], _Counter(), built)
+    assert built == [True, False] and r_good.shape == r_bad.shape == (short.t.size,)
+    assert np.all(r_bad == PENALTY) and np.all(np.abs(r_good) < PENALTY)
+    direct = cal.simulate_logs(prob.spec_at(good), [short], pressures=False)[0][0]["output"]
+    assert r_good == pytest.approx((direct - short.output) / prob.sigma_out[0])
+
+
+def test_the_tuning_step_does_not_stop_a_stiffer_muscle_and_leaves_a_fitted_file_it_no_longer_fits():
+    """k = 1.6 shortens the rayon muscle's stroke below its [control] tuning_step_m (9 cm): the plant is still built
+    (a tuning setting is not physics), and the fitted file comments the step out, with a note, so that it parses."""
+    spec = cal.ModelSpec.from_preset("rayon", "muscle").with_values({"k": 1.6})
+    with pytest.raises(ParameterError, match="tuning_step_m"):
+        spec.preset()
+    assert spec.plant().muscle.k == 1.6 and spec.values(["k"]) == {"k": 1.6}
+    held, note = spec.with_tuning_step_held()
+    assert note and "tuning_step_m" in note and f"{spec.plant().muscle.x_max:.4g}" in note
+    assert held.preset().tuning_step is None and held.preset().muscle.k == 1.6
+    assert "# tuning_step_m = [0.02, 0.09]" in held.text
+    same, none = cal.ModelSpec.from_preset("rayon", "muscle").with_tuning_step_held()
+    assert none is None and same.preset().tuning_step == (0.02, 0.09)
+
+
+def test_a_log_scale_parameter_at_zero_starts_at_its_lower_bound_with_a_note():
+    from mckibben.analysis.calibration.fit import start_notes, start_points, to_z
+
+    spec = cal.ModelSpec.from_preset("rayon", "muscle").with_values({"bladder_stiffness": 0.0})
+    assert spec.values(["bladder_stiffness"]) == {"bladder_stiffness": 0.0}  # the file's 0, not a floor
+    p = spec.parameter("bladder_stiffness")
+    z = start_points([p], [0.0], np.array([to_z(p, p.lo)]), np.array([to_z(p, p.hi)]), 1, 0)
+    assert z[0][0] == pytest.approx(math.log(p.lo))
+    (note,) = start_notes([p], [0.0])
+    assert "`bladder_stiffness` is 0 N/m" in note and f"lower bound {p.lo:g}" in note
+
+
+@pytest.mark.parametrize("line, match", [
+    ('command_gain = "high"', "`[calibration] command_gain` must be a finite number > 0; got 'high'"),
+    ("command_gain = [1]", "`[calibration] command_gain` must be a finite number > 0; got [1]"),
+    ("command_gain = -1", "`[calibration] command_gain` must be a finite number > 0; got -1"),
+    ("command_gain = nan", "`[calibration] command_gain` must be a finite number > 0; got nan"),
+    ('offset_m = "x"', "`[calibration] offset_m` must be a finite number (m)"),
+    ("load_kg = -2.0", "`[calibration] load_kg` must be a finite number >= 0 (kg); got -2.0"),
+])
+def test_the_calibration_table_is_checked_when_the_file_is_read(tmp_path, line, match):
+    from mckibben.errors import PresetError
+
+    path = tmp_path / "m.toml"
+    text = cal.ModelSpec.from_preset("rayon", "muscle").text + f"\n[calibration]\n{line}\n"
+    path.write_text(text)
+    with pytest.raises(PresetError, match=re.escape(f"{path}: {match}")):
+        cal.ModelSpec.from_file(path)
+    spec = cal.ModelSpec("muscle", text, "built")
+    for get in (lambda: spec.command_gain, lambda: spec.offset, spec.plant):
+        with pytest.raises(PresetError, match=re.escape(f"built: {match}")):
+            get()
+
+
+def test_a_pressure_model_parameter_of_the_other_model_is_refused():
+    base = cal.ModelSpec.from_preset("laas-elbow", "joint")
+    lag = cal.ModelSpec("joint", set_key(base.text, "pressure", "model", "lag"), "lag")
+    with pytest.raises(ParameterError, match="'pressure_lag', which acts in the joint's pressure model 'lag' only"):
+        cal.check_free("joint", "inertia,pressure_lag", base)
+    for name in ("converter_lag", "orifice_conductance"):
+        with pytest.raises(ParameterError, match=f"'{name}', which acts in the joint's pressure model 'twin'"):
+            cal.check_free("joint", ["inertia", name], lag)
+    assert cal.check_free("joint", "pressure_lag", lag) == ("pressure_lag",)
+    assert cal.check_free("joint", "pressure_lag") == ("pressure_lag",)  # no model given: names only
+
+
+def test_a_zero_jacobian_column_is_dropped_from_the_covariance():
+    """A parameter without effect is not determined (inf); the others keep the covariance of the problem without
+    it; two identical columns fall back to the pseudo-inverse (finite, flagged singular)."""
+    from mckibben.analysis.calibration.fit import _covariance
+
+    rng = np.random.default_rng(0)
+    a = rng.standard_normal((50, 2))
+    jac = np.column_stack([a[:, 0], np.zeros(50), a[:, 1]])
+    cov, determined, singular = _covariance(jac, 2.0)
+    assert list(determined) == [True, False, True] and not singular
+    assert np.isinf(cov[1, 1])
+    assert cov[np.ix_([0, 2], [0, 2])] == pytest.approx(2.0 * np.linalg.inv(a.T @ a))
+    cov, determined, singular = _covariance(np.column_stack([a[:, 0], a[:, 0]]), 1.0)
+    assert singular and determined.all() and np.all(np.isfinite(cov))
+
+
+def test_a_free_parameter_without_effect_leaves_the_others_their_intervals(real_fit):
+    """gravity_zero does nothing without a link mass: its column is zero; before, every interval became inf."""
+    spec, fit_part, _held, _fit = real_fit
+    massless = cal.ModelSpec("joint", set_key(spec.text, "joint", "link_mass_kg", 0.0), "massless")
+    fit = cal.calibrate([fit_part.excerpt(0.0, 8.0)], massless, free=["viscous", "gravity_zero"], starts=1,
+                        max_evaluations=3, baseline=False)
+    assert np.isinf(fit.intervals["gravity_zero"][1] - fit.intervals["gravity_zero"][0])
+    lo, hi = fit.intervals["viscous"]
+    assert 0.0 < lo < fit.values["viscous"] < hi < np.inf
+    assert not fit.pinned["gravity_zero"] and any("`gravity_zero` has no effect" in n for n in fit.notes)
+
+
+def test_the_autocorrelation_is_taken_per_signal_and_pooled():
+    """Each pressure channel is one contiguous series of the residual vector (not interleaved with the other), and
+    the effective sample size sums each series' n (1 - rho) / (1 + rho)."""
+    from mckibben.analysis.calibration.fit import _residual, _series, effective_samples
+
+    n = 200
+    t = np.arange(n) * 0.01
+    cmd = np.column_stack([np.where(t > 1.0, 3.0, 2.0), np.full(n, 2.0)]) * BAR
+    lg = cal.CalibrationLog("j", "joint", t, cmd, np.zeros(n), np.full((n, 2), 2.0 * BAR), "joint-log")
+    prob = _problem(cal.ModelSpec.from_preset("laas-elbow", "joint"), [lg], ["inertia"], use_pressures=True)
+    assert _series(prob) == [n, n, n]
+    sim = {"output": np.zeros(n), "pressures": np.column_stack([np.full(n, 2.1), np.full(n, 1.9)]) * BAR}
+    r = _residual(prob, [sim])
+    assert np.all(r[n:2 * n] > 0) and np.all(r[2 * n:] < 0)
+    rng = np.random.default_rng(1)
+    m, rho = 40000, 0.8
+    ar = np.zeros(m)
+    e = rng.standard_normal(m)
+    for k in range(1, m):
+        ar[k] = rho * ar[k - 1] + e[k]
+    white = rng.standard_normal(m)
+    expected = m * (1 - rho) / (1 + rho) + m
+    assert effective_samples(np.concatenate([ar, white]), [m, m]) == pytest.approx(expected, rel=0.03)
+
+
+def test_a_linear_parameter_is_pinned_by_its_own_absolute_tolerance():
+    """mounting_offset 1.79 rad +- 0.3 rad was 'pinned' against 25 % of its value; against 0.02 rad it is not.
+    An interval crossing the search's bound is said (not clipped)."""
+    from mckibben.analysis.calibration.fit import pinning, to_z
+
+    params = [cal.PARAMETERS["joint"]["mounting_offset"], cal.PARAMETERS["joint"]["pressure_threshold"]]
+    assert params[0].pin_tol == 0.02 and params[1].pin_tol == 0.05
+    values = {"mounting_offset": 1.79, "pressure_threshold": 0.02}
+    intervals = {"mounting_offset": (1.49, 2.09), "pressure_threshold": (-0.01, 0.05)}
+    x = np.array([to_z(p, values[p.name]) for p in params])
+    lo = np.array([to_z(p, p.lo) for p in params])
+    hi = np.array([to_z(p, p.hi) for p in params])
+    pinned, notes = pinning(params, x, lo, hi, values, intervals, np.eye(2))
+    assert pinned == {"mounting_offset": False, "pressure_threshold": True}
+    assert any("`mounting_offset` is not pinned" in n and "+-0.02 rad" in n for n in notes)
+    assert any("`pressure_threshold`: its 95 % interval -0.01 to 0.05 bar crosses" in n for n in notes)
+    for kind in ("muscle", "joint"):
+        assert all(p.pin_tol is not None and p.pin_tol > 0 for p in cal.PARAMETERS[kind].values() if not p.log)
+
+
+def _write(path, text, encoding="utf-8"):
+    path.write_text(text, encoding=encoding)
+    return path
+
+
+def test_csv_header_faults_and_bom(tmp_path):
+    rows = [f"{0.01 * k:.2f},{2.0 if k < 50 else 3.0},2.0,{0.001 * k:.4f}" for k in range(100)]
+    ok = "t_s,p1_bar,p2_bar,theta_rad\n" + "\n".join(rows) + "\n"
+    lg = cal.read_csv_log(_write(tmp_path / "bom.csv", ok, "utf-8-sig"))
+    assert lg.kind == "joint" and lg.t.size == 100
+    with pytest.raises(DataError, match="names column `theta_rad` twice"):
+        cal.read_csv_log(_write(tmp_path / "dup.csv", ok.replace("theta_rad\n", "theta_rad,theta_rad\n", 1)
+                                .replace("\n0.", ",0\n0.")))
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(DataError, match="a header and no data rows"):
+            cal.read_csv_log(_write(tmp_path / "head.csv", "t_s,p1_bar,p2_bar,theta_rad\n"))
+    run = ["t_s,unix_s,x_ref_m,x_m,p_cmd_bar,p_meas_bar,lateness_s,overruns,fault"]
+    run += [f"{0.01 * k:.2f},{1e9 + k},0.05,{0.0002 * k:.5f},{1.0 if k < 50 else 2.0},{1.0 if k < 50 else 1.9},"
+            f"{'' if k % 7 else 'None'},0," for k in range(100)]
+    lg = cal.read_csv_log(_write(tmp_path / "run.csv", "\n".join(run) + "\n"))
+    assert lg.kind == "muscle" and lg.pressures[-1, 0] == pytest.approx(1.9 * BAR)
+    run[60] = run[60] + "jump: x"
+    with pytest.raises(DataError, match=r"faulted \(jump: x\)"):
+        cal.read_csv_log(_write(tmp_path / "fault.csv", "\n".join(run) + "\n"))
+
+
+def test_pressures_in_pa_are_refused_as_a_wrong_unit():
+    with pytest.raises(DataError, match=r"`p1_bar` holds 300000 at row 101.*wrong unit\?"):
+        cal.log_from_columns(_columns(p1_bar=np.where(np.arange(200) > 100, 3e5, 2.0)), name="pa.csv")
+
+
+def test_friction_keys_of_a_file_that_gives_fk_in_newtons():
+    """A file with fk_5bar_N: freeing the ratio writes fk_5bar_N = ratio * fs (no fk_over_fs beside it); moving
+    F_s keeps F_k / F_s (fk_5bar_N scaled too)."""
+    base = cal.ModelSpec.from_preset("rayon", "muscle")
+    text = base.text.replace("fk_over_fs = 3.7", "fk_5bar_N = 111.0  # [S31] kinetic")
+    spec = cal.ModelSpec("muscle", text, "fk")
+    assert spec.values(["friction_fs", "friction_fk_ratio"]) == pytest.approx({"friction_fs": 30.0,
+                                                                               "friction_fk_ratio": 3.7})
+    for values, expect in (({"friction_fk_ratio": 2.0}, (30.0, 60.0)), ({"friction_fs": 60.0}, (60.0, 222.0)),
+                           ({"friction_fs": 10.0, "friction_fk_ratio": 5.0}, (10.0, 50.0))):
+        new = spec.with_values(values, {n: "[CAL] fitted" for n in values})
+        fr = new.preset().friction
+        assert (fr.f_s, fr.f_k) == pytest.approx(expect)
+        assert "fk_over_fs" not in tomllib.loads(new.text)["friction"]
+        assert "[S31] kinetic" in new.text
+
+
+@pytest.mark.parametrize("header", ["[ muscle ]", '["muscle"]', "['muscle']"])
+def test_set_key_finds_spaced_and_quoted_tables_and_keys_and_keeps_the_old_comment(header):
+    text = (f"# head\n{header}  # m\n\"radius_m\" = 0.008   # [T1] initial radius\nk = 1.0\n\n"
+            "[friction]\nfs_5bar_N = 1.0\n")
+    out = set_key(text, "muscle", "radius_m", 0.009, "[CAL] fitted")
+    doc = tomllib.loads(out)
+    assert doc["muscle"] == {"radius_m": 0.009, "k": 1.0} and out.count("radius_m") == 1
+    assert "radius_m = 0.009  # [CAL] fitted  # [T1] initial radius" in out
+    again = set_key(out, "muscle", "radius_m", 0.01, "[CAL] refitted")
+    assert "# [CAL] refitted  # [T1] initial radius" in again and "[CAL] fitted" not in again
+    assert set_key(text, "muscle", "k", 1.2).splitlines()[3] == "k = 1.2"
+
+
+def test_calibrate_refuses_a_negative_seed():
+    lg = cal.log_from_columns(_columns())
+    joint = cal.ModelSpec.from_preset("laas-elbow", "joint")
+    for seed in (-1, 1.5, True):
+        with pytest.raises(ParameterError, match="`seed` must be a whole number >= 0"):
+            cal.calibrate([lg], joint, seed=seed)
+
+
+def test_a_diverged_replay_of_the_fitted_model_has_an_infinite_rms(real_fit, monkeypatch):
+    from mckibben.analysis.calibration import fit as F
+
+    spec, fit_part, _held, _fit = real_fit
+    prob = _problem(spec, [fit_part], ["inertia"])
+    real = F.simulate_logs(spec, [fit_part], pressures=False)
+    broken = [[dict(real[0][0], output=np.where(fit_part.t > 20.0, np.nan, real[0][0]["output"]))]]
+    monkeypatch.setattr(F, "simulate_logs", lambda *a, **k: broken)
+    rms, notes = F._fitted_rms(prob, spec)
+    assert rms[fit_part.name] == np.inf and "diverged" in notes[0]
+
+
+def test_the_baseline_starts_where_the_model_does(real_fit):
+    """Both from the mean of the first samples while the commands hold, not from a single noisy sample."""
+    from mckibben.analysis.baseline import LinearBaseline
+    from mckibben.analysis.calibration.fit import initial_state_of
+
+    spec, _fit_part, held, _fit = real_fit
+    bl = LinearBaseline(den=(10.73, 84.23, 366.0), num=((0.0, 0.0, 207.1e-5), (0.0, 0.0, -207.1e-5)), delay_s=0.0,
+                        input_offsets=(2e5, 2e5), output_offset=0.5, input_names=("p1_Pa", "p2_Pa"),
+                        output_name="theta_rad")
+    noisy = cal.CalibrationLog(held.name, "joint", held.t, held.commands,
+                               held.output + np.where(np.arange(held.t.size) == 0, 0.05, 0.0), None, held.layout)
+    v = cal.validate(spec, [noisy], baseline=bl)
+    x0, _p0 = initial_state_of(spec.plant(), noisy, 1.0, 0.0)
+    assert x0 != pytest.approx(noisy.output[0], abs=1e-3)
+    assert v.traces[noisy.name]["baseline"][0] == pytest.approx(x0, abs=1e-12)

@@ -10,13 +10,21 @@ The search runs in scaled coordinates (the log of a positive parameter that
 spans decades, else the value over its search span) with bounded trust-region
 least squares from several starts; the Jacobian is by forward differences.
 
+A candidate whose plant cannot be built (its model file refuses it: a stroke that no longer holds a stop, a
+mounting beyond a stop) costs what a diverged replay costs (:data:`PENALTY` on every sample), and a
+forward-difference step onto one is taken backward; the start must build, so the fit never ends on one.
+
 Intervals: the residuals of a model on real data are not white (the model's
 own error is smooth in time), so the covariance ``s^2 (J^T J)^-1`` is
-inflated by ``(1 + rho) / (1 - rho)``, ``rho`` the residuals' lag-one
-autocorrelation (an AR(1) effective sample size), with Student's t on the
-effective degrees of freedom. A parameter whose 95 % interval is wider than
-:data:`PINNED_LOG_FACTOR` (log scale) or :data:`PINNED_LINEAR_SHARE` of its
-value, that sits on a bound, or whose correlation with another exceeds
+inflated by ``n / n_eff``, the AR(1) effective sample size ``n_eff`` summed
+over the residuals' signals (:func:`effective_samples`: each log's output and
+each of its pressures, with its own lag-one autocorrelation), with Student's t
+on the effective degrees of freedom. A free parameter without effect (a zero
+Jacobian column) is left out of the inverse and not determined; a still
+singular ``J^T J`` takes its pseudo-inverse, with a note. A parameter whose 95 %
+interval is wider than :data:`PINNED_LOG_FACTOR` (log scale) or its absolute
+tolerance (:attr:`~mckibben.analysis.calibration.parameters.Parameter.pin_tol`,
+linear), that sits on a bound, or whose correlation with another exceeds
 :data:`PINNED_CORRELATION`, is named in a warning: the data do not pin it.
 
 References
@@ -34,19 +42,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..._validate import validate_positive
-from ...errors import DataError, ParameterError
+from ...errors import DataError, MckibbenError, ParameterError
 from ...models.mckibben import BAR
 from .logs import CalibrationLog, noise_level
 from .parameters import CALIBRATION_TABLE, DEFAULT_FREE, PARAMETERS, ModelSpec, check_free, set_key
 
 __all__ = ["Calibration", "calibrate", "simulate_logs", "initial_state_of", "commands_of", "PINNED_LOG_FACTOR",
            "PINNED_LINEAR_SHARE", "PINNED_CORRELATION", "LOG_STEP", "LINEAR_STEP", "to_z", "from_z", "fd_steps",
-           "start_points", "pinning"]
+           "start_points", "start_notes", "pinning", "initial_output_of", "effective_samples", "PENALTY"]
 
 PINNED_LOG_FACTOR = 1.5
 """A log-scale parameter whose 95 % interval reaches beyond this factor either way is not pinned."""
 PINNED_LINEAR_SHARE = 0.25
-"""A linear parameter whose 95 % half-width exceeds this share of max(|value|, 2 % of its search span) is not pinned."""
+"""A linear parameter without a ``pin_tol`` whose 95 % half-width exceeds this share of max(|value|, 2 % of its search
+span) is not pinned."""
 PINNED_CORRELATION = 0.95
 """Parameters correlated beyond this are pinned as a combination, not each."""
 LOG_STEP = 1e-2
@@ -60,6 +69,9 @@ INITIAL_SAMPLES = 10
 """The replay's start is the mean of at most this many first samples (while the commands hold)."""
 NOISE_FLOOR = {"m": 1e-6, "rad": 1e-5, "Pa": 10.0}
 """The smallest noise level a signal is weighted with (an exact or quantised signal estimates ~0)."""
+PENALTY = 1e6
+"""The weighted residual of every sample of a diverged replay, or of a candidate whose plant cannot be built: large
+and finite, so that the search moves away from it."""
 
 
 def _check_logs(logs, kind: str) -> tuple[CalibrationLog, ...]:
@@ -79,11 +91,23 @@ def initial_state_of(plant, log: CalibrationLog, gain: float, offset: float):
     measured pressures (else the commands times ``gain``, Pa), each the mean over the log's first samples while
     its commands hold their first value (at most :data:`INITIAL_SAMPLES`): a single noisy sample would start
     every replay off the log's state."""
+    k = _initial_samples(log)
+    p0 = log.pressures[:k].mean(axis=0) if log.pressures is not None else gain * log.commands[0]
+    return initial_output_of(log) - offset, np.asarray(p0, dtype=float)
+
+
+def _initial_samples(log: CalibrationLog) -> int:
+    """How many first samples hold the first commands (at least 1, at most :data:`INITIAL_SAMPLES`)."""
     same = np.all(log.commands[:INITIAL_SAMPLES] == log.commands[0], axis=1)
     k = int(np.argmin(same)) if not np.all(same) else same.size
-    k = max(k, 1)
-    p0 = log.pressures[:k].mean(axis=0) if log.pressures is not None else gain * log.commands[0]
-    return float(np.mean(log.output[:k]) - offset), np.asarray(p0, dtype=float)
+    return max(k, 1)
+
+
+def initial_output_of(log: CalibrationLog) -> float:
+    """The measured output a replay of ``log`` starts from (m or rad): the mean over its first samples while the
+    commands hold (:func:`initial_state_of`); the linear baseline starts there too
+    (:func:`~mckibben.analysis.calibration.validate.validate`)."""
+    return float(np.mean(log.output[:_initial_samples(log)]))
 
 
 def commands_of(plant, pressures: np.ndarray) -> np.ndarray:
@@ -127,19 +151,24 @@ def simulate_logs(specs, logs, *, pressures: bool = True) -> list[list[dict]]:
     ----------
     Tondu 2014, Eq. (1)-(6).
     """
+    specs = [specs] if isinstance(specs, ModelSpec) else list(specs)
+    models = [(spec.plant(), spec.command_gain, spec.offset) for spec in specs]
+    return _replay(models, logs, specs[0].kind, pressures)
+
+
+def _replay(models, logs, kind: str, pressures: bool) -> list[list[dict]]:
+    """:func:`simulate_logs` of built models ``(plant, command gain, offset)``, in one batch call."""
     from ...sim.replay import replay_batch
 
-    specs = [specs] if isinstance(specs, ModelSpec) else list(specs)
     runs, extra = [], []
-    for spec in specs:
-        plant, gain, offset = spec.plant(), spec.command_gain, spec.offset
+    for plant, gain, offset in models:
         for lg in logs:
-            runs.append(_run_of(spec, lg, plant, gain, offset))
+            runs.append(_run_of(None, lg, plant, gain, offset))
             extra.append(offset)
-    names = ("x", *_pressure_names(specs[0].kind)) if pressures else ("x",)
+    names = ("x", *_pressure_names(kind)) if pressures else ("x",)
     res = replay_batch(runs, outputs=names)
     out, k = [], 0
-    for _spec in specs:
+    for _model in models:
         row = []
         for _lg in logs:
             pr = np.column_stack([res.outputs[n][k] for n in names[1:]]) if pressures else None
@@ -198,16 +227,28 @@ def _sigmas(logs, use_pressures: bool, unit: str):
             tuple(s_p if (use_pressures and lg.pressures is not None) else None for lg in logs))
 
 
+def _series(prob: _Problem) -> list[int]:
+    """The lengths of the residual vector's contiguous series, in its order: per log, the output, then each
+    measured pressure (one channel after the other)."""
+    out = []
+    for lg, sp in zip(prob.logs, prob.sigma_p):
+        out.append(lg.t.size)
+        if sp is not None:
+            out.extend([lg.t.size] * lg.pressures.shape[1])
+    return out
+
+
 def _residual(prob: _Problem, sims: list[dict]) -> np.ndarray:
+    """The weighted residuals: per log, the output's, then each pressure channel's (see :func:`_series`)."""
     parts = []
     for lg, sim, so, sp in zip(prob.logs, sims, prob.sigma_out, prob.sigma_p):
         parts.append((sim["output"] - lg.output) / so)
         if sp is not None:
-            parts.append(((sim["pressures"] - lg.pressures) / sp).ravel())
+            parts.append(((sim["pressures"] - lg.pressures) / sp).T.ravel())
     r = np.concatenate(parts)
     bad = ~np.isfinite(r)
     if np.any(bad):  # a diverged replay: a large, finite residual the search moves away from
-        r[bad] = 1e6
+        r[bad] = PENALTY
     return r
 
 
@@ -217,13 +258,29 @@ class _Counter:
         self.calls = 0
 
 
-def _evaluate(prob: _Problem, zs, counter: _Counter) -> list[np.ndarray]:
-    """Residual vectors of the parameter sets ``zs``, from one batch replay of every log on every set."""
-    specs = [prob.spec_at(z) for z in zs]
-    sims = simulate_logs(specs, prob.logs, pressures=prob.use_pressures)
-    counter.simulations += len(specs) * len(prob.logs)
-    counter.calls += 1
-    return [_residual(prob, s) for s in sims]
+def _built(spec: ModelSpec):
+    """``(plant, command gain, offset)`` of a candidate, or the one-line reason its file refuses it."""
+    try:
+        return spec.plant(), spec.command_gain, spec.offset
+    except MckibbenError as exc:
+        return str(exc)
+
+
+def _evaluate(prob: _Problem, zs, counter: _Counter, built: list | None = None) -> list[np.ndarray]:
+    """Residual vectors of the parameter sets ``zs``, from one batch replay of every log on every set. A set whose
+    plant cannot be built (the model file refuses it: a stroke that no longer holds a stop, a mounting beyond a
+    stop) gets the diverged replay's residual, :data:`PENALTY` everywhere; ``built`` (a list) receives whether
+    each could be."""
+    models = [_built(prob.spec_at(z)) for z in zs]
+    ok = [not isinstance(m, str) for m in models]
+    if built is not None:
+        built[:] = ok
+    good = [m for m in models if not isinstance(m, str)]
+    sims = iter(_replay(good, prob.logs, prob.spec.kind, prob.use_pressures)) if good else iter(())
+    counter.simulations += len(good) * len(prob.logs)
+    counter.calls += 1 if good else 0
+    size = sum(_series(prob))
+    return [_residual(prob, next(sims)) if k else np.full(size, PENALTY) for k in ok]
 
 
 def fd_steps(params, z: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -255,9 +312,13 @@ def _search(prob: _Problem, z0, counter: _Counter, max_evaluations: int, progres
 
     def jac(z):
         h = _steps(prob, z, hi)
-        zs = [z + np.eye(z.size)[i] * h[i] for i in range(z.size)]
-        r0 = fun(z)
-        cols = _evaluate(prob, zs, counter)
+        r0, built = fun(z), []
+        cols = _evaluate(prob, [z + np.eye(z.size)[i] * h[i] for i in range(z.size)], counter, built)
+        back = [i for i, b in enumerate(built) if not b and z[i] - h[i] >= lo[i]]
+        if back:  # a step to a candidate the file refuses: the other way
+            h[back] = -h[back]
+            for i, c in zip(back, _evaluate(prob, [z + np.eye(z.size)[i] * h[i] for i in back], counter)):
+                cols[i] = c
         return np.column_stack([(c - r0) / hi_ for c, hi_ in zip(cols, h)])
 
     return least_squares(fun, np.clip(z0, lo, hi), jac=jac, bounds=(lo, hi), method="trf", x_scale=1.0,
@@ -269,11 +330,19 @@ def _starts(prob: _Problem, starts: int, seed: int) -> list[np.ndarray]:
     return start_points(prob.params, list(prob.spec.values(prob.free).values()), lo, hi, starts, seed)
 
 
+def start_notes(params, values) -> list[str]:
+    """The notes of the starts :func:`start_points` moves: a log-scale parameter at 0 (or below) starts at its
+    lower bound."""
+    return [f"`{p.name}` is {v:g}{' ' + p.unit if p.unit else ''} in the file: a log-scale search cannot start "
+            f"there; it starts at its lower bound {p.lo:g}" for p, v in zip(params, values) if p.log and not v > 0.0]
+
+
 def start_points(params, values, lo: np.ndarray, hi: np.ndarray, starts: int, seed: int) -> list[np.ndarray]:
     """``starts`` points of the search in scaled coordinates: the model's own ``values`` (in each parameter's
-    unit), then random points about them (a factor 2 either way on a log scale, else 10 % of the value or 2 %
-    of the span), each clipped to the bounds ``lo, hi``."""
-    z0 = np.clip([_to_z(p, v) for p, v in zip(params, values)], lo, hi)
+    unit; a log-scale one at 0 or below taken at its lower bound ``p.lo``: :func:`start_notes`), then random
+    points about them (a factor 2 either way on a log scale, else 10 % of the value or 2 % of the span), each
+    clipped to the bounds ``lo, hi``."""
+    z0 = np.clip([_to_z(p, v if v > 0.0 or not p.log else p.lo) for p, v in zip(params, values)], lo, hi)
     rng = np.random.default_rng(seed)
     out = [z0]
     for _ in range(starts - 1):
@@ -291,30 +360,66 @@ def _autocorrelation(r: np.ndarray) -> float:
     return min(max(c, 0.0), 0.999)
 
 
+def effective_samples(r: np.ndarray, series) -> float:
+    """The AR(1) effective sample size of residuals ``r`` made of contiguous ``series`` (their lengths, in order):
+    ``sum n_i (1 - rho_i) / (1 + rho_i)``, ``rho_i`` each series' own lag-one autocorrelation (a log's output
+    and each of its pressures are separate signals: one series' end is not the next one's neighbour)."""
+    n_eff, k0 = 0.0, 0
+    for n in series:
+        rho = _autocorrelation(r[k0:k0 + n])
+        n_eff += n * (1.0 - rho) / (1.0 + rho)
+        k0 += n
+    return n_eff
+
+
+def _covariance(jac: np.ndarray, s2: float) -> tuple[np.ndarray, np.ndarray, bool]:
+    """``(cov, determined, singular)``: ``s2 (J^T J)^-1`` over the columns of ``J`` that are not all zero (a free
+    parameter without effect: inf variance, ``determined`` False), its pseudo-inverse where still singular."""
+    k = jac.shape[1]
+    determined = np.any(jac != 0.0, axis=0)
+    cov = np.full((k, k), np.nan)
+    cov[~determined, ~determined] = np.inf
+    sub = jac[:, determined]
+    singular = False
+    if sub.shape[1]:
+        a = sub.T @ sub
+        try:
+            inv = np.linalg.inv(a)
+            singular = not np.all(np.isfinite(inv)) or np.linalg.cond(a) > 1e15
+        except np.linalg.LinAlgError:
+            singular = True
+        if singular:
+            inv = np.linalg.pinv(a)
+        cov[np.ix_(determined, determined)] = inv * s2
+    return cov, determined, singular
+
+
 def _intervals(prob: _Problem, res, level: float = 0.95):
-    """``(values, intervals, stderr_z, correlation, t_quantile, n_effective)`` at the solution."""
+    """``(values, intervals, stderr_z, correlation, t_quantile, n_effective, notes)`` at the solution."""
     from scipy.special import stdtrit
 
     r, jac, n, k = res.fun, res.jac, res.fun.size, res.x.size
-    rho = _autocorrelation(r)
-    n_eff = max(k + 1.0, n * (1.0 - rho) / (1.0 + rho))
-    s2 = float(r @ r) / max(n - k, 1) * (1.0 + rho) / (1.0 - rho)
-    try:
-        cov = np.linalg.inv(jac.T @ jac) * s2
-    except np.linalg.LinAlgError:
-        cov = np.full((k, k), np.inf)
+    n_eff = max(k + 1.0, effective_samples(r, _series(prob)))
+    s2 = float(r @ r) / max(n - k, 1) * n / n_eff
+    cov, determined, singular = _covariance(jac, s2)
     se = np.sqrt(np.abs(np.diag(cov)))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
+    notes = [f"`{name}` has no effect on the residuals (a zero Jacobian column): the data do not determine it"
+             for name, d in zip(prob.free, determined) if not d]
+    if singular:
+        notes.append("the Jacobian is singular: the intervals come from the pseudo-inverse of J^T J (a combination "
+                     "of parameters is not determined; see the correlations)")
     tq = float(stdtrit(n_eff - k, 0.5 + level / 2.0))
     values, intervals = {}, {}
     for p, z, s in zip(prob.params, res.x, se):
         v = _from_z(p, z)
         values[p.name] = v
         w = tq * s
-        intervals[p.name] = ((v * math.exp(-w), v * math.exp(w)) if p.log else (v - w * (p.hi - p.lo),
-                                                                                v + w * (p.hi - p.lo)))
-    return values, intervals, se, corr, tq, n_eff
+        with np.errstate(over="ignore"):
+            intervals[p.name] = ((v * float(np.exp(-w)), v * float(np.exp(w))) if p.log
+                                 else (v - w * (p.hi - p.lo), v + w * (p.hi - p.lo)))
+    return values, intervals, se, corr, tq, n_eff, notes
 
 
 def _pinning(prob: _Problem, res, values, intervals, corr) -> tuple[dict, list[str]]:
@@ -322,27 +427,46 @@ def _pinning(prob: _Problem, res, values, intervals, corr) -> tuple[dict, list[s
     return pinning(prob.params, res.x, *prob.bounds(), values, intervals, corr)
 
 
+def _why_not_pinned(p, v: float, a: float, b: float, x: float, lo: float, hi: float) -> str | None:
+    """Why parameter ``p`` at value ``v`` with 95 % interval ``a..b`` (its unit) is not pinned, or None."""
+    u = f" {p.unit}" if p.unit else ""
+    if not (math.isfinite(a) and math.isfinite(b)):
+        return "the data do not determine it"
+    if p.log and (b / v > PINNED_LOG_FACTOR or v / a > PINNED_LOG_FACTOR):
+        return f"95 % interval {a:.4g} to {b:.4g}{u}, wider than a factor {PINNED_LOG_FACTOR:g}"
+    if not p.log:
+        tol = getattr(p, "pin_tol", None)
+        wide = (0.5 * (b - a) > tol if tol is not None
+                else 0.5 * (b - a) > PINNED_LINEAR_SHARE * max(abs(v), 0.02 * (p.hi - p.lo)))
+        if wide:
+            return f"95 % interval {a:.4g} to {b:.4g}{u}" + (f", wider than +-{tol:g}{u}" if tol is not None else "")
+    if min(x - lo, hi - x) < 1e-6 * max(1.0, abs(x)):
+        return f"it sits on a bound of its search ({p.lo:g} to {p.hi:g}{u})"
+    return None
+
+
 def pinning(params, x, lo, hi, values, intervals, corr) -> tuple[dict, list[str]]:
-    """``(pinned, notes)`` of a fit of ``params`` ending at scaled coordinates ``x`` within ``lo, hi``:
-    whether each is pinned (its 95 % interval within :data:`PINNED_LOG_FACTOR` or :data:`PINNED_LINEAR_SHARE`,
-    off its bounds), and the warnings naming those that are not and the pairs correlated beyond
-    :data:`PINNED_CORRELATION`. ``values``, ``intervals``: by name, in each parameter's unit."""
+    """``(pinned, notes)`` of a fit of ``params`` ending at scaled coordinates ``x`` within ``lo, hi``.
+
+    A parameter is pinned where its 95 % interval is finite, within :data:`PINNED_LOG_FACTOR` either way (log
+    scale), within +- its ``pin_tol`` (a linear parameter's absolute tolerance, in its unit; without one, a
+    half-width within :data:`PINNED_LINEAR_SHARE` of max(|value|, 2 % of its span)), and it is off its
+    search's bounds. The notes name those that are not, the intervals that cross a search bound (kept as
+    computed: the bounds are the search's, not the statistics'), and the pairs correlated beyond
+    :data:`PINNED_CORRELATION`. ``values``, ``intervals``: by name, in each parameter's unit.
+    """
     free = [p.name for p in params]
     pinned, notes = {}, []
     for i, p in enumerate(params):
         v, (a, b) = values[p.name], intervals[p.name]
-        why, u = None, (f" {p.unit}" if p.unit else "")
-        if not (math.isfinite(a) and math.isfinite(b)):
-            why = "the data do not determine it (singular Jacobian)"
-        elif p.log and (b / v > PINNED_LOG_FACTOR or v / a > PINNED_LOG_FACTOR):
-            why = f"95 % interval {a:.4g} to {b:.4g}{u}, wider than a factor {PINNED_LOG_FACTOR:g}"
-        elif not p.log and 0.5 * (b - a) > PINNED_LINEAR_SHARE * max(abs(v), 0.02 * (p.hi - p.lo)):
-            why = f"95 % interval {a:.4g} to {b:.4g}{u}"
-        elif min(x[i] - lo[i], hi[i] - x[i]) < 1e-6 * max(1.0, abs(x[i])):
-            why = f"it sits on a bound of its search ({p.lo:g} to {p.hi:g}{u})"
+        u = f" {p.unit}" if p.unit else ""
+        why = _why_not_pinned(p, v, a, b, x[i], lo[i], hi[i])
         pinned[p.name] = why is None
         if why:
             notes.append(f"`{p.name}` is not pinned by the data: {why} (value {v:.4g}{u})")
+        if math.isfinite(a) and math.isfinite(b) and (a < p.lo or b > p.hi):
+            notes.append(f"`{p.name}`: its 95 % interval {a:.4g} to {b:.4g}{u} crosses the search's bounds "
+                         f"({p.lo:g} to {p.hi:g}{u}); the interval is the statistics', not clipped")
     for i, a in enumerate(free):
         for j in range(i + 1, len(free)):
             if abs(corr[i, j]) > PINNED_CORRELATION:
@@ -374,7 +498,7 @@ class Calibration:
     notes : list of str
         The warnings (parameters the data do not pin, strong correlations).
     rms : dict
-        ``log name -> rms`` of simulated minus measured output (m or rad), at the fit.
+        ``log name -> rms`` of simulated minus measured output (m or rad), at the fit (inf where it diverged).
     noise : dict
         ``log name -> noise level`` of the output used as its weight (m or rad).
     cost : float
@@ -460,13 +584,19 @@ def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 
         Starts of the search (the model's own values, then random points about them); with more than one,
         each is screened with a quarter of ``max_evaluations`` (:data:`SCREEN_SHARE`) and the best goes on.
     seed : int
-        Seed of the random starts.
+        Seed of the random starts (a whole number >= 0).
     max_evaluations : int
         Residual evaluations per start (each Jacobian costs one batch replay of ``len(free)`` sets).
     use_pressures : bool
         Fit the measured pressures too, where the logs have them.
     baseline : bool
         Also fit the linear baseline (:func:`~mckibben.analysis.baseline.fit_baseline`) on the same logs.
+
+    Notes
+    -----
+    A log-scale parameter at 0 in the file starts at its lower bound (:func:`start_notes`); the notes also say
+    which parameters the data do not pin or determine, the intervals crossing a search bound, a diverged replay
+    of the fitted model (its rms inf) and a ``[control] tuning_step_m`` dropped from the fitted file.
     progress : callable, optional
         ``progress(simulations, cost)`` after each residual evaluation.
 
@@ -481,39 +611,65 @@ def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 
     t0 = time.perf_counter()
     logs = _check_logs(logs, spec.kind)
     free = check_free(spec.kind, _default_free(spec) if free is None else free, spec)
-    if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 1:
-        raise ParameterError(f"`starts` must be a whole number >= 1; got {starts!r}")
-    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, (int, np.integer)) or max_evaluations < 2:
-        raise ParameterError(f"`max_evaluations` must be a whole number >= 2; got {max_evaluations!r}")
+    starts, seed, n = _check_settings(starts, seed, max_evaluations)
     unit = "rad" if spec.kind == "joint" else "m"
     s_out, s_p = _sigmas(logs, use_pressures, unit)
     prob = _Problem(spec, logs, free, s_out, s_p, use_pressures)
-    counter, n = _Counter(), int(max_evaluations)
+    points = _starts(prob, starts, seed)
+    why = _built(prob.spec_at(points[0]))
+    if isinstance(why, str):
+        raise ParameterError(f"the start model cannot be built at its values within the search bounds: {why}")
+    counter = _Counter()
     screen = max(3, n // SCREEN_SHARE) if starts > 1 else n
-    best = min((_search(prob, z0, counter, screen, progress) for z0 in _starts(prob, int(starts), seed)),
-               key=lambda r: r.cost)
+    best = min((_search(prob, z0, counter, screen, progress) for z0 in points), key=lambda r: r.cost)
     if n > screen:  # the best screened start goes on to the whole budget
         best = _search(prob, best.x, counter, n - screen, progress)
-    return _result(prob, best, counter, int(starts), t0, baseline)
+    notes = start_notes(prob.params, list(spec.values(free).values()))
+    return _result(prob, best, counter, starts, t0, baseline, notes)
+
+
+def _check_settings(starts, seed, max_evaluations) -> tuple[int, int, int]:
+    """``(starts, seed, max_evaluations)`` checked: whole numbers >= 1, >= 0 and >= 2."""
+    for name, value, least in (("starts", starts, 1), ("seed", seed, 0), ("max_evaluations", max_evaluations, 2)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+            raise ParameterError(f"`{name}` must be a whole number >= {least}; got {value!r}")
+    return int(starts), int(seed), int(max_evaluations)
 
 
 def _default_free(spec: ModelSpec) -> tuple[str, ...]:
     """:data:`DEFAULT_FREE` of the kind; a joint with the ``"lag"`` pressure model frees ``pressure_lag`` instead
     of ``converter_lag``."""
     free = DEFAULT_FREE[spec.kind]
-    if spec.kind == "joint" and spec.preset().pressure_model == "lag":
+    if spec.kind == "joint" and spec.physics().pressure_model == "lag":
         free = tuple("pressure_lag" if n == "converter_lag" else n for n in free)
     return free
 
 
-def _result(prob: _Problem, best, counter: _Counter, starts: int, t0: float, baseline: bool) -> Calibration:
-    values, intervals, _se, corr, _tq, n_eff = _intervals(prob, best)
-    pinned, notes = _pinning(prob, best, values, intervals, corr)
+def _fitted_rms(prob: _Problem, fitted: ModelSpec) -> tuple[dict, list[str]]:
+    """``(rms per log, notes)`` of the fitted model's output (m or rad): inf, and a note, where its replay diverged."""
+    sims = simulate_logs(fitted, prob.logs, pressures=False)[0]
+    rms, notes = {}, []
+    for lg, sim in zip(prob.logs, sims):
+        e = sim["output"] - lg.output
+        rms[lg.name] = float(np.sqrt(np.mean(e ** 2))) if np.all(np.isfinite(e)) else math.inf
+        if not math.isfinite(rms[lg.name]):
+            notes.append(f"the fitted model's replay of {lg.name} diverged (rms inf): the fit is not usable on it")
+    return rms, notes
+
+
+def _result(prob: _Problem, best, counter: _Counter, starts: int, t0: float, baseline: bool,
+            notes: list) -> Calibration:
+    values, intervals, _se, corr, _tq, n_eff, cov_notes = _intervals(prob, best)
+    pinned, pin_notes = _pinning(prob, best, values, intervals, corr)
     comments = {n: f"[CAL] fitted by mckibben calibrate: 95 % {intervals[n][0]:.4g} to {intervals[n][1]:.4g}"
                    + ("" if pinned[n] else " (not pinned)") for n in prob.free}
     fitted = prob.spec.with_values(values, comments)
-    sims = simulate_logs(fitted, prob.logs, pressures=False)[0]
-    rms = {lg.name: float(np.sqrt(np.nanmean((s["output"] - lg.output) ** 2))) for lg, s in zip(prob.logs, sims)}
+    why = _built(fitted)
+    if isinstance(why, str):  # cannot happen from a start that builds (a refused candidate costs PENALTY)
+        raise ParameterError(f"the fit ended at a candidate its model file refuses: {why}")
+    fitted, step_note = fitted.with_tuning_step_held()
+    rms, rms_notes = _fitted_rms(prob, fitted)
+    notes = [*notes, *cov_notes, *pin_notes, *rms_notes, *([step_note] if step_note else [])]
     bl = _fit_baseline(prob.logs) if baseline else None
     record = {"kind": prob.spec.kind, "started_from": prob.spec.source, "logs": [lg.name for lg in prob.logs],
               "free": list(prob.free), "rms_fit": [rms[lg.name] for lg in prob.logs],
