@@ -2063,6 +2063,8 @@ def _print_tuning(t, out: dict) -> None:
 
     u = t.unit
     print(f"{'controller':14s} {t.controller} on {t.source}" + ("" if t.load_kg is None else f", {t.load_kg:g} kg"))
+    if t.calibration:
+        print(f"{'calibration':14s} {t.calibration}")
     for name, value in (t.gains or {}).items():
         print(f"{name:14s} {value:.6g} {unit_of(name, u)}")
     fixed = ", ".join(f"{k} {v}" for k, v in t.fixed.items())

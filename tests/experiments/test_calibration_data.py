@@ -98,7 +98,8 @@ def test_split_and_the_calibration_lowers_the_fit_error(result):
     tr = result.held_out.traces[name]
     c = _columns(name)
     p = np.column_stack((c["p1_bar"], c["p2_bar"])) * BAR
-    expect = result.calibration.baseline.simulate(c["t_s"], p, y0=c["theta_rad"][0])
+    k = next((i for i in range(1, 10) if np.any(p[i] != p[0])), 10)  # the first samples while the commands hold
+    expect = result.calibration.baseline.simulate(c["t_s"], p, y0=float(np.mean(c["theta_rad"][:k])))
     np.testing.assert_allclose(tr["baseline"], expect, rtol=0, atol=1e-9)
 
 
