@@ -15,6 +15,7 @@ Tondu 2014, Eq. (1)-(6), Section 3 (the rig), Section 4 (the joint).
 
 from __future__ import annotations
 
+import functools
 import re
 import tomllib
 from dataclasses import dataclass
@@ -393,6 +394,18 @@ def _step_held(step, x_max: float) -> bool:
     return all(not isinstance(s, bool) and isinstance(s, (int, float)) and 0.0 <= s <= x_max for s in step)
 
 
+@functools.lru_cache(maxsize=256)
+def _parsed(text: str) -> dict:
+    return tomllib.loads(text)
+
+
+@functools.lru_cache(maxsize=256)
+def _preset_of(kind: str, text: str, source: str):
+    """The preset a text parses to (frozen: safe to share); a refusal is raised again on every call."""
+    parse = parse_text if kind == "muscle" else parse_joint_text
+    return parse(text, source=source)
+
+
 @dataclass(frozen=True)
 class ModelSpec:
     """A model file's text (a muscle rig or a joint preset, calibrated or not) and what it builds.
@@ -442,8 +455,8 @@ class ModelSpec:
         return spec
 
     def document(self) -> dict:
-        """The parsed TOML."""
-        return tomllib.loads(self.text)
+        """The parsed TOML (parsed once per text: a fit builds the same few texts many times; do not modify it)."""
+        return _parsed(self.text)
 
     def table(self, name: str = CALIBRATION_TABLE) -> dict:
         """One table of the file (empty if absent)."""
@@ -457,8 +470,7 @@ class ModelSpec:
 
     def preset(self):
         """The parsed preset (``RigPreset`` or ``JointPreset``)."""
-        parse = parse_text if self.kind == "muscle" else parse_joint_text
-        return parse(self.text, source=self.source)
+        return _preset_of(self.kind, self.text, self.source)
 
     def _physics_text(self) -> str:
         """The text without ``[control] tuning_step_m`` (a tuning setting the parser checks against the stroke)."""
@@ -469,8 +481,7 @@ class ModelSpec:
     def physics(self):
         """The parsed preset whatever its ``[control] tuning_step_m`` (see the class notes): what the plant and the
         parameters' values are read from."""
-        parse = parse_text if self.kind == "muscle" else parse_joint_text
-        return parse(self._physics_text(), source=self.source)
+        return _preset_of(self.kind, self._physics_text(), self.source)
 
     def with_tuning_step_held(self) -> tuple["ModelSpec", str | None]:
         """``(spec, note)``: this file, with a ``[control] tuning_step_m`` that its muscle's stroke no longer holds
