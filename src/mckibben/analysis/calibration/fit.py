@@ -591,18 +591,18 @@ def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 
         Fit the measured pressures too, where the logs have them.
     baseline : bool
         Also fit the linear baseline (:func:`~mckibben.analysis.baseline.fit_baseline`) on the same logs.
-
-    Notes
-    -----
-    A log-scale parameter at 0 in the file starts at its lower bound (:func:`start_notes`); the notes also say
-    which parameters the data do not pin or determine, the intervals crossing a search bound, a diverged replay
-    of the fitted model (its rms inf) and a ``[control] tuning_step_m`` dropped from the fitted file.
     progress : callable, optional
         ``progress(simulations, cost)`` after each residual evaluation.
 
     Returns
     -------
     Calibration
+
+    Notes
+    -----
+    A log-scale parameter at 0 in the file starts at its lower bound (:func:`start_notes`); the notes also say
+    which parameters the data do not pin or determine, the intervals crossing a search bound, a diverged replay
+    of the fitted model (its rms inf) and a ``[control] tuning_step_m`` dropped from the fitted file.
 
     References
     ----------
