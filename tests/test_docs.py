@@ -2,7 +2,12 @@
 
 One build per session, with ``MCKIBBEN_DOCS_FAST=1``: the gallery pages are
 made without running the examples and the reproduction is skipped (``.ci/run``
-does the full ``sphinx-build -W`` build, which runs both).
+does the full ``sphinx-build -W`` build, which runs both). The test build uses
+Sphinx's ``basic`` theme and every core (``-j auto``): furo, the site's theme,
+rebuilds its whole navigation tree on each of the ~350 pages, three quarters of
+a build's time, while what is checked here (the page bodies, their links, the
+inventory, the warnings of the sources and docstrings) does not depend on the
+theme; the full build in ``.ci/run`` uses furo with ``-W``.
 """
 
 from __future__ import annotations
@@ -36,8 +41,8 @@ XREF = re.compile(r'(<a class="reference internal" href="([^"]*)"[^>]*>)?<code c
 def built(tmp_path_factory):
     out = tmp_path_factory.mktemp("docs")
     env = dict(os.environ, MCKIBBEN_DOCS_FAST="1", MPLBACKEND="Agg")
-    cmd = [sys.executable, "-m", "sphinx", "-W", "-q", "-b", "html", "-d", str(out / "doctrees"),
-           str(DOCS), str(out / "html")]
+    cmd = [sys.executable, "-m", "sphinx", "-W", "-q", "-b", "html", "-j", "auto", "-D", "html_theme=basic",
+           "-d", str(out / "doctrees"), str(DOCS), str(out / "html")]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=900)
     return proc, out / "html"
 
