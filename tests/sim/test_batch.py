@@ -6,6 +6,7 @@ import pytest
 import mckibben as mk
 from mckibben.analysis import segment_metrics, step_metrics
 from mckibben.control.reference import StepSequence
+from mckibben.models.friction import friction_names
 from mckibben.models.presets import load_preset
 from mckibben.sim.batch import METRICS, simulate_batch
 from tests.helpers import FRICTIONS
@@ -25,6 +26,7 @@ def _same_summary(b, i, r):
     assert bool(b.table["saturated"][i]) == r.saturated
     assert bool(b.table["limit_contact"][i]) == r.limit_contact
     assert b.table["stick_slip_transitions"][i] == r.stick_slip_transitions
+    assert bool(b.table["diverged"][i]) == r.diverged
     return segs
 
 
@@ -40,12 +42,14 @@ def _check(plants, ctls, xds, t_end):
 
 
 def test_batch_matches_single_runs_for_every_law():
+    """Every registered law, each through both of the batch's engines: the plant's exact kernel (continuous
+    integral law) and the driver (sampled); every controller's batch runs: tests/sim/test_plugins.py."""
     rng = np.random.default_rng(3)
     plants, ctls, xds = [], [], []
-    for f in FRICTIONS:
-        for _ in range(6):
+    for f in friction_names():
+        for k in range(6):
             plants.append(mk.MusclePlant.from_ratios(friction=f, load_ratio=rng.uniform(0.02, 0.2)))
-            period = 0.01 if rng.uniform() < 0.3 else None
+            period = 0.01 if k % 2 else None
             ctls.append(mk.IntegralController(rng.uniform(2, 300), lag=rng.choice([0.0, 0.05]), period=period))
             xds.append(rng.uniform(0.02, 0.075))
     b = _check(plants, ctls, xds, 6.0)

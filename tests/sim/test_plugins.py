@@ -1,7 +1,16 @@
-"""Every friction law x every registered controller through the same checks: simulate and the batch agree.
+"""Every friction law x every registered controller runs in simulate; every controller in the batch agrees.
 
-One parametrised list: adding a law to the friction registry or a controller
+Parametrised lists: adding a law to the friction registry or a controller
 to the controller registry adds its cases here with no edit.
+
+The batch is compared with simulate for every controller on one law
+(:data:`BATCH_LAW`) and on the twin; every law's batch runs (both of its
+engines: the plant's exact kernel and the driver) are compared in
+tests/sim/test_batch.py. The batch's own code packs the plant's rows and the
+controller's rows apart (``sim.batch._run_group``) and calls the pair's
+driver, the one simulate compiles and runs here for every pair; a batch
+kernel of its own per pair (a parallel loop, the slowest of all to compile)
+would add no check that these do not make.
 """
 
 import warnings
@@ -18,6 +27,10 @@ from mckibben.sim.batch import simulate_batch
 from tests.control.policy_files import registry_params
 
 DEFAULTS = {"integral": {"k_i": 10.0}}
+BATCH_LAW = "textile"
+"""The law on which every controller's batch run is compared with simulate (the phenomenological sleeve
+friction of the paper's Fig. 1; its batch kernels with the integral, PI and SMC laws are compiled by the
+comparison's tests too)."""
 
 
 def _controller(name, directory, **extra):
@@ -25,30 +38,40 @@ def _controller(name, directory, **extra):
 
 
 CASES = [pytest.param(law, ctl, id=f"{law}-{ctl}") for law in friction_names() for ctl in controller_names()
-         if ctl != "policy" or law in ("viscous", "lugre")]
+         if ctl != "policy" or law in (BATCH_LAW, "lugre")]
 """Every law with every controller; the learned policy (whose law knows no plant: its network reads the
-position only) with two laws here, the stateless and the stateful one (it runs on the textile law and the
-twin in tests/envs/test_policy_env.py and on every joint plant in tests/sim/test_joint_engine.py): each of
-its pairs compiles a driver of its own, seconds of CI time apiece."""
+position only) with two laws here, the stateless textile law and the stateful LuGre one (it runs on the
+viscous law and the twin in tests/control/test_policy.py and on every joint plant in
+tests/sim/test_joint_engine.py): each of its pairs compiles a driver of its own, seconds of CI time apiece."""
+
+
+def _quiet(run):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mk.SimulationWarning)  # "none" has no damping: it may diverge
+        return run()
 
 
 @pytest.mark.parametrize("law, ctl", CASES)
-def test_every_law_and_controller_runs_and_the_batch_agrees(law, ctl, tmp_path):
+def test_every_law_and_controller_runs(law, ctl, tmp_path):
     plant = MusclePlant.from_ratios(friction=law)
     controller = _controller(ctl, tmp_path)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", mk.SimulationWarning)  # "none" has no damping: it may diverge
-        res = mk.simulate(plant, controller, 0.07, t_end=3.0)
-        batch = simulate_batch([plant], [controller], 0.07, t_end=3.0)
+    res = _quiet(lambda: mk.simulate(plant, controller, 0.07, t_end=3.0))
     friction_states = plant.layouts()[1].names[len(plant.STATE):]  # the law's own (LuGre's bristles)
     assert {"x", "v", "mode", *controller.STATE.names, *friction_states} <= set(res.states)
     assert res.t.size == res.x.size == res.u.size == 3001
-    if res.diverged:
-        assert batch.table["diverged"][0] == 1.0
-        return
-    assert np.all((res.u >= 0.0) & (res.u <= 1.0))
-    assert batch.table["final_x_m"][0] == res.x[-1]  # the same compiled kernels
-    assert batch.table["stick_slip_transitions"][0] == res.stick_slip_transitions
+    assert res.diverged or np.all((res.u >= 0.0) & (res.u <= 1.0))
+
+
+@pytest.mark.parametrize("ctl", controller_names())
+def test_every_controller_in_the_batch_agrees_with_simulate(ctl, tmp_path):
+    plant = MusclePlant.from_ratios(friction=BATCH_LAW)
+    controller = _controller(ctl, tmp_path)
+    res = _quiet(lambda: mk.simulate(plant, controller, 0.07, t_end=3.0))
+    batch = _quiet(lambda: simulate_batch([plant], [controller], 0.07, t_end=3.0))
+    assert batch.table["diverged"][0] == float(res.diverged)
+    if not res.diverged:
+        assert batch.table["final_x_m"][0] == res.x[-1]  # the same compiled kernels
+        assert batch.table["stick_slip_transitions"][0] == res.stick_slip_transitions
 
 
 @pytest.mark.parametrize("ctl", controller_names())
