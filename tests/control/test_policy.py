@@ -356,7 +356,8 @@ def test_policies_of_different_sizes_share_one_batch(tmp_path):
     from mckibben.sim import simulate_batch
     from tests.control.policy_files import linear_policy, mlp_policy
 
-    plant = mk.MusclePlant.from_ratios(friction="viscous")
+    # the law of tests/sim/test_plugins.py's batch checks: the same compiled batch kernel serves both
+    plant = mk.MusclePlant.from_ratios(friction="textile")
     small = PolicyController(str(linear_policy(tmp_path / "a.npz", k=60.0)))
     big = PolicyController(str(mlp_policy(tmp_path / "b.npz", widths=(8,))))
     batch = simulate_batch([plant, plant], [small, big], reference=mk.Step(0.05), t_end=0.5, dt=1e-3)
