@@ -42,9 +42,15 @@ def test_reproduce_bar_reaches_100_percent(tmp_path, monkeypatch, capsys):
         bar.update()
         return ["## Section 3", ""], []
 
+    def joint(out, bar):
+        bar.update()
+        return ["## The antagonistic joint", ""], []
+
     monkeypatch.setattr(rep, "_stability_section", stability)
     monkeypatch.setattr(rep, "_twin_section", twin)
     monkeypatch.setattr(rep, "experiments_section", experiments)
+    monkeypatch.setattr(rep, "joint_section", joint)  # the real sections: tests/test_cli.py's reproduce
+    monkeypatch.setattr(rep, "real_data_section", lambda out: ([], []))
     monkeypatch.setattr(rep, "static_verdicts", lambda numbers, claims: [])
     monkeypatch.setattr(rep, "compare_section", lambda out, bar, **kw: (["## Controller comparison", ""], []))
     report = rep.reproduce(tmp_path, progress=True)
