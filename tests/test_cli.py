@@ -59,8 +59,13 @@ def test_argparse_rejects_non_numbers_with_exit_2(capsys):
     _one_line_exit_2(["simulate", "--ki", "abc"], "argument --ki: invalid float value: 'abc'", capsys)
 
 
-def test_reproduce_writes_figures_and_report(tmp_path, capsys):
+def test_reproduce_writes_figures_and_report(tmp_path, capsys, monkeypatch, quick_study):
+    # `--compare quick` asks for the quick study; the session's (tests/conftest.py) stands in for a second one
+    asked = []
+    monkeypatch.setattr("mckibben.experiments.compare.run_study", lambda **kw: asked.append(kw) or quick_study)
     assert main(["reproduce", "--out", str(tmp_path), "--no-progress", "--compare", "quick"]) == 0
+    assert len(asked) == 1 and asked[0]["quick"] is True and callable(asked[0]["progress"])
+    assert set(asked[0]) == {"quick", "progress"}  # the quick study's own plants, contenders, tasks, conditions
     for name in ("fig1a", "fig1b", "fig1c", "fig1d"):
         assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
         assert (tmp_path / f"{name}.csv").stat().st_size > 100

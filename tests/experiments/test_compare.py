@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,8 +11,6 @@ import mckibben.sim.batch as batch_mod
 from mckibben import simulate
 from mckibben.errors import ParameterError
 from mckibben.experiments import compare as C
-
-POLICY = Path(__file__).resolve().parents[2] / "examples" / "optional" / "muscle_lift_policy.npz"
 
 
 def _counting(monkeypatch):
@@ -104,9 +101,12 @@ def test_objective_of_a_first_order_response_is_its_time_constant():
 
 
 @pytest.fixture(scope="module")
-def quick():
-    return C.run_study(quick=True, contenders=("integral", "pi", "policy"), policy=POLICY,
-                       conditions=("nominal", "delay_20ms", "period_100ms"))
+def quick(quick_study):
+    """The quick study with the integral, PI and policy contenders, nominal, 20 ms delay and 100 ms period
+    (tests/conftest.py: computed once for the session)."""
+    assert tuple(quick_study.meta["contenders"]) == ("integral", "pi", "policy")
+    assert tuple(quick_study.meta["conditions"]) == ("nominal", "delay_20ms", "period_100ms")
+    return quick_study
 
 
 def test_the_quick_matrix_is_complete_and_typed(quick):
