@@ -53,7 +53,7 @@ def test_an_angle_outside_the_range_is_refused(theta):
 
 def test_a_controller_that_cannot_hold_the_start_says_so():
     """A PD law (no integral) has no state that holds the equilibrium command: the run starts empty, warned."""
-    plant = joint_plant("viscous")
+    plant = joint_plant()  # the textile law: its PID driver is the comparison study's (compiled once)
     pd = make_controller("pid", k_p=1.0, k_i=0.0, k_d=0.1, period=1e-3)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
