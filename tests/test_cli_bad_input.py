@@ -314,10 +314,14 @@ def test_ctrl_c_during_a_sweep_says_how_to_resume(tmp_path):
             "load-ratio=0.02:0.2:10", "--t-end", "60", "--chunk", "20", "--no-progress", "--out", str(out)]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0 = time.monotonic()
-    while time.monotonic() - t0 < 120 and proc.poll() is None:
+    # Wait for the first chunk, however long the kernels take to compile on an empty cache (an interrupt
+    # inside numba's compiler can be lost, and the sweep then runs to its end: it did, at a 120 s limit).
+    while time.monotonic() - t0 < 600 and proc.poll() is None:
         if len(list((out / "chunks").glob("chunk-*.csv"))) >= 1 if (out / "chunks").exists() else False:
             break
         time.sleep(0.01)
+    assert proc.poll() is None, "the sweep ended before its first chunk was seen"
+    assert list((out / "chunks").glob("chunk-*.csv")), "no chunk within 600 s"
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
