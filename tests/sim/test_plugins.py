@@ -8,9 +8,9 @@ The batch is compared with simulate for every controller on one law
 engines: the plant's exact kernel and the driver) are compared in
 tests/sim/test_batch.py. The batch's own code packs the plant's rows and the
 controller's rows apart (``sim.batch._run_group``) and calls the pair's
-driver, the one simulate compiles and runs here for every pair; a batch
-kernel of its own per pair (a parallel loop, the slowest of all to compile)
-would add no check that these do not make.
+driver, the one simulate compiles and runs here for every pair: what is
+pair-specific in a batch kernel is that driver, so a batch kernel per pair (a
+parallel loop, the slowest kernel of all to compile) checked little more.
 """
 
 import warnings
@@ -40,7 +40,7 @@ def _controller(name, directory, **extra):
 CASES = [pytest.param(law, ctl, id=f"{law}-{ctl}") for law in friction_names() for ctl in controller_names()
          if ctl != "policy" or law in (BATCH_LAW, "lugre")]
 """Every law with every controller; the learned policy (whose law knows no plant: its network reads the
-position only) with two laws here, the stateless textile law and the stateful LuGre one (it runs on the
+position only) with two laws here, the textile law (no internal friction state) and LuGre (one) (it runs on the
 viscous law and the twin in tests/control/test_policy.py and on every joint plant in
 tests/sim/test_joint_engine.py): each of its pairs compiles a driver of its own, seconds of CI time apiece."""
 
