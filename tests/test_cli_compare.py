@@ -1,7 +1,7 @@
 """`mckibben compare`: parses, calls the study with what was given, writes the report's files, prints the verdict.
 
 The study itself (``mckibben.experiments.compare``) is replaced by a fake module that records its arguments and
-returns the synthetic study of ``tests/report/compare_fixture.py``: these tests are about the command only.
+returns the small synthetic study of ``tests/report/compare_fixture.py``: these tests are about the command only.
 """
 
 import json
@@ -13,7 +13,7 @@ import pytest
 from mckibben.cli import main
 from mckibben.errors import ParameterError
 from mckibben.report.compare import verdict
-from tests.report.compare_fixture import fixture_study
+from tests.report.compare_fixture import small_study
 
 
 @pytest.fixture
@@ -30,7 +30,7 @@ def fake(monkeypatch):
         if kwargs.get("progress") is not None:
             for done in range(3):
                 kwargs["progress"](done + 1, 3, f"stage {done}")
-        return fixture_study()
+        return small_study()
 
     mod.run_study = run_study
     monkeypatch.setitem(sys.modules, "mckibben.experiments.compare", mod)
@@ -47,7 +47,7 @@ def test_every_flag_reaches_the_study_and_json_reports_the_run(fake, tmp_path, c
     assert call == {"plants": ("viscous", "joint"), "contenders": ("integral", "pi"), "tasks": ("steps",),
                     "conditions": ("nominal", "noise"), "budget": 8, "seed": 3, "policy": "w.npz", "quick": True,
                     "progress": None}
-    study = fixture_study()
+    study = small_study()
     assert out == {"out": str(tmp_path / "cmp"), "simulations": study.meta["simulations"],
                    "elapsed_s": study.meta["elapsed_s"], "verdict": verdict(study)}
     for name in ("compare.md", "compare.csv", "gains.csv", "heatmap_score.png", "steps_joint.png"):
@@ -60,7 +60,7 @@ def test_flags_left_out_leave_the_studys_defaults(fake, tmp_path, capsys):
     assert call == {"plants": None, "contenders": None, "tasks": None, "conditions": None, "quick": False,
                     "progress": None}
     text = capsys.readouterr().out
-    assert text.splitlines()[:-1] == verdict(fixture_study())
+    assert text.splitlines()[:-1] == verdict(small_study())
     assert text.splitlines()[-1].startswith(f"wrote {tmp_path / 'compare.md'}")
 
 

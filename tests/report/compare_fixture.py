@@ -90,11 +90,11 @@ def _columns(rows: list[dict]) -> dict:
     return out
 
 
-def _overlays() -> dict:
+def _overlays(plants) -> dict:
     t = np.linspace(0.0, 10.0, 501)
     ref = np.where((t >= 1.0) & (t < 6.0), 0.07, 0.02)
     out = {}
-    for plant, _, unit in PLANTS:
+    for plant, _, unit in plants:
         scale = 1.0 if unit == "m" else 5.0
         out[plant] = {}
         for i, c in enumerate(CONTENDERS):
@@ -103,19 +103,26 @@ def _overlays() -> dict:
     return out
 
 
-def fixture_study() -> CompareStudy:
-    """The synthetic study described in the module docstring (deterministic)."""
+def fixture_study(plants=PLANTS, conditions=CONDITIONS) -> CompareStudy:
+    """The synthetic study described in the module docstring (deterministic); ``plants`` (rows of
+    :data:`PLANTS`) and ``conditions`` a subset of its own for a smaller one (fewer cells to draw)."""
     rng = np.random.default_rng(17)
-    rows = [_row(p, k, u, c, task, cond, rng) for p, k, u in PLANTS for c in CONTENDERS for task in TASKS
-            for cond in CONDITIONS]
+    rows = [_row(p, k, u, c, task, cond, rng) for p, k, u in plants for c in CONTENDERS for task in TASKS
+            for cond in conditions]
     results = _columns(rows)
     grows = [{"plant": p, "contender": c, "gains": GAINS[c], "objective": NOMINAL_SCORE[p][c], "simulations": 96,
-              "admissible": 90, "budget": 96, "note": ""} for p, _, _ in PLANTS for c in CONTENDERS]
+              "admissible": 90, "budget": 96, "note": ""} for p, _, _ in plants for c in CONTENDERS]
     meta = {"budget": 96, "seed": 0, "objective": "IAE plus 10 times the overshoot, per segment, over the step sizes",
             "margin": 0.5, "elapsed_s": 84.2, "simulations": int(96 * len(grows) + len(rows)), "tuning_s": 60.1,
-            "evaluation_s": 24.1, "quick": False, "plants": tuple(p for p, _, _ in PLANTS), "contenders": CONTENDERS,
-            "tasks": TASKS, "conditions": CONDITIONS, "policy": None}
-    return CompareStudy(results=results, gains=_columns(grows), overlays=_overlays(), meta=meta)
+            "evaluation_s": 24.1, "quick": False, "plants": tuple(p for p, _, _ in plants), "contenders": CONTENDERS,
+            "tasks": TASKS, "conditions": tuple(conditions), "policy": None}
+    return CompareStudy(results=results, gains=_columns(grows), overlays=_overlays(plants), meta=meta)
+
+
+def small_study() -> CompareStudy:
+    """The synthetic study on two plants (a muscle and the joint) and three conditions: for the tests of what
+    is done with a study, whatever its size (the command, the files written); a third of the drawing time."""
+    return fixture_study(plants=(PLANTS[1], PLANTS[3]), conditions=("nominal", "friction_x2", "period_100ms"))
 
 
 def with_values(study: CompareStudy, column: str, value, **where) -> CompareStudy:

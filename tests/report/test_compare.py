@@ -11,7 +11,7 @@ import pytest
 from mckibben.errors import ParameterError
 from mckibben.report import compare as rc
 
-from .compare_fixture import CONDITIONS, CONTENDERS, PLANTS, TASKS, fixture_study, with_values
+from .compare_fixture import CONDITIONS, CONTENDERS, PLANTS, TASKS, fixture_study, small_study, with_values
 
 
 @pytest.fixture(scope="module")
@@ -125,9 +125,9 @@ def test_compare_lines_puts_the_prefix_before_each_figure(study):
     assert figures and all("](compare/" in ln for ln in figures)
 
 
-def test_without_pyarrow_no_parquet_and_the_markdown_says_how_to_get_it(study, tmp_path, monkeypatch):
+def test_without_pyarrow_no_parquet_and_the_markdown_says_how_to_get_it(tmp_path, monkeypatch):
     monkeypatch.setattr(rc, "_has_pyarrow", lambda: False)
-    md = rc.write_compare(study, tmp_path)
+    md = rc.write_compare(small_study(), tmp_path)
     assert not (tmp_path / "compare.parquet").exists()
     assert "pip install 'mckibben[parquet]'" in md.read_text()
     assert (tmp_path / "compare.csv").exists()
@@ -307,7 +307,8 @@ def test_the_method_states_the_budget_and_the_tunings_that_did_not_spend_it(stud
     assert f"{gains['contender'][0]} on {gains['plant'][0]}: 40 of 96 (stopped: no admissible gain left)" in text
 
 
-def test_the_csv_keeps_the_studys_column_order_and_extra_columns(study, tmp_path):
+def test_the_csv_keeps_the_studys_column_order_and_extra_columns(tmp_path):
+    study = small_study()
     names = list(study.results)[::-1]
     res = {n: study.results[n] for n in names}
     res["seed_offset"] = np.arange(study.results["plant"].size)
@@ -331,9 +332,10 @@ def test_the_paper_vs_ours_row_follows_the_nominal_scores(study):
     assert sum(counts) == len(PLANTS)  # every plant has a contender ahead of the integral action
 
 
-def test_compare_section_writes_the_files_under_compare(study, tmp_path, monkeypatch):
+def test_compare_section_writes_the_files_under_compare(tmp_path, monkeypatch):
     import mckibben.experiments.compare as ec
 
+    study = small_study()
     seen = {}
 
     def fake(progress=None, **settings):
