@@ -310,9 +310,19 @@ def test_damaged_chunk_is_computed_again(damage, tmp_path, capsys):
 # --------------------------------------------------- what needs its own process
 def test_ctrl_c_during_a_sweep_says_how_to_resume(tmp_path):
     out = tmp_path / "s"
-    argv = [sys.executable, "-m", "mckibben.cli", "sweep", "--grid", "ki=2:300:40", "--grid",
-            "load-ratio=0.02:0.2:10", "--t-end", "60", "--chunk", "20", "--no-progress", "--out", str(out)]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    args = ["sweep", "--grid", "ki=2:300:40", "--grid", "load-ratio=0.02:0.2:10", "--t-end", "60", "--chunk", "20",
+            "--no-progress", "--out", str(out)]
+    # A terminal's Ctrl-C: SIGINT at its default, unblocked. The test process may hand its children an ignored or
+    # blocked SIGINT (both are inherited across exec; in the full suite the sweep twice ran to its end, rc 0), so the
+    # child resets both itself and notes what it inherited before running the command line.
+    inherited = tmp_path / "inherited.txt"
+    boot = ("import runpy, signal, sys; "
+            "was = (signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, []));"
+            f"open({str(inherited)!r}, 'w').write(repr(was)); "
+            "signal.signal(signal.SIGINT, signal.default_int_handler); "
+            "signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT]); "
+            f"sys.argv = ['mckibben'] + {args!r}; runpy.run_module('mckibben.cli', run_name='__main__')")
+    proc = subprocess.Popen([sys.executable, "-c", boot], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0 = time.monotonic()
     # Wait for the first chunk, however long the kernels take to compile on an empty cache (an interrupt
     # inside numba's compiler can be lost, and the sweep then runs to its end: it did, at a 120 s limit).
@@ -324,7 +334,7 @@ def test_ctrl_c_during_a_sweep_says_how_to_resume(tmp_path):
     assert list((out / "chunks").glob("chunk-*.csv")), "no chunk within 600 s"
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == 130, (stderr, "inherited SIGINT handler, mask:", inherited.read_text())
     assert "Traceback" not in stderr
     line, = stderr.strip().splitlines()
     assert line.startswith("mckibben: interrupted: ") and "run the same command again to resume" in line
