@@ -305,3 +305,14 @@ def test_no_top_level_name_of_the_cli_is_defined_twice():
             names += [t.id for t in node.targets if isinstance(t, ast.Name)]
     twice = [name for name, n in collections.Counter(names).items() if n > 1]
     assert twice == []
+
+
+def test_top_level_help_lists_every_command(capsys):
+    # argparse formats every subcommand's help with %: a bare "95 % intervals" made `mckibben --help` a traceback
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    for cmd in ("simulate", "stability", "sweep", "identify", "calibrate", "validate", "run", "reproduce", "compare",
+                "tune"):
+        assert cmd in out
+        assert main([cmd, "--help"]) == 0
+        capsys.readouterr()

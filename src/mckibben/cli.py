@@ -364,7 +364,7 @@ def _add_identify_parser(sub) -> None:
 def _add_calibrate_parsers(sub) -> None:
     """``mckibben calibrate`` and ``mckibben validate``: the twin fitted to recorded runs, and judged on others."""
     cal = sub.add_parser("calibrate", help="fit the twin (muscle or joint) to recorded runs: simulation-based "
-                                           "least squares, 95 % intervals, a fitted model file")
+                                           "least squares, 95 %% intervals, a fitted model file")
     cal.add_argument("logs", nargs="*", metavar="LOG",
                      help="run logs (.mlog of `mckibben run`) or CSV with a header (t_s, p1_bar, p2_bar, theta_rad; "
                           "or t_s, x_m, p_cmd_bar[, p_meas_bar])")
