@@ -165,10 +165,15 @@ def test_reproduce_adds_the_joint_section_then_the_comparison(tmp_path, monkeypa
     monkeypatch.setattr(rep, "static_verdicts", lambda numbers, claims: [])
     monkeypatch.setattr(rep, "joint_section", lambda out, bar: (["## Antagonistic joint", ""], [
         rj.Verdict("joint", "Conclusion", "announced", "ours", NO_DATA, "no data")]))
+    # The real-data sections read shared/data when it is there (as on CI): stubbed, so the order is what is tested.
+    monkeypatch.setattr(rep, "real_data_section", lambda out: (["## LAAS elbow logs", ""], []))
+    monkeypatch.setattr(rep, "calibration_section", lambda out, **kw: (["## Calibrated on real data", ""], [
+        rj.Verdict("calibrated", "Conclusion", "claimed", "ours", NO_DATA, "no data")]))
     monkeypatch.setattr(rep, "compare_section", lambda out, bar, **kw: (["## Controller comparison", ""], [
         rj.Verdict("integral", "Conclusion", "claimed", "ours", NO_DATA, "measured")]))
     text = rep.reproduce(tmp_path, progress=False).read_text()
-    assert text.index("## Section 3\n") < text.index("## Antagonistic joint") < text.index("## Controller comparison")
+    assert (text.index("## Section 3\n") < text.index("## Antagonistic joint") < text.index("## LAAS elbow logs")
+            < text.index("## Calibrated on real data") < text.index("## Controller comparison"))
     rows = _rows(tmp_path / "paper_vs_ours.csv")
-    assert [r[0] for r in rows[-2:]] == ["joint", "integral"] and rows[-2][4] == NO_DATA
+    assert [r[0] for r in rows[-3:]] == ["joint", "calibrated", "integral"] and rows[-3][4] == NO_DATA
     assert "joint" in rep._Progress.SECTIONS
