@@ -1,5 +1,6 @@
 """The real-time loop: same controller as the simulator, faults that vent, logs that survive."""
 
+import gc
 import os
 import signal
 import subprocess
@@ -24,7 +25,12 @@ def _metrics(res, lo, hi, t_step):
 def test_in_process_step_matches_the_offline_twin(tmp_path):
     pre = load_preset("rayon")
     ref = mk.StepSequence((0.0, 2.0), (0.02, 0.09))
-    res = run(SimulatedRig(pre.plant(5.0)), mk.PressureController.from_preset(pre), ref, period=0.01, duration=7.0, log_dir=tmp_path)
+    # What is compared is the run with the twin, not this shared machine's scheduling: a stall of a few cycles
+    # (seen once in a full suite: 6 late cycles) is tolerated up to 20 (0.2 s, still inside the rig's 0.3 s
+    # watchdog); the overrun stop itself is tested below ("slow", and a stall past the watchdog).
+    gc.collect()
+    res = run(SimulatedRig(pre.plant(5.0)), mk.PressureController.from_preset(pre), ref, period=0.01, duration=7.0,
+              log_dir=tmp_path, limits=SafetyLimits(max_consecutive_overruns=20))
     off = mk.simulate(pre.plant(5.0), mk.PressureController.from_preset(pre), ref, t_end=7.0)
     m, mo = _metrics(res, 0.02, 0.09, 2.0), step_metrics(off, x_target=0.09, x_start=0.02, t_step=2.0)
     assert res.stop_reason == "duration" and res.vented
