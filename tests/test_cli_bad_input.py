@@ -313,8 +313,10 @@ def test_ctrl_c_during_a_sweep_says_how_to_resume(tmp_path):
     args = ["sweep", "--grid", "ki=2:300:40", "--grid", "load-ratio=0.02:0.2:10", "--t-end", "60", "--chunk", "20",
             "--no-progress", "--out", str(out)]
     # A terminal's Ctrl-C: SIGINT at its default, unblocked. The test process may hand its children an ignored or
-    # blocked SIGINT (both are inherited across exec; in the full suite the sweep twice ran to its end, rc 0), so the
-    # child resets both itself and notes what it inherited before running the command line.
+    # blocked SIGINT: both are inherited across exec, and a suite started as a background job of a non-interactive
+    # shell (`bash -c 'pytest &'`, as our fresh-clone CI runs were) starts with SIGINT ignored (POSIX), where
+    # the sweep twice ran to its end (rc 0). So the child resets both itself and notes what it inherited before
+    # running the command line.
     inherited = tmp_path / "inherited.txt"
     boot = ("import runpy, signal, sys; "
             "was = (signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, []));"
