@@ -54,8 +54,16 @@ def test_the_conditions_change_what_they_say():
     assert C._not_applicable(twin, "steps", "pi", "period_10ms", {"pi": C.Tuned("", "pi", {}, 0, 0, 0, 0)}, 0.01)
     textile = C.study_plant("textile")
     assert not C._not_applicable(textile, "steps", "pi", "period_10ms", {"pi": C.Tuned("", "pi", {}, 0, 0, 0, 0)}, 0.01)
-    assert C.condition_setup(textile, "period_100ms")[2] == pytest.approx(0.1)
-    assert C.condition_setup(textile, "delay_20ms")[3].delay == pytest.approx(0.02)
+    slow = C.condition_setup(textile, "period_100ms")
+    assert slow.period == pytest.approx(0.1) and (slow.load, slow.friction, slow.sensor) == (1.0, 1.0, None)
+    assert C.condition_setup(textile, "delay_20ms").sensor.delay == pytest.approx(0.02)
+    heavy = C.condition_setup(twin, "load_x1.5")
+    assert (heavy.load, heavy.friction, heavy.period) == (1.5, 1.0, twin.period)
+    assert C.condition_setup(twin, "friction_x2").friction == 2.0
+    setup = C.task_setup(twin, "load")
+    assert setup.t_end == C.LOAD_END and setup.x0 == twin.start and setup.reference.value(0.0) == twin.hold
+    box = C.search_space("smc", twin)
+    assert box.names[0] == "u_0" and not box.log[0] and box.log[1:].all() and box.lo.shape == box.hi.shape == (5,)
 
 
 def test_tuning_is_reproducible_and_its_gains_hold_on_an_independent_run():
@@ -171,3 +179,19 @@ def test_the_quick_matrix_measures_what_it_says(quick):
 def test_bad_settings_are_refused_by_name(kwargs, word):
     with pytest.raises(ParameterError, match=word):
         C.run_study(quick=True, **kwargs)
+
+
+def test_the_box_search_keeps_every_candidate_by_name_and_returns_the_best_admissible():
+    """On a known objective (no simulation): J = |log10 k - log10 2|, admissible where k < 5."""
+    def score(gains):
+        k = np.array([g["k"] for g in gains])
+        return np.abs(np.log10(k) - np.log10(2.0)), k < 5.0
+
+    found = C.search_box(("k",), np.array([0.01]), np.array([100.0]), np.array([True]), score, budget=40,
+                         rng=np.random.default_rng(1))
+    assert len(found.candidates) == sum(C._stage_sizes(40)) and found.simulations == 2 * len(found.candidates)
+    ok = [c for c in found.candidates if c.admissible]
+    assert all(c.gains["k"] < 5.0 for c in ok) and found.admissible == len(ok)
+    best = min(ok, key=lambda c: c.objective)
+    assert found.gains == pytest.approx(best.gains) and found.objective == best.objective
+    assert abs(found.gains["k"] / 2.0 - 1.0) < 0.1

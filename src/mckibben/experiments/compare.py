@@ -38,7 +38,7 @@ import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -61,9 +61,13 @@ __all__ = [
     "StudyPlant",
     "Tuned",
     "BoxSearch",
+    "Candidate",
     "CompareStudy",
     "study_plant",
     "search_space",
+    "SearchSpace",
+    "TaskSetup",
+    "ConditionSetup",
     "make_contender",
     "objective",
     "tune",
@@ -266,14 +270,24 @@ def study_plant(name: str) -> StudyPlant:
 
 
 # ------------------------------------------------------------------ contenders
+class _Box(NamedTuple):
+    """One gain's box: its field, low and high bounds per stroke power, and that power of the stroke S
+    (None: linear and unscaled, else searched on a log scale)."""
+
+    name: str
+    low: float
+    high: float
+    stroke_power: int | None
+
+
 _SPACES = {
-    "integral": (("k_i", 1e-3, 100.0, -1),),
-    "pi": (("k_p", 1e-3, 30.0, -1), ("k_i", 1e-3, 100.0, -1)),
-    "pid": (("k_p", 1e-3, 30.0, -1), ("k_i", 1e-3, 100.0, -1), ("k_d", 1e-5, 3.0, -1)),
-    "smc": (("u_0", 0.0, 1.0, None), ("k_s", 1e-3, 1.0, 0), ("lam", 0.3, 30.0, 0), ("phi", 1e-3, 10.0, 1),
-            ("k_i", 1e-3, 100.0, -1)),
+    "integral": (_Box("k_i", 1e-3, 100.0, -1),),
+    "pi": (_Box("k_p", 1e-3, 30.0, -1), _Box("k_i", 1e-3, 100.0, -1)),
+    "pid": (_Box("k_p", 1e-3, 30.0, -1), _Box("k_i", 1e-3, 100.0, -1), _Box("k_d", 1e-5, 3.0, -1)),
+    "smc": (_Box("u_0", 0.0, 1.0, None), _Box("k_s", 1e-3, 1.0, 0), _Box("lam", 0.3, 30.0, 0),
+            _Box("phi", 1e-3, 10.0, 1), _Box("k_i", 1e-3, 100.0, -1)),
 }
-"""Gain boxes: (field, low, high, power of the stroke S that scales them; None: linear, unscaled)."""
+"""Gain boxes of the tuned contenders, one :class:`_Box` per gain."""
 _LOOP_GAINS = {"integral": ("k_i",), "pi": ("k_p", "k_i"), "pid": ("k_p", "k_i", "k_d"), "smc": ("k_s", "k_i")}
 """The gains multiplied by :data:`MARGIN` in the margin run."""
 _UNITS = {"k_p": "1/{u}", "k_i": "1/({u} s)", "k_d": "s/{u}", "u_0": "", "k_s": "", "lam": "1/s", "phi": "{u}/s"}
@@ -283,7 +297,17 @@ SMC_FILTER_S = 0.01
 """Rate filter time constant of the sliding mode, s (fixed, not tuned)."""
 
 
-def search_space(contender: str, sp: StudyPlant) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
+class SearchSpace(NamedTuple):
+    """A contender's gain box on a study plant: gain names, lower and upper bounds (SI) and which gains
+    are searched on a log scale."""
+
+    names: tuple[str, ...]
+    lo: np.ndarray
+    hi: np.ndarray
+    log: np.ndarray
+
+
+def search_space(contender: str, sp: StudyPlant) -> SearchSpace:
     """Names, lower and upper bounds (SI, scaled by the plant's stroke) and the log-scale mask of a box.
 
     Gains on the position are per stroke (``k_i`` in [1e-3, 100] / (S s), ``k_p`` in [1e-3, 30] / S,
@@ -293,11 +317,12 @@ def search_space(contender: str, sp: StudyPlant) -> tuple[tuple[str, ...], np.nd
     near 0 act as nothing), so a richer law is never barred from what the integral law can do.
     """
     validate_choice("contender", contender, TUNED)
-    rows = _SPACES[contender]
-    scale = [1.0 if p is None else sp.stroke ** p for *_, p in rows]
-    lo = np.array([r[1] * s for r, s in zip(rows, scale)])
-    hi = np.array([r[2] * s for r, s in zip(rows, scale)])
-    return tuple(r[0] for r in rows), lo, hi, np.array([r[3] is not None for r in rows])
+    boxes = _SPACES[contender]
+    scale = [1.0 if b.stroke_power is None else sp.stroke ** b.stroke_power for b in boxes]
+    return SearchSpace(names=tuple(b.name for b in boxes),
+                       lo=np.array([b.low * s for b, s in zip(boxes, scale)]),
+                       hi=np.array([b.high * s for b, s in zip(boxes, scale)]),
+                       log=np.array([b.stroke_power is not None for b in boxes]))
 
 
 def make_contender(name: str, gains: dict, sp: StudyPlant, *, period: float | None = None, policy=None):
@@ -347,42 +372,61 @@ def _frequency(task: str) -> float:
     return float(task[len("sine_"):-len("Hz")])
 
 
-def task_setup(sp: StudyPlant, task: str) -> tuple[object, float, float]:
-    """(reference, horizon s, start position) of ``task`` on ``sp``; a joint starts at rest at the
+class TaskSetup(NamedTuple):
+    """A task's reference, its horizon ``t_end`` (s) and the start position ``x0`` (m or rad)."""
+
+    reference: object
+    t_end: float
+    x0: float
+
+
+def task_setup(sp: StudyPlant, task: str) -> TaskSetup:
+    """The reference, horizon (s) and start position of ``task`` on ``sp``; a joint starts at rest at the
     equilibrium of the reference's first level, a muscle at rest at its start (vented)."""
     from ..control.reference import StepSequence
 
     if task == "steps":
-        return StepSequence(STEP_TIMES, sp.steps), STEPS_END, sp.start
+        return TaskSetup(StepSequence(STEP_TIMES, sp.steps), STEPS_END, sp.start)
     if task == "load":
-        return StepSequence((0.0,), (sp.hold,)), LOAD_END, sp.hold if sp.kind == "joint" else sp.start
+        return TaskSetup(StepSequence((0.0,), (sp.hold,)), LOAD_END, sp.hold if sp.kind == "joint" else sp.start)
     f = _frequency(task)
     periods = 2 if f < 0.5 else 3
     lo = sp.sine[0]
-    return _sine_reference(*sp.sine, f), SINE_HOLD + periods / f, lo if sp.kind == "joint" else sp.start
+    return TaskSetup(_sine_reference(*sp.sine, f), SINE_HOLD + periods / f, lo if sp.kind == "joint" else sp.start)
 
 
 _NOISE = {"m": (2e-4, 1e-4), "rad": (2e-3, 1e-3)}
 """Sensor noise (std) and quantum of the ``noise`` condition: 0.2 mm and 0.1 mm; 2 and 1 mrad."""
 
 
-def condition_setup(sp: StudyPlant, condition: str, seed: int = 0) -> tuple[float, float, float, object]:
-    """(load factor, friction factor, control period s, Sensor or None) of ``condition``."""
+class ConditionSetup(NamedTuple):
+    """A condition's load and friction factors (times the nominal), control ``period`` (s) and
+    ``sensor`` (a :class:`~mckibben.sim.sensing.Sensor`, or None for the ideal one)."""
+
+    load: float
+    friction: float
+    period: float
+    sensor: object
+
+
+def condition_setup(sp: StudyPlant, condition: str, seed: int = 0) -> ConditionSetup:
+    """The load factor, friction factor, control period (s) and sensor of ``condition`` on ``sp``."""
     from ..sim.sensing import Sensor
 
     validate_choice("condition", condition, CONDITIONS)
+    nominal = ConditionSetup(load=1.0, friction=1.0, period=sp.period, sensor=None)
     if condition.startswith("load_x"):
-        return float(condition[6:]), 1.0, sp.period, None
+        return nominal._replace(load=float(condition[6:]))
     if condition.startswith("friction_x"):
-        return 1.0, float(condition[10:]), sp.period, None
+        return nominal._replace(friction=float(condition[10:]))
     if condition.startswith("period_"):
-        return 1.0, 1.0, float(condition[7:-2]) * 1e-3, None
+        return nominal._replace(period=float(condition[7:-2]) * 1e-3)
     if condition == "noise":
         noise, quantum = _NOISE[sp.unit]
-        return 1.0, 1.0, sp.period, Sensor(noise=noise, quantum=quantum, seed=seed)
+        return nominal._replace(sensor=Sensor(noise=noise, quantum=quantum, seed=seed))
     if condition == "delay_20ms":
-        return 1.0, 1.0, sp.period, Sensor(delay=0.02)
-    return 1.0, 1.0, sp.period, None
+        return nominal._replace(sensor=Sensor(delay=0.02))
+    return nominal
 
 
 # ------------------------------------------------------------------ measures of one run
@@ -397,8 +441,18 @@ def _batch(plants, controllers, reference, t_end: float, x0: float, *, sensors=N
                               sensor=sensors, external_force=force, traces=traces)
 
 
-def _step_segments(x_ref: np.ndarray, x_start: float) -> list[tuple[int, int, int, float, float]]:
-    """(segment index, first and last sample, level before, level) of every step segment (not the start hold)."""
+class _Segment(NamedTuple):
+    """One step segment of a reference: its index, first and last sample, the level before and the level."""
+
+    index: int
+    k0: int
+    k1: int
+    x_from: float
+    x_to: float
+
+
+def _step_segments(x_ref: np.ndarray, x_start: float) -> list[_Segment]:
+    """Every step segment of ``x_ref`` (not the start hold); ``x_start`` is the level before the first."""
     from ..analysis.metrics import segment_bounds
     from ..sim.segments import LEVEL_TOLERANCE_M
 
@@ -406,7 +460,7 @@ def _step_segments(x_ref: np.ndarray, x_start: float) -> list[tuple[int, int, in
     for i, (k0, k1, _jump) in enumerate(segment_bounds(x_ref)[0]):
         x_from = x_ref[k0 - 1] if k0 > 0 else x_start
         if abs(x_ref[k0] - x_from) > LEVEL_TOLERANCE_M:
-            out.append((i, k0, k1, float(x_from), float(x_ref[k0])))
+            out.append(_Segment(i, k0, k1, float(x_from), float(x_ref[k0])))
     return out
 
 
@@ -476,13 +530,12 @@ def _empty_row(sp: StudyPlant, contender: str, task: str, condition: str, note: 
     return row
 
 
-def _run_row(sp: StudyPlant, run: tuple, task: str, res, i: int, x_ref: np.ndarray) -> dict:
+def _run_row(sp: StudyPlant, run: _Run, task: str, res, i: int, x_ref: np.ndarray) -> dict:
     """The measures of run ``i`` of a batch (see :data:`RESULT_COLUMNS`)."""
     from ..analysis.hunting import detect_hunting
     from ..analysis.performance import iae
 
-    contender, condition, plant = run[0], run[1], run[2]
-    row = _empty_row(sp, contender, task, condition)
+    row = _empty_row(sp, run.contender, task, run.condition)
     t, x = res.t, res.traces["x"][i]
     if bool(res.table["diverged"][i]) or not np.all(np.isfinite(x)):
         bad = int(np.argmin(np.isfinite(x))) if not np.all(np.isfinite(x)) else x.size - 1
@@ -499,7 +552,7 @@ def _run_row(sp: StudyPlant, run: tuple, task: str, res, i: int, x_ref: np.ndarr
         k = 0 if task == "steps" else int(np.searchsorted(t, LOAD_CATCH[1] + HUNT_AFTER_RELEASE_S))
         hunt = detect_hunting(t[k:], x[k:], x_ref[k:])
         row.update(hunting_cycles=int(hunt.cycles), hunting=bool(hunt.hunting))
-    row["air_g"] = _air_g(plant, {name: res.traces[name][i] for name in ("x",) + _air_columns(sp)})
+    row["air_g"] = _air_g(run.plant, {name: res.traces[name][i] for name in ("x",) + _air_columns(sp)})
     return row
 
 
@@ -564,11 +617,19 @@ def _score_candidates(sp: StudyPlant, contender: str, plant, gains: list[dict]) 
     return J, ok[:m] & ok[m:]
 
 
+class Candidate(NamedTuple):
+    """One candidate of :func:`search_box`: its ``gains`` (SI), ``objective`` and whether it was admissible."""
+
+    gains: dict
+    objective: float
+    admissible: bool
+
+
 @dataclass(frozen=True)
 class BoxSearch:
     """What :func:`search_box` found: the best admissible gains (None if none), their objective, what it cost.
 
-    ``candidates`` holds every candidate in the order tried, as ``(gains, objective, admissible)``.
+    ``candidates`` holds every :class:`Candidate` in the order tried.
     """
 
     gains: dict | None
@@ -595,7 +656,7 @@ def search_box(names, lo, hi, log, score: Callable, *, budget: int, rng) -> BoxS
         J, ok = score(gains)
         used += 2 * n
         admissible += int(ok.sum())
-        tried += [(g, float(j), bool(a)) for g, j, a in zip(gains, J, ok)]
+        tried += [Candidate(g, float(j), bool(a)) for g, j, a in zip(gains, J, ok)]
         if np.any(ok) and np.min(J[ok]) < best_j:
             k = int(np.flatnonzero(ok)[np.argmin(J[ok])])
             best_u, best_j = units[k], float(J[k])
@@ -677,7 +738,7 @@ def _not_applicable(sp: StudyPlant, task: str, contender: str, condition: str, t
     if contender == "policy":
         if not (sp.kind == "twin" and sp.name.startswith("rayon")):
             return "the policy was trained on the rayon twin only"
-        period = condition_setup(sp, condition)[2]
+        period = condition_setup(sp, condition).period
         if condition.startswith("period_") and abs(period - policy_period) > 1e-12:
             return f"the policy runs at its training period ({policy_period * 1e3:g} ms) only"
         return ""
@@ -693,6 +754,17 @@ def _force(sp: StudyPlant, t_end: float, load: float) -> np.ndarray:
     return np.where((left >= LOAD_CATCH[0]) & (left < LOAD_CATCH[1]), sp.catch * load, 0.0)
 
 
+class _Run(NamedTuple):
+    """One run of a task's batch: who, under which condition, on which plant, with what."""
+
+    contender: str
+    condition: str
+    plant: object
+    controller: object
+    sensor: object
+    load: float
+
+
 def _runs(sp, task, contenders, conditions, tuned, policy, policy_period, seed):
     runs, skipped = [], []
     for c in contenders:
@@ -701,10 +773,11 @@ def _runs(sp, task, contenders, conditions, tuned, policy, policy_period, seed):
             if why:
                 skipped.append(_empty_row(sp, c, task, cond, why))
                 continue
-            lf, ff, period, sensor = condition_setup(sp, cond, seed)
+            setup = condition_setup(sp, cond, seed)
             gains = None if c == "policy" else tuned[c].gains
-            ctl = make_contender(c, gains, sp, period=period, policy=policy)
-            runs.append((c, cond, sp.plant(lf, ff), ctl, sensor, lf))
+            ctl = make_contender(c, gains, sp, period=setup.period, policy=policy)
+            runs.append(_Run(contender=c, condition=cond, plant=sp.plant(setup.load, setup.friction),
+                             controller=ctl, sensor=setup.sensor, load=setup.load))
     return runs, skipped
 
 
@@ -718,16 +791,16 @@ def evaluate_task(sp: StudyPlant, task: str, tuned: dict, contenders, conditions
     if not runs:
         return rows, {}
     ref, t_end, x0 = task_setup(sp, task)
-    force = np.stack([_force(sp, t_end, r[5]) for r in runs]) if task == "load" else None
-    sensors = [r[4] if r[4] is not None else Sensor() for r in runs]
-    res = _batch([r[2] for r in runs], [r[3] for r in runs], ref, t_end, x0, sensors=sensors, force=force,
+    force = np.stack([_force(sp, t_end, r.load) for r in runs]) if task == "load" else None
+    sensors = [r.sensor if r.sensor is not None else Sensor() for r in runs]
+    res = _batch([r.plant for r in runs], [r.controller for r in runs], ref, t_end, x0, sensors=sensors, force=force,
                  traces=("x",) + _air_columns(sp))
     x_ref = ref.value(res.t)
     overlays = {}
     for i, run in enumerate(runs):
         rows.append(_run_row(sp, run, task, res, i, x_ref))
-        if task == "steps" and run[1] == "nominal":
-            overlays[run[0]] = (res.t[::10].copy(), res.traces["x"][i][::10].copy(), x_ref[::10].copy())
+        if task == "steps" and run.condition == "nominal":
+            overlays[run.contender] = (res.t[::10].copy(), res.traces["x"][i][::10].copy(), x_ref[::10].copy())
     return rows, overlays
 
 
