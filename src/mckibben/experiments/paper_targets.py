@@ -28,10 +28,12 @@ Jacobian) runs in one :func:`~mckibben.sim.batch.simulate_batch` call: a call
 shares one reference, so an evaluation makes one call per scenario.
 
 Left out: the steady-state accuracy (Fig. 6b, 6d: about 0.5 mm; Fig. 8b:
-0.1 mm). The twin's clean encoder and pressure let the integral finish to a
-few micrometres whatever its pneumatics and friction, so no parameter of
-:data:`~mckibben.analysis.calibration.PARAMETERS` moves it; it is a matter of
-the rig's sensor and leaks.
+0.1 mm). With the twin's clean encoder and pressure the integral ends a
+settled step within micrometres (Fig. 6, 1 to 5 kg: 2 to 10 um); what the
+heavy loads' long step still holds in its last second (32 to 239 um at 7.5 to
+15 kg) is its unfinished rise, which the t95 targets measure. The paper's
+fraction of a millimetre is a matter of the rig's sensor and leaks, which no
+parameter of :data:`~mckibben.analysis.calibration.PARAMETERS` models.
 
 References
 ----------
@@ -639,12 +641,6 @@ class _Search:
         return values, intervals, corr
 
 
-def _whole(name: str, value, least: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
-        raise ParameterError(f"`{name}` must be a whole number >= {least}; got {value!r}")
-    return int(value)
-
-
 def fit_targets(preset: str, *, free=None, targets=None, spec=None, starts: int = 3, seed: int = 0,
                 max_evaluations: int = 20, tracking_factor: float | None = None, progress=None) -> TargetFit:
     """Fit the ``free`` parameters of a prototype's twin to the paper's reported figures.
@@ -681,11 +677,13 @@ def fit_targets(preset: str, *, free=None, targets=None, spec=None, starts: int 
     from ..analysis.calibration import check_free
     from ..analysis.calibration.fit import start_points
 
+    from ..analysis.calibration.fit import check_search
+
     t0 = time.perf_counter()
     preset = validate_choice("preset", preset, tuple(PAPER_TARGETS))
     start = _start_spec(preset, spec)
     free = check_free("muscle", DEFAULT_FREE if free is None else free)
-    starts, max_evaluations = _whole("starts", starts, 1), _whole("max_evaluations", max_evaluations, 2)
+    starts, seed, max_evaluations = check_search(starts, seed, max_evaluations)
     ev = _Evaluator(preset, start, _select(preset, targets), tracking_factor)
     search = _Search(ev, free)
     start_model = ev.values([start])[0]
