@@ -60,8 +60,11 @@ def test_validate_prints_per_log_pooled_and_baseline(joint_run, capsys):
         assert main(argv) == 0
         capsys.readouterr()
     assert main(["validate", str(out), str(held), str(fit), "--json"]) == 0
-    res = json.loads(capsys.readouterr().out)
+    cap = capsys.readouterr()
+    res = json.loads(cap.out)
     assert [r["log"] for r in res["logs"]] == ["held.csv", "fit.csv"]
+    assert len(res["notes"]) == 1 and res["notes"][0].startswith("fit.csv has the name of a log")  # not held out
+    assert cap.err.startswith("mckibben: note: fit.csv") and "held.csv" not in cap.err
     for part in (*res["logs"], res["pooled"]):
         assert part["rms_rad"] > 0 and part["max_abs"] >= part["rms_rad"]
         assert part["baseline"]["rms_rad"] > 0
@@ -145,13 +148,16 @@ def test_a_log_scale_parameter_at_zero_starts_at_its_bound(tmp_path, capsys):
     (["--out", "{tmp}/o.toml", "--figure", "{tmp}/short.png"], "would overwrite '{tmp}/short.csv'"),
     (["--out", "{tmp}/short.csv"], "is one of the logs"),
     (["--out", "{tmp}/afile/o.toml"], "`--out` cannot be written: folder '{tmp}/afile' cannot be created"),
-    (["--out", "{tmp}/o.toml", "--seed", "-1"], "`seed` must be a whole number >= 0; got -1"),
+    (["--out", "{tmp}/o.toml", "--seed", "-1"], "`seed` must be a whole number from 0 to 9007199254740991; got -1"),
+    (["--out", "{tmp}/o.toml", "--starts", "1000000000"], "`starts` must be a whole number from 1 to 100; got 1000000000"),
+    (["--out", "{tmp}/o.toml", "--max-evaluations", "100001"],
+     "`max_evaluations` must be a whole number from 2 to 10000; got 100001"),
 ])
 def test_output_paths_and_seed_are_refused_before_the_fit(tmp_path, capsys, monkeypatch, args, match):
     real = cal.calibrate
 
-    def no_fit(*a, **k):  # seed: checked by calibrate itself, before any replay
-        if k.get("seed", 0) < 0:
+    def no_fit(*a, **k):  # the search's settings: checked by calibrate itself, before any replay
+        if k.get("seed", 0) < 0 or k.get("starts", 3) > 100 or k.get("max_evaluations", 30) > 10_000:
             return real(*a, **k)
         raise AssertionError("the fit ran before the paths were checked")
 
@@ -176,3 +182,24 @@ def test_validate_refuses_a_bad_calibration_table_and_figure(tmp_path, capsys):
     model.write_text(cal.ModelSpec.from_preset("laas-elbow", "joint").text)
     assert main(["validate", str(model), str(log), "--figure", str(tmp_path / "short.png")]) == 2
     assert "would overwrite" in capsys.readouterr().err
+
+
+def test_validate_names_a_bad_baseline_table_and_a_joint_file_without_its_joint_table(joint_run, tmp_path, capsys):
+    """Hand-edited files: the error names the file and the table, in one line (exit 2)."""
+    _tmp, fit, held, out, argv = joint_run
+    if not out.exists():
+        assert main(argv) == 0
+        capsys.readouterr()
+    text = out.read_text()
+    cases = [
+        (text.replace('input_names = ["p1_Pa", "p2_Pa"]', 'input_names = ["q"]'), "`[baseline]`: "),
+        (text.replace("delay_s = ", "delay_s = 1e9 #"), "`[baseline] delay_s` must be shorter than each log; got 1e+09 s"),
+        (text.replace("[joint]", "[joint_removed]"), "needs its [joint] table"),
+    ]
+    for i, (edited, match) in enumerate(cases):
+        assert edited != text
+        bad = tmp_path / f"bad{i}.toml"
+        bad.write_text(edited)
+        assert main(["validate", str(bad), str(held)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and match in err and (i == 2 or str(bad) in err), err

@@ -104,10 +104,20 @@ RUN = ["run", "--rig", "sim:rayon", "--duration", "1", "--quiet"]
     (RUN + ["--gains", "{f}"], GOOD.replace("anti_windup = true", "anti_windup = 1"), "must be a bool"),
     (RUN + ["--gains", "{f}"], GOOD.replace("plant", "rig"), "`[controller] rig` is not a key"),
     (RUN + ["--gains", "{f}"], "[controller\n", "not valid TOML"),
+    (RUN + ["--gains", "{f}"], GOOD.replace("k_p = 0.5\n", ""), "must set every gain of the pi controller (k_p, k_i); missing k_p"),
+    (RUN + ["--gains", "{f}"], GOOD.replace('"pi"', '"smc"').replace("k_p = 0.5\n", ""), "missing u_0, k_s, lam, phi"),
+    (RUN + ["--gains", "{d}"], None, "cannot be read"),
+    (RUN + ["--gains", "no-such-gains"], None, "`--gains` must be FIELD=NUMBER,... or a gains file (GAINS.toml); got 'no-such-gains'"),
+    (RUN + ["--controller", "pid", "--gains", "k_p=1,k_p=2"], None, "`--gains` gives k_p twice"),
+    (["tune", "--preset", "rayon", "--t-end", "1e6"], None, "`t_end` must be <= 600 s"),
+    (["tune", "--preset", "rayon", "--reference", "steps:0=0.02,700=0.05"], None, "got 708 s (the reference's last change plus 8 s)"),
+    (["tune", "--preset", "rayon", "--budget", "1000000000"], None, "simulations from 8 to 4000; got 1000000000"),
+    (["tune", "--preset", "rayon", "--budget", "4000", "--t-end", "500"], None, "lower `budget` or `t_end`"),
+    (["tune", "--preset", "rayon", "--out", "{f}/g.toml"], "", "`--out` cannot be written: folder"),
 ], ids=lambda v: v if isinstance(v, str) and len(v) < 40 else None)
 def test_bad_arguments_are_refused_in_one_line(argv, text, match, tmp_path, capsys):
     f = _bad(tmp_path, text) if text is not None else ""
-    assert main([a.replace("{f}", f) for a in argv]) == 2
+    assert main([a.replace("{f}", f).replace("{d}", str(tmp_path)) for a in argv]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and match in lines[0], lines
     assert re.match(r"mckibben( [a-z-]+)*: error: ", lines[0])

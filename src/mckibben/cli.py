@@ -377,8 +377,8 @@ def _add_calibrate_parsers(sub) -> None:
     cal.add_argument("--free", default=None, metavar="NAME,...",
                      help="parameters to fit (default: the plant's documented six; see the guide for every name)")
     cal.add_argument("--load-kg", type=float, default=None, help="muscle: the load the logs were run with, kg")
-    cal.add_argument("--starts", type=int, default=3, help="starts of the search (3)")
-    cal.add_argument("--max-evaluations", type=int, default=30, help="residual evaluations per start (30)")
+    cal.add_argument("--starts", type=int, default=3, help="starts of the search, 1 to 100 (3)")
+    cal.add_argument("--max-evaluations", type=int, default=30, help="residual evaluations per start, 2 to 10000 (30)")
     cal.add_argument("--seed", type=int, default=0, help="seed of the random starts (0)")
     cal.add_argument("--no-pressures", action="store_true", help="fit the output only, even where pressures are logged")
     cal.add_argument("--targets", choices=("paper",), default=None,
@@ -558,8 +558,8 @@ def _add_tune_parser(sub) -> None:
                      help="largest overshoot on every step segment, a fraction of the step (0.01: 1 %%)")
     tun.add_argument("--reference", default=None,
                      help="steps as for simulate (m; rad on a joint); default: the file's tuning step up and down")
-    tun.add_argument("--t-end", type=float, default=None, help="horizon, s (the last change + 8 s)")
-    tun.add_argument("--budget", type=int, default=None, help="simulations, even, >= 8 (48)")
+    tun.add_argument("--t-end", type=float, default=None, help="horizon, s, at most 600 (the last change + 8 s)")
+    tun.add_argument("--budget", type=int, default=None, help="simulations, even, 8 to 4000 (48)")
     tun.add_argument("--seed", type=int, default=0, help="seed of the optimiser (0)")
     tun.add_argument("--margin", type=float, default=None,
                      help="factor on the loop gains that must still neither diverge nor hunt (1.5)")
@@ -1531,12 +1531,15 @@ def _run_gains_file(args) -> None:
     from .errors import ParameterError
 
     args.gains_file = None
-    if args.gains is None or not args.gains.strip().lower().endswith(".toml"):
+    text = None if args.gains is None else args.gains.strip()
+    if text is None or ("=" in text and not text.lower().endswith(".toml")):  # FIELD=V,... (or none)
         args.controller = args.controller or "integral"
         return
+    if not text.lower().endswith(".toml") and not os.path.exists(text):
+        raise ParameterError(f"`--gains` must be FIELD=NUMBER,... or a gains file (GAINS.toml); got {text!r}")
     from .experiments.offline_tune import read_gains
 
-    g = read_gains(args.gains.strip())
+    g = read_gains(text)
     if args.controller is not None and args.controller != g.name:
         raise ParameterError(f"`--controller {args.controller}` must be the gains file's controller {g.name!r} "
                              f"(or be left out); got {args.controller}")
@@ -1561,6 +1564,8 @@ def _gains(text) -> dict:
         if not item.strip():
             continue
         name, sep, value = item.partition("=")
+        if name.strip() in params:
+            raise ParameterError(f"`--gains` gives {name.strip()} twice; give each field once")
         try:
             params[name.strip()] = float(value)
         except ValueError:
@@ -1863,18 +1868,26 @@ def _figure_path(figure, inputs, name: str = "--figure"):
     return fig
 
 
+def _writable_out(out):
+    """``--out`` as a Path to a file that can be written (its folders created), else OutputError naming it."""
+    from ._io import output_file
+    from .errors import OutputError
+
+    out = output_file(out, name="--out")
+    if not os.access(out.parent, os.W_OK):
+        raise OutputError(f"`--out` cannot be written: no permission in folder {str(out.parent)!r}")
+    return out
+
+
 def _calibration_outputs(out, figure, logs):
     """``(out, figure)`` paths of ``calibrate``, checked before the fit: --out a writable file path that no log
     and neither of the figure's files (its PNG and CSV) is; --figure (default: --out's stem, .png) as
     :func:`_figure_path`."""
     from pathlib import Path
 
-    from ._io import output_file
-    from .errors import OutputError, ParameterError
+    from .errors import ParameterError
 
-    out = output_file(out, name="--out")
-    if not os.access(out.parent, os.W_OK):
-        raise OutputError(f"`--out` cannot be written: no permission in folder {str(out.parent)!r}")
+    out = _writable_out(out)
     if any(Path(lg).resolve() == out.resolve() for lg in logs):
         raise ParameterError(f"`--out` {str(out)!r} is one of the logs: give the model file another name")
     if figure is None and out.suffix.lower() in (".png", ".csv"):
@@ -2016,6 +2029,8 @@ def _validate_cmd(args) -> int:
     fig = _figure_path(args.figure, [args.model, *args.logs]) if args.figure else None
     logs = _calibration_logs(args.logs, spec.kind)
     res = validate(spec, logs)
+    for note in res.notes:
+        print(f"mckibben: note: {note}", file=sys.stderr)
     if fig is not None:
         from .report.calibration import figure_validation
 
@@ -2039,13 +2054,15 @@ def _tune(args) -> int:
     from .experiments.compare import MARGIN
 
     t0 = time.perf_counter()
+    if args.out is not None:  # before the search: a path that cannot be written would waste it
+        _writable_out(args.out)
     spec = load_spec(preset=args.preset, file=args.file)
     t = tune_offline(spec, controller=args.controller, objective=args.objective, max_overshoot=args.max_overshoot,
                      load_kg=args.load_kg, reference=args.reference, t_end=args.t_end,
                      budget=DEFAULT_BUDGET if args.budget is None else args.budget, seed=args.seed,
                      margin=MARGIN if args.margin is None else args.margin)
     if args.out is not None and t.gains is not None:
-        write_gains(t, args.out)
+        write_gains(t, args.out, name="--out")
     out = {**t.as_dict(), "elapsed_s": time.perf_counter() - t0, "out": args.out if t.gains is not None else None}
     if args.json:
         print(json.dumps(_finite(out), allow_nan=False))

@@ -134,13 +134,17 @@ def test_log_layouts_are_mapped():
            "x_ref_m": np.zeros(n), "fault": [""] * n}
     lg = cal.log_from_columns(run, name="run.mlog")
     assert lg.kind == "muscle" and lg.t[0] == 0.0 and lg.pressures[-1, 0] == pytest.approx(1.9 * BAR)
+    with pytest.raises(DataError, match=r"`x_m` holds 12 at row 3 \(t = 5\.03 s\), outside -1 to 1 m"):
+        cal.log_from_columns(dict(run, x_m=np.where(np.arange(n) == 3, 12.0, 0.0)), name="mm.mlog")
 
 
 @pytest.mark.parametrize("change, match", [
     (lambda c: c.update(t_s=c["t_s"][::-1].copy()), "unsorted"),
     (lambda c: c["t_s"].__setitem__(5, c["t_s"][4]), "repeated"),
     (lambda c: c["t_s"].__setitem__(slice(50, None), c["t_s"][50:] + 1.0), "gap"),
-    (lambda c: c["theta_rad"].__setitem__(7, np.nan), "non-finite value at row 7"),
+    (lambda c: c["theta_rad"].__setitem__(7, np.nan), "non-finite value at row 7 "),
+    (lambda c: c["theta_rad"].__setitem__(9, 1e12), r"`theta_rad` holds 1e\+12 at row 9 \(t = 0\.09 s\).*wrong unit"),
+    (lambda c: c.update(theta_rad=np.degrees(c["theta_rad"]) + 90.0), r"`theta_rad` holds .* outside -6\.283 to 6\.283"),
     (lambda c: c.update(p1_bar=np.full(c["t_s"].size, 2.0)), "too little excitation"),
     (lambda c: c.pop("theta_rad"), "cannot be mapped"),
     (lambda c: c.update(fault=[""] * 100 + ["jump: x"] + [""] * 99), "faulted"),
@@ -253,7 +257,7 @@ def test_validation_pools_every_sample(real_fit):
     assert v.pooled["rms_rad"] == pytest.approx(np.sqrt(np.mean(errs ** 2)), rel=1e-12)
     assert v.pooled["max_abs"] == pytest.approx(max(r["max_abs"] for r in v.logs))
     assert v.pooled["samples"] == fit_part.t.size + held.t.size
-    assert set(v.to_dict()) == {"unit", "logs", "pooled"}
+    assert set(v.to_dict()) == {"unit", "logs", "pooled", "notes"}
 
 
 def test_a_friction_laws_own_field_can_be_freed():
@@ -514,8 +518,11 @@ def test_calibrate_refuses_a_negative_seed():
     lg = cal.log_from_columns(_columns())
     joint = cal.ModelSpec.from_preset("laas-elbow", "joint")
     for seed in (-1, 1.5, True):
-        with pytest.raises(ParameterError, match="`seed` must be a whole number >= 0"):
+        with pytest.raises(ParameterError, match="`seed` must be a whole number from 0 to"):
             cal.calibrate([lg], joint, seed=seed)
+    for starts in (0, 10 ** 9):
+        with pytest.raises(ParameterError, match=f"`starts` must be a whole number from 1 to 100; got {starts}"):
+            cal.calibrate([lg], joint, starts=starts)
 
 
 def test_a_diverged_replay_of_the_fitted_model_has_an_infinite_rms(real_fit, monkeypatch):

@@ -92,8 +92,13 @@ def test_bad_arguments_are_refused():
         pt.fit_targets("laas-elbow")
     with pytest.raises(ParameterError, match="unknown rayon target 'nope'"):
         pt.fit_targets("rayon", targets=["nope"])
-    with pytest.raises(ParameterError, match="`starts` must be a whole number >= 1"):
-        pt.fit_targets("rayon", starts=0)
+    for starts in (0, 101):
+        with pytest.raises(ParameterError, match=f"`starts` must be a whole number from 1 to 100; got {starts}"):
+            pt.fit_targets("rayon", starts=starts)
+    with pytest.raises(ParameterError, match="`max_evaluations` must be a whole number from 2 to 10000"):
+        pt.fit_targets("rayon", max_evaluations=10 ** 6)
+    with pytest.raises(ParameterError, match="`seed` must be a whole number from 0"):
+        pt.fit_targets("rayon", seed=-3)
     with pytest.raises(ParameterError, match="`spec` must be a muscle ModelSpec"):
         pt.fit_targets("rayon", spec=ModelSpec.from_preset("laas-elbow", "joint"))
     with pytest.raises(ParameterError, match="`spec` must be a model of the rayon muscle"):

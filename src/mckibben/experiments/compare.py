@@ -65,6 +65,7 @@ __all__ = [
     "CompareStudy",
     "study_plant",
     "search_space",
+    "gain_names",
     "SearchSpace",
     "TaskSetup",
     "ConditionSetup",
@@ -295,6 +296,12 @@ PID_FILTER_S = 0.02
 """Derivative filter time constant of the PID, s (fixed, not tuned)."""
 SMC_FILTER_S = 0.01
 """Rate filter time constant of the sliding mode, s (fixed, not tuned)."""
+
+
+def gain_names(contender: str) -> tuple[str, ...]:
+    """The gains tuned for ``contender`` (one of :data:`TUNED`), in their search order."""
+    validate_choice("contender", contender, TUNED)
+    return tuple(b.name for b in _SPACES[contender])
 
 
 class SearchSpace(NamedTuple):
@@ -687,10 +694,17 @@ def tune(sp: StudyPlant, contender: str, *, budget: int = 96, seed: int = 0) -> 
     return Tuned(sp.name, contender, found.gains, found.objective, found.simulations, found.admissible, budget)
 
 
+MAX_BUDGET = 4000
+"""Most simulations of one tuning: a stage's candidates run in one batch call, whose traces it holds at once."""
+
+
 def check_budget(budget) -> int:
-    """``budget`` as an int: an even number of simulations >= 8 (two per candidate), else ParameterError."""
-    if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 8 or budget % 2:
-        raise ParameterError(f"`budget` must be an even integer number of simulations >= 8; got {budget!r}")
+    """``budget`` as an int: an even number of simulations from 8 (two per candidate) to :data:`MAX_BUDGET`,
+    else ParameterError."""
+    if (isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or not 8 <= budget <= MAX_BUDGET
+            or budget % 2):
+        raise ParameterError(f"`budget` must be an even integer number of simulations from 8 to {MAX_BUDGET}; "
+                             f"got {budget!r}")
     return int(budget)
 
 

@@ -79,6 +79,7 @@ __all__ = [
     "DEFAULT_BUDGET",
     "HOLD_S",
     "STEP_S",
+    "MAX_T_END_S",
     "JOINT_LEVELS_RAD",
     "MUSCLE_LEVELS",
     "JOINT_STROKE_RAD",
@@ -108,6 +109,11 @@ HOLD_S = 4.0
 """Duration of the default reference's first level (the approach from rest), s."""
 STEP_S = 8.0
 """Duration of each later level of the default reference (and of the last level of a given one), s."""
+MAX_T_END_S = 600.0
+"""Longest horizon of a tuning, s: every candidate is simulated over it on the 1 ms grid."""
+MAX_RUN_SAMPLES = 200_000_000
+"""Most (run x output sample) of one batch call of a tuning (half its budget of runs at once; 1.6 GB of
+positions): a larger budget times horizon is refused before any simulation."""
 JOINT_LEVELS_RAD = (0.5, 1.0)
 """Levels of the joint's default up and down steps, rad (inside the LAAS elbow's range of the logs)."""
 MUSCLE_LEVELS = (0.15, 0.65)
@@ -214,7 +220,7 @@ def load_spec(*, preset: str | None = None, file=None):
     gives the preset with a ``calibration`` field (a :class:`FileCalibration`; still an instance of its class),
     which :func:`tune_plant` folds in.
     """
-    from ..models.joint_presets import JOINT_PRESET_NAMES, load_joint_file, load_joint_preset
+    from ..models.joint_presets import JOINT_PRESET_NAMES, file_kind, load_joint_file, load_joint_preset
     from ..models.presets import PRESET_NAMES, load_file, load_preset, read_toml_text
 
     if (preset is None) == (file is None):
@@ -227,7 +233,7 @@ def load_spec(*, preset: str | None = None, file=None):
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise PresetError(f"{source}: not valid TOML ({exc})") from None
-    preset = load_joint_file(file) if "joint" in doc else load_file(file)
+    preset = load_joint_file(file) if file_kind(doc, source) == "joint" else load_file(file)
     cal = _file_calibration(doc, source)
     return preset if cal is None else _with_calibration(preset, cal)
 
@@ -329,9 +335,22 @@ def _reference(tp: TunePlant, reference, t_end):
                                  f"segments); got {getattr(ref, 'spec', ref)!r}")
         last = ref.times[-1] if isinstance(ref, StepSequence) else ref.t0
         default_end = last + STEP_S
-    t_end = default_end if t_end is None else validate_positive("t_end", t_end, "s")
+    given = t_end is not None
+    t_end = validate_positive("t_end", t_end, "s") if given else default_end
+    if not t_end <= MAX_T_END_S:
+        why = "" if given else f" (the reference's last change plus {STEP_S:g} s)"
+        raise ParameterError(f"`t_end` must be <= {MAX_T_END_S:g} s (every candidate is simulated over it at "
+                             f"{_cmp.DT * 1e3:g} ms); got {t_end:g} s{why}")
     check_horizon(ref, t_end=t_end)
     return ref, float(t_end)
+
+
+def _check_size(budget: int, t_end: float) -> None:
+    """Refuse a budget whose first stage (half its runs, one batch call) would hold too many samples."""
+    runs, samples = budget // 2, int(round(t_end / _cmp.DT)) + 1
+    if runs * samples > MAX_RUN_SAMPLES:
+        raise ParameterError(f"`budget` {budget} over {t_end:g} s would hold {runs} runs x {samples} samples at "
+                             f"once (> {MAX_RUN_SAMPLES:.0e}): lower `budget` or `t_end`")
 
 
 def _check_steps(tp: TunePlant, ref, t_end: float) -> None:
@@ -582,6 +601,7 @@ def tune_offline(spec, *, controller: str = "integral", objective: str = "iae", 
     max_overshoot, budget, seed, margin = _check_settings(controller, objective, max_overshoot, budget, seed, margin)
     tp = spec if isinstance(spec, TunePlant) else tune_plant(spec, load_kg)
     ref, t_end = _reference(tp, reference, t_end)
+    _check_size(budget, t_end)
     _check_steps(tp, ref, t_end)
     names, lo, hi, log = _cmp.search_space(controller, tp.study)
     rng = np.random.default_rng([seed, zlib.crc32(tp.study.name.encode()), CONTROLLERS.index(controller)])
@@ -709,10 +729,22 @@ def gains_toml(t: OfflineTuning, *, date: str | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_gains(t: OfflineTuning, path, *, date: str | None = None) -> Path:
-    """Write :func:`gains_toml` to ``path``; returns the path."""
-    path = Path(path)
-    path.write_text(gains_toml(t, date=date), encoding="utf-8")
+def write_gains(t: OfflineTuning, path, *, date: str | None = None, name: str = "path") -> Path:
+    """Write :func:`gains_toml` to ``path`` (its folders created); returns the path.
+
+    Raises
+    ------
+    OutputError
+        ``path`` (called ``name`` in the message) is a folder or cannot be written.
+    """
+    from .._io import output_file
+    from ..errors import OutputError
+
+    path = output_file(path, name=name)
+    try:
+        path.write_text(gains_toml(t, date=date), encoding="utf-8")
+    except OSError as exc:
+        raise OutputError(f"`{name}` cannot be written: {str(path)!r} ({exc.strerror or exc})") from None
     return path
 
 
@@ -782,8 +814,9 @@ def read_gains(path) -> GainsFile:
     ------
     ParameterError
         One line naming the file: not TOML, a table or key that is not the layout's, a controller that
-        is not in the registry (or the policy), a field the controller does not have, a value that is not
-        a finite number, or one its class refuses.
+        is not in the registry (or the policy), a field the controller does not have, a tuned gain missing
+        (:func:`~mckibben.experiments.compare.gain_names`), a value that is not a finite number, or one its
+        class refuses.
     """
     from ..control.registry import controller_class, make_controller
 
@@ -799,6 +832,10 @@ def read_gains(path) -> GainsFile:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise ParameterError(f"{source}: `[gains] {key}` must be a finite number; got {value!r}")
         params[key] = float(value)
+    missing = [n for n in _cmp.gain_names(head["name"]) if n not in params]
+    if missing:
+        raise ParameterError(f"{source}: `[gains]` must set every gain of the {head['name']} controller "
+                             f"({', '.join(_cmp.gain_names(head['name']))}); missing {', '.join(missing)}")
     if "anti_windup" in head:
         params["anti_windup"] = head["anti_windup"]
     period = head.get("period_s")

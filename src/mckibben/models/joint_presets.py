@@ -49,7 +49,7 @@ from .presets import _KEYS as _RIG_KEYS
 from .presets import _muscle, _pneumatics, _Reader, read_toml_text
 from .presets._friction import parse_friction
 
-__all__ = ["JOINT_PRESET_NAMES", "JointPreset", "load_joint_file", "load_joint_preset", "parse_joint_text",
+__all__ = ["JOINT_PRESET_NAMES", "JointPreset", "file_kind", "load_joint_file", "load_joint_preset", "parse_joint_text",
            "joint_preset_text"]
 
 JOINT_PRESET_NAMES = ("laas-elbow", "rayon-joint")
@@ -179,6 +179,22 @@ def joint_preset_text(name: str) -> str:
         allowed = ", ".join(repr(n) for n in JOINT_PRESET_NAMES)
         raise PresetError(f"`preset` must be one of {allowed}; got {name!r}")
     return resources.files("mckibben.models.presets").joinpath("joints", f"{name}.toml").read_text(encoding="utf-8")
+
+
+def file_kind(doc: dict, source: str) -> str:
+    """``"joint"`` for a parsed model file with a ``[joint]`` table, else ``"muscle"``.
+
+    Raises
+    ------
+    PresetError
+        The file has a joint file's ``[pressure]`` table, none of a muscle file's, and no ``[joint]``.
+    """
+    if "joint" in doc:
+        return "joint"
+    if "pressure" in doc and not any(t in doc for t in ("control", "mechanics", "pneumatics")):
+        raise PresetError(f"{source}: a joint file (it has the [pressure] table) needs its [joint] table; "
+                          "none found")
+    return "muscle"
 
 
 def load_joint_file(path) -> JointPreset:

@@ -49,8 +49,13 @@ from .parameters import CALIBRATION_TABLE, DEFAULT_FREE, PARAMETERS, ModelSpec, 
 
 __all__ = ["Calibration", "calibrate", "simulate_logs", "initial_state_of", "commands_of", "PINNED_LOG_FACTOR",
            "PINNED_LINEAR_SHARE", "PINNED_CORRELATION", "LOG_STEP", "LINEAR_STEP", "to_z", "from_z", "fd_steps",
-           "start_points", "start_notes", "pinning", "initial_output_of", "effective_samples", "PENALTY"]
+           "start_points", "start_notes", "pinning", "initial_output_of", "effective_samples", "PENALTY",
+           "check_search", "MAX_STARTS", "MAX_EVALUATIONS"]
 
+MAX_STARTS = 100
+"""Most starts of a search (each is a least-squares run; more than a few rarely find another minimum)."""
+MAX_EVALUATIONS = 10_000
+"""Most evaluations (residuals or Jacobians, each one batch call over every log) of one start."""
 PINNED_LOG_FACTOR = 1.5
 """A log-scale parameter whose 95 % interval reaches beyond this factor either way is not pinned."""
 PINNED_LINEAR_SHARE = 0.25
@@ -628,12 +633,17 @@ def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 
     return _result(prob, best, counter, starts, t0, baseline, notes)
 
 
-def _check_settings(starts, seed, max_evaluations) -> tuple[int, int, int]:
-    """``(starts, seed, max_evaluations)`` checked: whole numbers >= 1, >= 0 and >= 2."""
-    for name, value, least in (("starts", starts, 1), ("seed", seed, 0), ("max_evaluations", max_evaluations, 2)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
-            raise ParameterError(f"`{name}` must be a whole number >= {least}; got {value!r}")
+def check_search(starts, seed, max_evaluations) -> tuple[int, int, int]:
+    """``(starts, seed, max_evaluations)`` checked: whole numbers in [1, :data:`MAX_STARTS`], [0, 2**53) and
+    [2, :data:`MAX_EVALUATIONS`], else ParameterError naming the argument."""
+    for name, value, least, most in (("starts", starts, 1, MAX_STARTS), ("seed", seed, 0, 2 ** 53 - 1),
+                                     ("max_evaluations", max_evaluations, 2, MAX_EVALUATIONS)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not least <= value <= most:
+            raise ParameterError(f"`{name}` must be a whole number from {least} to {most}; got {value!r}")
     return int(starts), int(seed), int(max_evaluations)
+
+
+_check_settings = check_search
 
 
 def _default_free(spec: ModelSpec) -> tuple[str, ...]:

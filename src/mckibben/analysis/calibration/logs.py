@@ -18,6 +18,7 @@ Tondu 2014, Sections 3-4 (the rig's signals).
 from __future__ import annotations
 
 import csv
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,7 +28,8 @@ from ...errors import DataError
 from ...models.mckibben import BAR
 
 __all__ = ["CalibrationLog", "LAYOUTS", "log_from_columns", "read_csv_log", "noise_level", "GAP_FACTOR",
-           "MIN_COMMAND_SPAN_BAR", "MIN_SAMPLES", "NOISE_WINDOW", "PRESSURE_RANGE_BAR", "MISSING_CELLS"]
+           "MIN_COMMAND_SPAN_BAR", "MIN_SAMPLES", "NOISE_WINDOW", "PRESSURE_RANGE_BAR", "OUTPUT_RANGE",
+           "MISSING_CELLS"]
 
 LAYOUTS = {
     "joint-csv": {"kind": "joint", "t": "t_s", "commands": ("p1_bar", "p2_bar"), "output": "theta_rad",
@@ -50,6 +52,9 @@ MIN_SAMPLES = 20
 NOISE_WINDOW = 5
 PRESSURE_RANGE_BAR = (-1.0, 20.0)
 """Gauge pressures (bar) a ``*_bar`` column may hold: beyond, the column is in another unit (Pa given as bar)."""
+OUTPUT_RANGE = {"rad": (-2.0 * math.pi, 2.0 * math.pi), "m": (-1.0, 1.0)}
+"""Values an output column (``*_rad``, ``*_m``) may hold: a joint turns less than a turn either way, a muscle's
+position is within a metre; beyond, the column is in another unit (degrees, mm) or corrupt."""
 MISSING_CELLS = ("", "nan", "none")
 """CSV cells (any case) read as a missing value (NaN): what ``mckibben run``'s logs leave where nothing was measured."""
 """Samples of the moving average :func:`noise_level` subtracts."""
@@ -133,15 +138,26 @@ def _numeric(columns: dict, key: str, name: str) -> np.ndarray:
     raise DataError(f"{name}: column `{key}` must be a sequence of numbers")
 
 
-def _check_bar(a: np.ndarray, keys, name: str) -> None:
+def _check_bar(a: np.ndarray, keys, name: str, t: np.ndarray) -> None:
     """Refuse a finite pressure outside :data:`PRESSURE_RANGE_BAR` in the columns ``keys`` of ``a`` (n, m)."""
     lo, hi = PRESSURE_RANGE_BAR
     with np.errstate(invalid="ignore"):
         bad = np.isfinite(a) & ((a < lo) | (a > hi))
     if np.any(bad):
         k, j = (int(i[0]) for i in np.nonzero(bad))
-        raise DataError(f"{name}: `{keys[j]}` holds {a[k, j]:g} at row {k}, outside {lo:g} to {hi:g} bar: wrong "
-                        "unit? (the *_bar columns are gauge pressures in bar, not Pa)")
+        raise DataError(f"{name}: `{keys[j]}` holds {a[k, j]:g} at row {k} (t = {t[k]:g} s), outside {lo:g} to "
+                        f"{hi:g} bar: wrong unit? (the *_bar columns are gauge pressures in bar, not Pa)")
+
+
+def _check_output(y: np.ndarray, key: str, name: str, t: np.ndarray) -> None:
+    """Refuse an output outside :data:`OUTPUT_RANGE` of its unit (the suffix of ``key``)."""
+    unit = key.rsplit("_", 1)[-1]
+    lo, hi = OUTPUT_RANGE[unit]
+    bad = (y < lo) | (y > hi)
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        raise DataError(f"{name}: `{key}` holds {y[k]:g} at row {k} (t = {t[k]:g} s), outside {lo:.4g} to {hi:.4g} "
+                        f"{unit}: wrong unit? (`{key}` is in {unit})")
 
 
 def _check_time(t: np.ndarray, name: str) -> None:
@@ -162,11 +178,11 @@ def _check_time(t: np.ndarray, name: str) -> None:
                         f"more than {GAP_FACTOR:g}x is a gap): cut the log there")
 
 
-def _check_finite(a: np.ndarray, key: str, name: str) -> None:
+def _check_finite(a: np.ndarray, key: str, name: str, t: np.ndarray) -> None:
     bad = ~np.isfinite(a)
     if np.any(bad):
         k = int(np.flatnonzero(bad.any(axis=1) if a.ndim == 2 else bad)[0])
-        raise DataError(f"{name}: `{key}` has a missing or non-finite value at row {k}")
+        raise DataError(f"{name}: `{key}` has a missing or non-finite value at row {k} (t = {t[k]:g} s)")
 
 
 def log_from_columns(columns: dict, *, name: str = "<log>", faults=()) -> CalibrationLog:
@@ -177,7 +193,8 @@ def log_from_columns(columns: dict, *, name: str = "<log>", faults=()) -> Calibr
     columns : dict
         Column name -> values; units as in :data:`LAYOUTS` (s, bar, rad or m). A ``fault`` column with any
         non-empty cell, like a non-empty ``faults``, refuses the log. A pressure (bar) outside
-        :data:`PRESSURE_RANGE_BAR` refuses it too (a column in Pa, most likely).
+        :data:`PRESSURE_RANGE_BAR` refuses it too (a column in Pa, most likely), and so does an output outside
+        :data:`OUTPUT_RANGE` (degrees or mm). A refusal names the row (from 0, after the header) and its time.
     name : str
         The log's label, in every message.
     faults : sequence
@@ -202,9 +219,10 @@ def log_from_columns(columns: dict, *, name: str = "<log>", faults=()) -> Calibr
     _check_time(t, name)
     cmd = np.column_stack([_numeric(columns, c, name) for c in spec["commands"]])
     out = _numeric(columns, spec["output"], name)
-    _check_finite(cmd, "/".join(spec["commands"]), name)
-    _check_finite(out, spec["output"], name)
-    _check_bar(cmd, spec["commands"], name)
+    _check_finite(cmd, "/".join(spec["commands"]), name, t)
+    _check_finite(out, spec["output"], name, t)
+    _check_bar(cmd, spec["commands"], name, t)
+    _check_output(out, spec["output"], name, t)
     span = float(np.max(np.ptp(cmd, axis=0)))
     if span < MIN_COMMAND_SPAN_BAR:
         raise DataError(f"{name}: too little excitation to fit anything: the commands span {span:.3g} bar "
@@ -212,7 +230,7 @@ def log_from_columns(columns: dict, *, name: str = "<log>", faults=()) -> Calibr
     pressures = None
     if spec["pressures"] and all(c in columns for c in spec["pressures"]):
         pr = np.column_stack([_numeric(columns, c, name) for c in spec["pressures"]])
-        _check_bar(pr, spec["pressures"], name)
+        _check_bar(pr, spec["pressures"], name, t)
         pressures = pr * BAR if np.all(np.isfinite(pr)) else None
     return CalibrationLog(name=name, kind=spec["kind"], t=t - t[0], commands=cmd * BAR, output=out,
                           pressures=pressures, layout=lay)

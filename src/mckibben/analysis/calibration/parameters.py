@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 
 from ...errors import ParameterError, PresetError
-from ...models.joint_presets import joint_preset_text, parse_joint_text
+from ...models.joint_presets import file_kind, joint_preset_text, parse_joint_text
 from ...models.mckibben import BAR
 from ...models.presets import parse_text, preset_text, read_toml_text
 
@@ -449,7 +449,7 @@ class ModelSpec:
             doc = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise PresetError(f"{source}: not valid TOML: {exc}") from None
-        spec = cls("joint" if "joint" in doc else "muscle", text, source)
+        spec = cls(file_kind(doc, source), text, source)
         spec.preset()
         spec.calibration()
         return spec

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...errors import ParameterError
 from .fit import initial_output_of, simulate_logs
 from .logs import CalibrationLog
 from .parameters import ModelSpec
@@ -19,13 +20,38 @@ __all__ = ["Validation", "validate", "baseline_of", "errors_of"]
 
 
 def baseline_of(spec: ModelSpec):
-    """The linear baseline stored in a calibrated file's ``[baseline]`` table, or None."""
+    """The linear baseline stored in a calibrated file's ``[baseline]`` table, or None.
+
+    Raises
+    ------
+    ParameterError
+        The table does not hold a valid baseline (the message names the file and the table).
+    """
     table = spec.table("baseline")
     if not table:
         return None
     from ..baseline import LinearBaseline
 
-    return LinearBaseline.from_dict(table)
+    try:
+        return LinearBaseline.from_dict(table)
+    except ParameterError as exc:
+        raise ParameterError(f"{spec.source}: `[baseline]`: {exc}") from None
+
+
+def _fitted_on(spec: ModelSpec, logs) -> list[str]:
+    """Notes naming each log whose name is one the file records as fitted on (``[calibration] logs``)."""
+    fitted = spec.table().get("logs", [])
+    fitted = {str(n) for n in fitted} if isinstance(fitted, list) else set()
+    return [f"{lg.name} has the name of a log {spec.source} was fitted on ([calibration] logs): it is not held "
+            "out, so its errors do not measure prediction" for lg in logs if lg.name in fitted]
+
+
+def _check_delay(bl, logs, spec: ModelSpec) -> None:
+    """Refuse a baseline whose dead time is not shorter than a log (it would see none of its inputs)."""
+    for lg in logs:
+        if bl.delay_s >= lg.t[-1]:
+            raise ParameterError(f"{spec.source}: `[baseline] delay_s` must be shorter than each log; got "
+                                 f"{bl.delay_s:g} s against {lg.name}'s {lg.t[-1]:g} s")
 
 
 def errors_of(err: np.ndarray, unit: str) -> dict:
@@ -51,16 +77,19 @@ class Validation:
         The same over every sample of every log.
     traces : dict
         Per log name: ``t_s``, ``measured``, ``model`` and, with a baseline, ``baseline`` (arrays).
+    notes : tuple of str
+        What the numbers do not say by themselves (a log the file was fitted on).
     """
 
     unit: str
     logs: list
     pooled: dict
     traces: dict
+    notes: tuple = ()
 
     def to_dict(self) -> dict:
-        """JSON-ready: ``unit``, ``logs`` and ``pooled``."""
-        return {"unit": self.unit, "logs": self.logs, "pooled": self.pooled}
+        """JSON-ready: ``unit``, ``logs``, ``pooled`` and ``notes``."""
+        return {"unit": self.unit, "logs": self.logs, "pooled": self.pooled, "notes": list(self.notes)}
 
 
 def validate(spec: ModelSpec, logs, *, baseline="stored") -> Validation:
@@ -83,6 +112,8 @@ def validate(spec: ModelSpec, logs, *, baseline="stored") -> Validation:
 
     logs = _check_logs(logs, spec.kind)
     bl = baseline_of(spec) if isinstance(baseline, str) and baseline == "stored" else baseline
+    if bl is not None:
+        _check_delay(bl, logs, spec)
     unit = "rad" if spec.kind == "joint" else "m"
     sims = simulate_logs(spec, logs, pressures=False)[0]
     rows, traces, e_all, b_all = [], {}, [], []
@@ -101,4 +132,4 @@ def validate(spec: ModelSpec, logs, *, baseline="stored") -> Validation:
     pooled["samples"] = int(sum(lg.t.size for lg in logs))
     if bl is not None:
         pooled["baseline"] = errors_of(np.concatenate(b_all), unit)
-    return Validation(unit=unit, logs=rows, pooled=pooled, traces=traces)
+    return Validation(unit=unit, logs=rows, pooled=pooled, traces=traces, notes=tuple(_fitted_on(spec, logs)))
