@@ -167,6 +167,8 @@ def test_refusals_name_the_argument():
         fit_baseline([log._replace(inputs=u)], **kw)
     with pytest.raises(ParameterError, match=r"`delays_s\[1\]` must be >= 0"):
         fit_baseline([log], delays_s=[0.0, -0.01], **kw)
+    with pytest.raises(ParameterError, match=r"`delays_s` must be shorter than the shortest log"):
+        fit_baseline([log], delays_s=[0.0, 1e3], **kw)
     with pytest.raises(ParameterError, match="`input_names`"):
         fit_baseline([log], input_names=(), output_name="theta_rad")
 

@@ -15,7 +15,7 @@ import pytest
 
 import mckibben.analysis.calibration as cal
 from mckibben.analysis.calibration.parameters import set_key
-from mckibben.errors import DataError, ParameterError
+from mckibben.errors import DataError, ParameterError, PresetError
 from mckibben.models.mckibben import BAR
 
 EXCERPT = Path(__file__).resolve().parents[1] / "data" / "laas_elbow_steps_excerpt.csv"
@@ -552,3 +552,67 @@ def test_the_baseline_starts_where_the_model_does(real_fit):
     x0, _p0 = initial_state_of(spec.plant(), noisy, 1.0, 0.0)
     assert x0 != pytest.approx(noisy.output[0], abs=1e-3)
     assert v.traces[noisy.name]["baseline"][0] == pytest.approx(x0, abs=1e-12)
+
+
+def test_the_api_refuses_wrong_types_and_shapes_by_name():
+    """What a notebook user may pass by mistake: one log without a list, a preset name for a spec, columns of
+    another length, no faults sequence, a baseline that is not one."""
+    joint = cal.ModelSpec.from_preset("laas-elbow", "joint")
+    lg = cal.log_from_columns(_columns())
+    one, listed = cal.validate(joint, lg, baseline=None), cal.validate(joint, [lg], baseline=None)
+    assert one.pooled == listed.pooled and one.logs == listed.logs  # a single log is a list of one
+    for bad, match in (("laas-elbow", "`spec` must be a ModelSpec"), (None, "`spec` must be a ModelSpec")):
+        with pytest.raises(ParameterError, match=match):
+            cal.validate(bad, [lg])
+        with pytest.raises(ParameterError, match=match):
+            cal.calibrate([lg], bad)
+    with pytest.raises(ParameterError, match="`baseline` must be 'stored', a LinearBaseline or None"):
+        cal.validate(joint, [lg], baseline="foo")
+    with pytest.raises(DataError, match="`logs` must be a sequence of CalibrationLog"):
+        cal.simulate_logs(joint, None)
+    with pytest.raises(ParameterError, match="`specs` must be a ModelSpec or a non-empty sequence"):
+        cal.simulate_logs([], [lg])
+    with pytest.raises(DataError, match="joint log cannot calibrate a muscle"):
+        cal.simulate_logs(cal.ModelSpec.from_preset("rayon", "muscle"), [lg])
+    with pytest.raises(DataError, match=r"column `theta_rad` must hold one number per sample of `t_s` \(200\); got 195"):
+        cal.log_from_columns(_columns(theta_rad=np.zeros(195)))
+    with pytest.raises(DataError, match=r"column `theta_rad` must be a 1-D sequence of numbers; got shape \(200, 2\)"):
+        cal.log_from_columns(_columns(theta_rad=np.zeros((200, 2))))
+    with pytest.raises(DataError, match="`faults` must be a sequence"):
+        cal.log_from_columns(_columns(), faults=None)
+
+
+def test_with_values_checks_names_numbers_and_one_line_comments():
+    spec = cal.ModelSpec.from_preset("rayon", "muscle")
+    for values, match in (({"k": "abc"}, r"`values\['k'\]` must be a finite number"),
+                          ({"k": None}, r"`values\['k'\]` must be a finite number"),
+                          ({"foo": 1.0}, "`values` names an unknown muscle parameter 'foo'"),
+                          (None, "`values` must be a dict")):
+        with pytest.raises(ParameterError, match=match):
+            spec.with_values(values)
+    with pytest.raises(ParameterError, match="one line of text"):
+        spec.with_values({"k": 1.2}, comments={"k": "a\n[evil]\nx=1"})
+    assert "[evil]" not in spec.with_values({"k": 1.2}, comments={"k": "fitted"}).text
+
+
+def test_paths_free_names_flags_and_signals_of_the_wrong_type_are_refused(tmp_path):
+    joint = cal.ModelSpec.from_preset("laas-elbow", "joint")
+    lg = cal.log_from_columns(_columns())
+    with pytest.raises(DataError, match="`path` of a log must be a file path"):
+        cal.read_csv_log(None)
+    with pytest.raises(PresetError, match="must be a file path"):
+        cal.ModelSpec.from_file(3)
+    for free in (None, 5, [1, 2]):
+        with pytest.raises(ParameterError, match="`free` must be parameter names"):
+            cal.check_free("joint", free)
+    with pytest.raises(ParameterError, match="`use_pressures` must be True or False"):
+        cal.calibrate([lg], joint, use_pressures="no")
+    with pytest.raises(ParameterError, match="`progress` must be a callable"):
+        cal.calibrate([lg], joint, progress=5)
+    for y in (np.ones((10, 10)), "abc", None):
+        with pytest.raises(DataError, match="`y` must be a 1-D sequence"):
+            cal.noise_level(y)
+    big = tmp_path / "big.csv"
+    big.write_text("t_s,p1_bar,p2_bar,theta_rad\n" + "0," * 3 + "x" * 200_000 + "\n")
+    with pytest.raises(DataError, match="not a CSV the reader can parse"):
+        cal.read_csv_log(big)

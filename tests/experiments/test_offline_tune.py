@@ -211,3 +211,18 @@ def test_a_calibrated_joint_file_scales_its_two_pressure_commands(tmp_path, tune
     said = T.OfflineTuning(**{**tuned["iae"].__dict__, "calibration": tp.calibration})
     assert f"# The file's calibration: {tp.calibration}." in T.gains_toml(said, date="2024-01-01")
     assert said.as_dict()["calibration"] == tp.calibration
+
+
+
+def test_a_model_spec_tunes_as_its_file_does(tmp_path):
+    """calibrate hands back a ModelSpec: tune_plant reads it as load_spec reads the same text from a file."""
+    from mckibben.analysis.calibration import ModelSpec
+
+    for name, kind, values in (("rayon", "muscle", {"converter_gain": 0.9}), ("laas-elbow", "joint", {"inertia": 0.2})):
+        spec = ModelSpec.from_preset(name, kind).with_values(values)
+        path = tmp_path / f"{name}.toml"
+        path.write_text(spec.text)
+        a, b = T.tune_plant(spec), T.tune_plant(T.load_spec(file=path))
+        assert (a.kind, a.unit, a.load_kg, a.levels, a.start, a.calibration) == \
+            (b.kind, b.unit, b.load_kg, b.levels, b.start, b.calibration)
+        assert repr(a.plant) == repr(b.plant) and (kind == "joint" or "0.9" in a.calibration)

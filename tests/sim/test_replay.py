@@ -143,7 +143,9 @@ def test_a_run_gone_non_finite_is_flagged_and_nan_after(make, huge):
     good, bad = make(1, n=120), make(2, n=120)
     cmd = bad.commands.copy()
     cmd[40] = huge  # finite, but no pressure survives it
-    bad = ReplayRun(bad.plant, bad.t, cmd, bad.x0, bad.pressures0)
+    with pytest.raises(ParameterError, match="wrong unit"):  # ReplayRun refuses it ...
+        ReplayRun(bad.plant, bad.t, cmd, bad.x0, bad.pressures0)
+    object.__setattr__(bad, "commands", cmd)  # ... so set past the check: the kernel's own flag is tested here
     res = replay_batch([good, bad])
     x = res.outputs["x"][1]
     assert res.ok.tolist() == [True, False]
@@ -180,3 +182,25 @@ def test_bad_batch_arguments_are_refused_naming_them(kw, name):
     args = {"runs": [_twin_run(0, n=30)], **kw}
     with pytest.raises(ParameterError, match=f"`{name}`"):
         replay_batch(args.pop("runs"), **args)
+
+
+def test_commands_in_another_unit_and_a_plant_too_stiff_to_replay_are_refused():
+    """Pa given as the twin's u, kPa-sized joint commands, start pressures beyond 100 bar; a joint with a tiny
+    inertia (millions of RK4 substeps per sample) is refused, not left running for minutes."""
+    from mckibben.analysis.calibration import ModelSpec
+    from mckibben.errors import SimulationError
+    from mckibben.sim.replay import MAX_REPLAY_STEPS, ReplayRun, replay_steps
+
+    t = np.arange(200) * 0.01
+    twin = ModelSpec.from_preset("rayon", "muscle").plant()
+    with pytest.raises(ParameterError, match=r"`commands` must be the plant's u.*got 300000 at \(0, 0\): wrong unit"):
+        ReplayRun(twin, t, np.full((200, 1), 3e5), 0.0)
+    joint = ModelSpec.from_preset("laas-elbow", "joint").plant()
+    with pytest.raises(ParameterError, match=r"`commands` must be pressure commands, Pa"):
+        ReplayRun(joint, t, np.full((200, 2), 2e5) * 1e3, 0.0)
+    with pytest.raises(ParameterError, match=r"`pressures0` must be start pressures, Pa"):
+        ReplayRun(joint, t, np.full((200, 2), 2e5), 0.0, pressures0=np.array([1e12, 2e5]))
+    stiff = ModelSpec.from_preset("laas-elbow", "joint").with_values({"inertia": 1e-9}).plant()
+    assert replay_steps(stiff, t) > MAX_REPLAY_STEPS > replay_steps(joint, t) * 1000
+    with pytest.raises(SimulationError, match="too stiff to replay"):
+        ReplayRun(stiff, t, np.full((200, 2), 2e5), 0.0)

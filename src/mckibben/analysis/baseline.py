@@ -611,6 +611,12 @@ def fit_baseline(logs, *, input_names, output_name: str, delays_s=None) -> Linea
     h = float(f"{np.median(np.concatenate([np.diff(t) for t, *_ in data])):.9g}")  # 0.01, not 0.00999999999999
     grids, su, sy = _prepare(data, h)
     delays = _delay_grid(delays_s, h)
+    shortest = min(float(t[-1] - t[0]) for t, *_ in data)
+    if delays_s is None:
+        delays = delays[delays * h < shortest]
+    elif delays.max() * h >= shortest:
+        raise ParameterError(f"`delays_s` must be shorter than the shortest log ({shortest:g} s): a dead time as "
+                             f"long sees none of its inputs; got up to {delays.max() * h:g} s")
     theta, d = _coarse_start(grids, h, delays)
     theta, d = _alternate(theta, d, grids, h, delays)
     coef, resid = _project(_regressors(theta, grids, h), grids, d)

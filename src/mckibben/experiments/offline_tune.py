@@ -245,9 +245,13 @@ def tune_plant(spec, load_kg: float | None = None) -> TunePlant:
     1 kg); joint: a mass at the link's load arm (None: the file's). A file's ``[calibration] command_gain`` is
     folded into the plant (see the module docstring).
     """
+    from ..analysis.calibration import ModelSpec
     from ..models.joint_presets import JointPreset
     from ..models.presets import RigPreset
 
+    if isinstance(spec, ModelSpec):  # what calibrate hands back (its .spec), as load_spec reads its file
+        cal = _file_calibration(spec.document(), spec.source)
+        spec = spec.preset() if cal is None else _with_calibration(spec.preset(), cal)
     cal = getattr(spec, "calibration", None) or FileCalibration()
     said = [f"[calibration] offset_m {cal.offset_m:g} m ignored (a sensor zero)"] if cal.offset_m else []
     if isinstance(spec, JointPreset):
@@ -256,7 +260,8 @@ def tune_plant(spec, load_kg: float | None = None) -> TunePlant:
         return TunePlant(spec.source, "joint", "rad", load_kg, plant, study, JOINT_LEVELS_RAD,
                          float(plant.rest_position), "; ".join([*folded, *said]))
     if not isinstance(spec, RigPreset):
-        raise ParameterError(f"`spec` must be a RigPreset or a JointPreset (see load_spec); got {type(spec).__name__}")
+        raise ParameterError(f"`spec` must be a RigPreset, a JointPreset (see load_spec) or a ModelSpec; got "
+                             f"{type(spec).__name__}")
     if load_kg is None and cal.load_kg is not None:
         load_kg = cal.load_kg
         said.insert(0, f"load {load_kg:g} kg: the file's [calibration] load_kg (no load_kg given)")
@@ -570,7 +575,7 @@ def tune_offline(spec, *, controller: str = "integral", objective: str = "iae", 
 
     Parameters
     ----------
-    spec : RigPreset, JointPreset or TunePlant
+    spec : RigPreset, JointPreset, ModelSpec or TunePlant
         The plant (:func:`load_spec` reads a preset or a file; a :class:`TunePlant` carries its load).
     controller : {"integral", "pi", "pid"}
     objective : {"iae", "t95"}

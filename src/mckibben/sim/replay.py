@@ -40,11 +40,36 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validate import validate_finite, validate_vector
-from ..errors import ParameterError
+from ..errors import ParameterError, SimulationError
 from ._specialise import specialise
 from .counters import COUNTERS
 
-__all__ = ["ReplayRun", "ReplayResult", "replay_batch", "PARALLEL_MIN_RUNS", "EXTERNAL_SLOTS", "PRESSURE_STATES"]
+__all__ = ["ReplayRun", "ReplayResult", "replay_batch", "replay_steps", "PARALLEL_MIN_RUNS", "EXTERNAL_SLOTS",
+           "PRESSURE_STATES", "MAX_REPLAY_STEPS", "COMMAND_RANGE"]
+
+MAX_REPLAY_STEPS = 100_000_000
+"""Most RK4 substeps of one run (about 10-20 s of one core): a stiffer plant is refused rather than left to run
+for minutes (a tiny moving mass or converter lag, a huge viscous or friction term)."""
+
+
+COMMAND_RANGE = {1: (-10.0, 10.0, "the plant's u, a fraction of its full scale (about 0 to 1)"),
+                 2: (-1e5, 1e7, "pressure commands, Pa (-1 to 100 bar)")}
+"""Per number of commands: the loose range a run's commands (and ``pressures0``, Pa) must lie in, and what they
+are; beyond, they are in another unit (Pa given as ``u``, bar or kPa given as Pa)."""
+
+
+def _check_range(name: str, a: np.ndarray, lo: float, hi: float, what: str) -> None:
+    bad = (a < lo) | (a > hi)
+    if np.any(bad):
+        k = tuple(int(i[0]) for i in np.nonzero(bad))
+        raise ParameterError(f"`{name}` must be {what}, within {lo:g} to {hi:g}; got {a[k]:g} at {k}: wrong unit?")
+
+
+def replay_steps(plant, t) -> int:
+    """RK4 substeps a replay of ``plant`` over the sample times ``t`` (s) takes: the substeps of its longest
+    interval (``plant.substeps``) times its intervals."""
+    steps = np.diff(np.asarray(t, dtype=float))
+    return int(plant.substeps(float(np.max(steps)))) * int(steps.size)
 
 PARALLEL_MIN_RUNS = 4
 """From this many runs on, a group's runs are shared among numba's threads (each run is a whole log, so a
@@ -108,9 +133,16 @@ class ReplayRun:
                                  f"samples, smallest step {np.min(np.diff(t)) if t.size > 1 else np.nan:g} s")
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "commands", _matrix("commands", self.commands, (t.size, m)))
+        _check_range("commands", self.commands, *COMMAND_RANGE[m])
         object.__setattr__(self, "x0", validate_finite("x0", self.x0))
+        n = replay_steps(self.plant, t)
+        if n > MAX_REPLAY_STEPS:
+            raise SimulationError(f"`plant` is too stiff to replay: {n:.3g} RK4 substeps over these {t.size} samples "
+                                  f"(more than {MAX_REPLAY_STEPS:.0e}; its fastest rate {self.plant.fastest_rate():.3g}"
+                                  " 1/s: a tiny mass, inertia or lag, or a huge viscous or friction term)")
         if self.pressures0 is not None:
             object.__setattr__(self, "pressures0", _matrix("pressures0", self.pressures0, (m,)))
+            _check_range("pressures0", self.pressures0, *COMMAND_RANGE[2][:2], "start pressures, Pa (-1 to 100 bar)")
             names = self.plant.layouts()[1]
             missing = [n for chamber in PRESSURE_STATES[m] for n in chamber if n not in names]
             if missing:

@@ -50,7 +50,7 @@ from .parameters import CALIBRATION_TABLE, DEFAULT_FREE, PARAMETERS, ModelSpec, 
 __all__ = ["Calibration", "calibrate", "simulate_logs", "initial_state_of", "commands_of", "PINNED_LOG_FACTOR",
            "PINNED_LINEAR_SHARE", "PINNED_CORRELATION", "LOG_STEP", "LINEAR_STEP", "to_z", "from_z", "fd_steps",
            "start_points", "start_notes", "pinning", "initial_output_of", "effective_samples", "PENALTY",
-           "check_search", "MAX_STARTS", "MAX_EVALUATIONS"]
+           "check_search", "check_spec", "MAX_STARTS", "MAX_EVALUATIONS"]
 
 MAX_STARTS = 100
 """Most starts of a search (each is a least-squares run; more than a few rarely find another minimum)."""
@@ -80,6 +80,10 @@ and finite, so that the search moves away from it."""
 
 
 def _check_logs(logs, kind: str) -> tuple[CalibrationLog, ...]:
+    if isinstance(logs, CalibrationLog):
+        logs = (logs,)
+    if isinstance(logs, (str, bytes)) or not hasattr(logs, "__iter__"):
+        raise DataError(f"`logs` must be a sequence of CalibrationLog objects; got {type(logs).__name__}")
     logs = tuple(logs)
     if not logs:
         raise DataError("`logs` must hold at least one log")
@@ -156,9 +160,29 @@ def simulate_logs(specs, logs, *, pressures: bool = True) -> list[list[dict]]:
     ----------
     Tondu 2014, Eq. (1)-(6).
     """
-    specs = [specs] if isinstance(specs, ModelSpec) else list(specs)
+    specs = [specs] if isinstance(specs, ModelSpec) else _check_specs(specs)
+    logs = _check_logs(logs, specs[0].kind)
     models = [(spec.plant(), spec.command_gain, spec.offset) for spec in specs]
     return _replay(models, logs, specs[0].kind, pressures)
+
+
+def check_spec(spec) -> ModelSpec:
+    """``spec`` if it is a ModelSpec, else ParameterError saying how to make one."""
+    if not isinstance(spec, ModelSpec):
+        raise ParameterError("`spec` must be a ModelSpec (ModelSpec.from_preset(name, kind) or "
+                             f"ModelSpec.from_file(path)); got {type(spec).__name__} {spec!r:.60}")
+    return spec
+
+
+def _check_specs(specs) -> list[ModelSpec]:
+    """``specs`` as a non-empty list of ModelSpec of one kind, else ParameterError."""
+    specs = list(specs) if hasattr(specs, "__iter__") and not isinstance(specs, (str, bytes)) else [specs]
+    if not specs or not all(isinstance(s, ModelSpec) for s in specs):
+        raise ParameterError("`specs` must be a ModelSpec or a non-empty sequence of them (ModelSpec.from_preset, "
+                             f"from_file); got {[type(s).__name__ for s in specs]}")
+    if len({s.kind for s in specs}) > 1:
+        raise ParameterError(f"`specs` must all be of one kind; got {sorted({s.kind for s in specs})}")
+    return specs
 
 
 def _replay(models, logs, kind: str, pressures: bool) -> list[list[dict]]:
@@ -263,12 +287,18 @@ class _Counter:
         self.calls = 0
 
 
-def _built(spec: ModelSpec):
-    """``(plant, command gain, offset)`` of a candidate, or the one-line reason its file refuses it."""
+def _built(spec: ModelSpec, logs=()):
+    """``(plant, command gain, offset)`` of a candidate, or the one-line reason its file refuses it (or why it is
+    too stiff to replay ``logs``: :data:`~mckibben.sim.replay.MAX_REPLAY_STEPS`)."""
+    from ...sim.replay import MAX_REPLAY_STEPS, replay_steps
+
     try:
-        return spec.plant(), spec.command_gain, spec.offset
+        plant = spec.plant()
     except MckibbenError as exc:
         return str(exc)
+    if any(replay_steps(plant, lg.t) > MAX_REPLAY_STEPS for lg in logs):
+        return "too stiff to replay"
+    return plant, spec.command_gain, spec.offset
 
 
 def _evaluate(prob: _Problem, zs, counter: _Counter, built: list | None = None) -> list[np.ndarray]:
@@ -276,7 +306,7 @@ def _evaluate(prob: _Problem, zs, counter: _Counter, built: list | None = None) 
     plant cannot be built (the model file refuses it: a stroke that no longer holds a stop, a mounting beyond a
     stop) gets the diverged replay's residual, :data:`PENALTY` everywhere; ``built`` (a list) receives whether
     each could be."""
-    models = [_built(prob.spec_at(z)) for z in zs]
+    models = [_built(prob.spec_at(z), prob.logs) for z in zs]
     ok = [not isinstance(m, str) for m in models]
     if built is not None:
         built[:] = ok
@@ -614,9 +644,13 @@ def calibrate(logs, spec: ModelSpec, *, free=None, starts: int = 3, seed: int = 
     Tondu 2014, Eq. (1)-(6); scipy.optimize.least_squares.
     """
     t0 = time.perf_counter()
-    logs = _check_logs(logs, spec.kind)
+    logs = _check_logs(logs, check_spec(spec).kind)
     free = check_free(spec.kind, _default_free(spec) if free is None else free, spec)
     starts, seed, n = _check_settings(starts, seed, max_evaluations)
+    if not isinstance(use_pressures, (bool, np.bool_)):
+        raise ParameterError(f"`use_pressures` must be True or False; got {use_pressures!r}")
+    if progress is not None and not callable(progress):
+        raise ParameterError(f"`progress` must be a callable or None; got {type(progress).__name__}")
     unit = "rad" if spec.kind == "joint" else "m"
     s_out, s_p = _sigmas(logs, use_pressures, unit)
     prob = _Problem(spec, logs, free, s_out, s_p, use_pressures)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -125,11 +126,18 @@ def _layout_of(columns: dict, name: str) -> str:
                     f"expected one of: {known}")
 
 
-def _numeric(columns: dict, key: str, name: str) -> np.ndarray:
+def _numeric(columns: dict, key: str, name: str, n: int | None = None) -> np.ndarray:
+    """Column ``key`` as a 1-D float array (of ``n`` samples, the time's, where given), else DataError."""
     try:
-        return np.asarray(columns[key], dtype=float)
+        a = np.asarray(columns[key], dtype=float)
     except (TypeError, ValueError):
-        pass
+        a = None
+    if a is not None:
+        if a.ndim != 1:
+            raise DataError(f"{name}: column `{key}` must be a 1-D sequence of numbers; got shape {a.shape}")
+        if n is not None and a.size != n:
+            raise DataError(f"{name}: column `{key}` must hold one number per sample of `t_s` ({n}); got {a.size}")
+        return a
     for k, cell in enumerate(columns[key]):
         try:
             float(cell)
@@ -211,14 +219,17 @@ def log_from_columns(columns: dict, *, name: str = "<log>", faults=()) -> Calibr
         raise DataError(f"{name}: `columns` must be a dict of column name -> values; got {type(columns).__name__}")
     lay = _layout_of(columns, name)
     spec = LAYOUTS[lay]
+    if faults is None or isinstance(faults, (str, bytes)) or not hasattr(faults, "__len__"):
+        raise DataError(f"{name}: `faults` must be a sequence (the run's recorded faults, empty if none); got "
+                        f"{faults!r:.60}")
     fault_cells = [str(f) for f in columns.get("fault", ()) if str(f).strip() not in ("", "nan", "None")]
     if len(faults) or fault_cells:
         first = faults[0] if len(faults) else fault_cells[0]
         raise DataError(f"{name}: the run faulted ({first}); a faulted log is not used for calibration")
     t = _numeric(columns, spec["t"], name)
     _check_time(t, name)
-    cmd = np.column_stack([_numeric(columns, c, name) for c in spec["commands"]])
-    out = _numeric(columns, spec["output"], name)
+    cmd = np.column_stack([_numeric(columns, c, name, t.size) for c in spec["commands"]])
+    out = _numeric(columns, spec["output"], name, t.size)
     _check_finite(cmd, "/".join(spec["commands"]), name, t)
     _check_finite(out, spec["output"], name, t)
     _check_bar(cmd, spec["commands"], name, t)
@@ -229,7 +240,7 @@ def log_from_columns(columns: dict, *, name: str = "<log>", faults=()) -> Calibr
                         f"(at least {MIN_COMMAND_SPAN_BAR:g} bar needed)")
     pressures = None
     if spec["pressures"] and all(c in columns for c in spec["pressures"]):
-        pr = np.column_stack([_numeric(columns, c, name) for c in spec["pressures"]])
+        pr = np.column_stack([_numeric(columns, c, name, t.size) for c in spec["pressures"]])
         _check_bar(pr, spec["pressures"], name, t)
         pressures = pr * BAR if np.all(np.isfinite(pr)) else None
     return CalibrationLog(name=name, kind=spec["kind"], t=t - t[0], commands=cmd * BAR, output=out,
@@ -250,6 +261,8 @@ def read_csv_log(path) -> CalibrationLog:
         The file cannot be read, has no header or no data row, names a column twice or not at all, has a
         row of another length than the header, or :func:`log_from_columns` refuses it.
     """
+    if not isinstance(path, (str, os.PathLike)) or (isinstance(path, str) and not path.strip()):
+        raise DataError(f"`path` of a log must be a file path (str or Path); got {type(path).__name__} {path!r:.60}")
     p = Path(path)
     try:
         with p.open(encoding="utf-8-sig", newline="") as fh:
@@ -259,7 +272,10 @@ def read_csv_log(path) -> CalibrationLog:
     except UnicodeDecodeError as exc:
         raise DataError(f"{p}: not a UTF-8 text file (byte {exc.start}: {exc.reason}); expected a CSV") from None
     k = next((i for i, ln in enumerate(lines) if not ln.startswith("#")), len(lines))
-    rows = [r for r in csv.reader(lines[k:]) if any(c.strip() for c in r)]
+    try:
+        rows = [r for r in csv.reader(lines[k:]) if any(c.strip() for c in r)]
+    except csv.Error as exc:
+        raise DataError(f"{p}: not a CSV the reader can parse ({exc})") from None
     if not rows:
         raise DataError(f"{p}: no header line; expected a CSV with a header (see LAYOUTS)")
     header, data = [h.strip() for h in rows[0]], rows[1:]
@@ -304,7 +320,12 @@ def noise_level(y: np.ndarray) -> float:
     a Gaussian is 0.79 of its standard deviation at 90 % kept). Unlike a median of differences it does not
     vanish on a quantised signal.
     """
-    y = np.asarray(y, dtype=float)
+    try:
+        y = np.asarray(y, dtype=float)
+    except (TypeError, ValueError):
+        y = None
+    if y is None or y.ndim != 1:
+        raise DataError(f"`y` must be a 1-D sequence of numbers (one signal); got {getattr(y, 'shape', None)}")
     w = NOISE_WINDOW
     if y.size < 2 * w:
         return float("nan")

@@ -208,7 +208,12 @@ def check_free(kind: str, free, spec: "ModelSpec | None" = None) -> tuple[str, .
     names = parameter_names(kind)
     if isinstance(free, str):
         free = [f.strip() for f in free.split(",") if f.strip()]
+    if not hasattr(free, "__iter__") or not all(isinstance(f, str) for f in free):
+        raise ParameterError(f"`free` must be parameter names (a sequence of str, or one comma-separated str); "
+                             f"got {free!r:.60}")
     free = tuple(free)
+    if spec is not None and not isinstance(spec, ModelSpec):
+        raise ParameterError(f"`spec` must be a ModelSpec or None; got {type(spec).__name__}")
     if not free:
         raise ParameterError(f"`free` must name at least one parameter of a {kind}; allowed: {', '.join(names)}")
     for f in free:
@@ -406,6 +411,30 @@ def _preset_of(kind: str, text: str, source: str):
     return parse(text, source=source)
 
 
+def _checked_values(spec, values) -> dict:
+    """``values`` (name -> number) as floats, each name one of the model's parameters, else ParameterError."""
+    if not isinstance(values, dict):
+        raise ParameterError(f"`values` must be a dict of parameter name -> number; got {type(values).__name__}")
+    out = {}
+    for n, v in values.items():
+        if not isinstance(n, str) or not (n.startswith(FRICTION_PREFIX) or n in PARAMETERS[spec.kind]):
+            raise ParameterError(f"`values` names an unknown {spec.kind} parameter {n!r}; allowed: "
+                                 f"{', '.join(PARAMETERS[spec.kind])}, or friction.FIELD")
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v):
+            raise ParameterError(f"`values[{n!r}]` must be a finite number; got {v!r}")
+        out[n] = float(v)
+    return out
+
+
+def _checked_comments(comments) -> dict:
+    """``comments`` (name -> one line of text) checked: a line break would write TOML of its own."""
+    comments = {} if comments is None else comments
+    if not isinstance(comments, dict) or not all(isinstance(c, str) and "\n" not in c and "\r" not in c
+                                                 for c in comments.values()):
+        raise ParameterError(f"`comments` must be a dict of parameter name -> one line of text; got {comments!r:.80}")
+    return dict(comments)
+
+
 @dataclass(frozen=True)
 class ModelSpec:
     """A model file's text (a muscle rig or a joint preset, calibrated or not) and what it builds.
@@ -513,7 +542,7 @@ class ModelSpec:
     def with_values(self, values: dict, comments: dict | None = None) -> "ModelSpec":
         """A copy with ``values`` (name -> value in the key's unit) written into its text (see the class notes
         for the friction's keys)."""
-        values, comments = dict(values), dict(comments or {})
+        values, comments = _checked_values(self, values), _checked_comments(comments)
         text = self._friction_kinetic(values, comments)
         for n, v in values.items():
             p = self.parameter(n)

@@ -108,10 +108,16 @@ def validate(spec: ModelSpec, logs, *, baseline="stored") -> Validation:
     ----------
     Tondu 2014, Eq. (1)-(6).
     """
-    from .fit import _check_logs
+    from ..baseline import LinearBaseline
+    from .fit import _check_logs, check_spec
 
-    logs = _check_logs(logs, spec.kind)
-    bl = baseline_of(spec) if isinstance(baseline, str) and baseline == "stored" else baseline
+    logs = _check_logs(logs, check_spec(spec).kind)
+    if isinstance(baseline, str) and baseline == "stored":
+        bl = baseline_of(spec)
+    elif baseline is None or isinstance(baseline, LinearBaseline):
+        bl = baseline
+    else:
+        raise ParameterError(f"`baseline` must be 'stored', a LinearBaseline or None; got {baseline!r:.60}")
     if bl is not None:
         _check_delay(bl, logs, spec)
     unit = "rad" if spec.kind == "joint" else "m"

@@ -23,6 +23,7 @@ Tondu 2014, Table 1, Sections 3.1-3.2.
 
 from __future__ import annotations
 
+import os
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -151,6 +152,8 @@ def read_toml_text(path, what: str) -> tuple[str, str]:
     """``(text, source)`` of a TOML file a user names (``what``: the kind of file, for the messages)."""
     if isinstance(path, str) and not path.strip():
         raise PresetError(f"`path` of a {what} must be non-empty; got {path!r}")
+    if not isinstance(path, (str, os.PathLike)):
+        raise PresetError(f"`path` of a {what} must be a file path (str or Path); got {type(path).__name__} {path!r:.60}")
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
