@@ -110,6 +110,7 @@ RUN = ["run", "--rig", "sim:rayon", "--duration", "1", "--quiet"]
     (RUN + ["--gains", "no-such-gains"], None, "`--gains` must be FIELD=NUMBER,... or a gains file (GAINS.toml); got 'no-such-gains'"),
     (RUN + ["--controller", "pid", "--gains", "k_p=1,k_p=2"], None, "`--gains` gives k_p twice"),
     (["tune", "--preset", "rayon", "--t-end", "1e6"], None, "`t_end` must be <= 600 s"),
+    (["tune", "--preset", "laas-elbow", "--reference", "step:100"], None, "rad; got 100"),  # the joint's unit
     (["tune", "--preset", "rayon", "--reference", "steps:0=0.02,700=0.05"], None, "got 708 s (the reference's last change plus 8 s)"),
     (["tune", "--preset", "rayon", "--budget", "1000000000"], None, "simulations from 8 to 4000; got 1000000000"),
     (["tune", "--preset", "rayon", "--budget", "4000", "--t-end", "500"], None, "lower `budget` or `t_end`"),

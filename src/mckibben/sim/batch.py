@@ -73,15 +73,16 @@ class BatchResult:
         return len(next(iter(self.table.values())))
 
 
-def _reference_arrays(x_d, reference, t: np.ndarray, N: int, x_max: float, x_min: float = 0.0):
-    """Per-run targets ``XD`` (m), or one shared reference at the left/right ends of the intervals (m)."""
+def _reference_arrays(x_d, reference, t: np.ndarray, N: int, x_max: float, x_min: float = 0.0, unit: str = "m"):
+    """Per-run targets ``XD`` (m; rad on a joint), or one shared reference at the left/right ends of the
+    intervals (in the plants' position ``unit``, which its refusal names)."""
     if (x_d is None) == (reference is None):
         raise ParameterError("give exactly one of `x_d` and `reference`; got "
                              + ("both" if reference is not None else "neither"))
     empty = np.empty((0, t.size - 1))
     if reference is None:
         return np.broadcast_to(np.asarray(x_d, dtype=float), (N,)).copy(), empty, empty
-    ra, rb = _sample_reference(as_reference(reference), t, x_max, x_min)
+    ra, rb = _sample_reference(as_reference(reference), t, x_max, x_min, unit)
     return np.full(N, np.nan), ra[None, :].copy(), rb[None, :].copy()
 
 
@@ -156,7 +157,7 @@ def simulate_batch(plants, controllers, x_d=None, *, reference=None, t_end: floa
     pairs = [prepare(p, c, dt) for p, c in zip(plants, controllers)]
     t, n = _grid(t_end, dt)
     XD, RA, RB = _reference_arrays(x_d, reference, t, N, min(p.x_max for p, _ in pairs),
-                                   max(p.x_min for p, _ in pairs))
+                                   max(p.x_min for p, _ in pairs), getattr(plants[0], "POSITION_UNIT", "m"))
     X0 = np.broadcast_to(np.asarray(x0, dtype=float), (N,)).copy()
     extras = _Extras.build(sensor, external_force, traces, t, N, dt)
     groups: dict[tuple, list[int]] = {}
