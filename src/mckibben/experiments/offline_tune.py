@@ -234,6 +234,11 @@ def load_spec(*, preset: str | None = None, file=None):
     except tomllib.TOMLDecodeError as exc:
         raise PresetError(f"{source}: not valid TOML ({exc})") from None
     preset = load_joint_file(file) if file_kind(doc, source) == "joint" else load_file(file)
+    return _calibrated(preset, doc, source)
+
+
+def _calibrated(preset, doc: dict, source: str):
+    """``preset`` with the ``calibration`` of its file's parsed ``doc`` folded in (unchanged without one)."""
     cal = _file_calibration(doc, source)
     return preset if cal is None else _with_calibration(preset, cal)
 
@@ -250,8 +255,7 @@ def tune_plant(spec, load_kg: float | None = None) -> TunePlant:
     from ..models.presets import RigPreset
 
     if isinstance(spec, ModelSpec):  # what calibrate hands back (its .spec), as load_spec reads its file
-        cal = _file_calibration(spec.document(), spec.source)
-        spec = spec.preset() if cal is None else _with_calibration(spec.preset(), cal)
+        spec = _calibrated(spec.preset(), spec.document(), spec.source)
     cal = getattr(spec, "calibration", None) or FileCalibration()
     said = [f"[calibration] offset_m {cal.offset_m:g} m ignored (a sensor zero)"] if cal.offset_m else []
     if isinstance(spec, JointPreset):

@@ -157,7 +157,7 @@ def simulate_batch(plants, controllers, x_d=None, *, reference=None, t_end: floa
     pairs = [prepare(p, c, dt) for p, c in zip(plants, controllers)]
     t, n = _grid(t_end, dt)
     XD, RA, RB = _reference_arrays(x_d, reference, t, N, min(p.x_max for p, _ in pairs),
-                                   max(p.x_min for p, _ in pairs), getattr(plants[0], "POSITION_UNIT", "m"))
+                                   max(p.x_min for p, _ in pairs), plants[0].POSITION_UNIT)
     X0 = np.broadcast_to(np.asarray(x0, dtype=float), (N,)).copy()
     extras = _Extras.build(sensor, external_force, traces, t, N, dt)
     groups: dict[tuple, list[int]] = {}

@@ -45,17 +45,19 @@ from ._specialise import specialise
 from .counters import COUNTERS
 
 __all__ = ["ReplayRun", "ReplayResult", "replay_batch", "replay_steps", "PARALLEL_MIN_RUNS", "EXTERNAL_SLOTS",
-           "PRESSURE_STATES", "MAX_REPLAY_STEPS", "COMMAND_RANGE"]
+           "PRESSURE_STATES", "MAX_REPLAY_STEPS", "COMMAND_RANGE", "PRESSURE_RANGE_PA"]
 
 MAX_REPLAY_STEPS = 100_000_000
 """Most RK4 substeps of one run (about 10-20 s of one core): a stiffer plant is refused rather than left to run
 for minutes (a tiny moving mass or converter lag, a huge viscous or friction term)."""
 
 
+PRESSURE_RANGE_PA = (-1e5, 1e7)
+"""The loose range of a pressure command or start pressure, Pa (-1 to 100 bar)."""
 COMMAND_RANGE = {1: (-10.0, 10.0, "the plant's u, a fraction of its full scale (about 0 to 1)"),
-                 2: (-1e5, 1e7, "pressure commands, Pa (-1 to 100 bar)")}
-"""Per number of commands: the loose range a run's commands (and ``pressures0``, Pa) must lie in, and what they
-are; beyond, they are in another unit (Pa given as ``u``, bar or kPa given as Pa)."""
+                 2: (*PRESSURE_RANGE_PA, "pressure commands, Pa (-1 to 100 bar)")}
+"""Per number of commands: the loose range a run's commands must lie in, and what they are; beyond, they are
+in another unit (Pa given as ``u``, bar or kPa given as Pa)."""
 
 
 def _check_range(name: str, a: np.ndarray, lo: float, hi: float, what: str) -> None:
@@ -70,6 +72,7 @@ def replay_steps(plant, t) -> int:
     interval (``plant.substeps``) times its intervals."""
     steps = np.diff(np.asarray(t, dtype=float))
     return int(plant.substeps(float(np.max(steps)))) * int(steps.size)
+
 
 PARALLEL_MIN_RUNS = 4
 """From this many runs on, a group's runs are shared among numba's threads (each run is a whole log, so a
@@ -142,7 +145,7 @@ class ReplayRun:
                                   " 1/s: a tiny mass, inertia or lag, or a huge viscous or friction term)")
         if self.pressures0 is not None:
             object.__setattr__(self, "pressures0", _matrix("pressures0", self.pressures0, (m,)))
-            _check_range("pressures0", self.pressures0, *COMMAND_RANGE[2][:2], "start pressures, Pa (-1 to 100 bar)")
+            _check_range("pressures0", self.pressures0, *PRESSURE_RANGE_PA, "start pressures, Pa (-1 to 100 bar)")
             names = self.plant.layouts()[1]
             missing = [n for chamber in PRESSURE_STATES[m] for n in chamber if n not in names]
             if missing:
